@@ -1,0 +1,1 @@
+"""Lateral controllers: pure numerics (numba), never SUMO."""

@@ -1,0 +1,182 @@
+"""The lateral-controller interface shared by every law.
+
+A control law is a *pure numba function* with explicit memory::
+
+    step(obs, nom, gains, mem, diag) -> delta_cmd_rad
+
+- ``obs``   float64[N_OBS]: the measurement at this control step, layout :class:`Obs`.
+- ``nom``   float64[N_NOM]: the controller's *nominal* vehicle model, layout :class:`Nom`
+            (Table-1 values, never the perturbed plant).
+- ``gains`` float64[k]:     the law's gains, ``Gains.to_array()`` of its frozen dataclass.
+- ``mem``   float64[m]:     the law's memory (integrators, observer state, fuzzy weights).
+            It is updated in place: a numba kernel cannot return a fresh tuple per step at
+            10 microseconds without allocating, so "memory in, memory out" is one array.
+- ``diag``  float64[N_DIAG]: diagnostics written by the law, layout :class:`Diag`.
+
+The same function runs compiled inside the co-simulation kernel (``vehiclemodel.kernel``) and
+interpreted through :class:`LateralController`, which gives the ``reset()`` / ``steer(obs)``
+object interface for scripts, tests and new baselines.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Callable
+
+import numpy as np
+
+
+class Obs(IntEnum):
+    """Observation layout (all SI)."""
+
+    T_S = 0  # time [s]
+    DT_S = 1  # control period [s]
+    E_Y_M = 2  # lateral error of the CG, left of path positive [m]
+    E_PSI_RAD = 3  # heading error psi - psi_path [rad]
+    KAPPA_1PM = 4  # path curvature at the CG projection, left turn positive [1/m]
+    DKAPPA_DS_1PM2 = 5  # d kappa / d s [1/m^2]
+    VX_MPS = 6  # longitudinal speed [m/s]
+    AX_MPS2 = 7  # longitudinal acceleration d vx/dt [m/s^2]
+    VY_MPS = 8  # lateral speed (vehicle frame) [m/s]
+    R_RADPS = 9  # yaw rate [rad/s]
+    DELTA_RAD = 10  # actual road-wheel angle [rad]
+    S_DOT_MPS = 11  # path-progress rate ds/dt [m/s]
+    S_M = 12  # arc length along the path [m]
+
+
+N_OBS = len(Obs)
+
+
+class Nom(IntEnum):
+    """Nominal control-model layout (what the controller believes)."""
+
+    MASS_KG = 0
+    IZ_KGM2 = 1
+    LF_M = 2
+    LR_M = 3
+    CF_N_PER_RAD = 4
+    CR_N_PER_RAD = 5
+    LOOKAHEAD_M = 6  # L_s of y_L = e_y + L_s sin(e_psi)   (P6)
+    DELTA_MAX_RAD = 7  # steering limit the law knows about (anti-windup)
+    USE_BRACKET = 8  # 1.0: include the known term of (C1) in a_nom
+
+
+N_NOM = len(Nom)
+
+
+class Diag(IntEnum):
+    """Diagnostics layout written by every law (NaN where a law has no such quantity)."""
+
+    SIGMA = 0  # sliding variable [m/s]
+    D_HAT = 1  # disturbance estimate [m/s]
+    THETA_NORM = 2  # norm of the adaptive fuzzy weights [m/s^2]
+    AUX = 3  # law-specific (super-twisting integral z, ...), documented per law
+
+
+N_DIAG = len(Diag)
+
+
+@dataclass(frozen=True, slots=True)
+class LateralObservation:
+    """One measurement, the Python-side view of :class:`Obs` (SI units)."""
+
+    t_s: float
+    dt_s: float
+    e_y_m: float
+    e_psi_rad: float
+    kappa_1pm: float
+    vx_mps: float
+    vy_mps: float = 0.0
+    r_radps: float = 0.0
+    delta_rad: float = 0.0
+    dkappa_ds_1pm2: float = 0.0
+    ax_mps2: float = 0.0
+    s_dot_mps: float | None = None
+    s_m: float = 0.0
+
+    def to_array(self) -> np.ndarray:
+        o = np.zeros(N_OBS)
+        o[Obs.T_S] = self.t_s
+        o[Obs.DT_S] = self.dt_s
+        o[Obs.E_Y_M] = self.e_y_m
+        o[Obs.E_PSI_RAD] = self.e_psi_rad
+        o[Obs.KAPPA_1PM] = self.kappa_1pm
+        o[Obs.DKAPPA_DS_1PM2] = self.dkappa_ds_1pm2
+        o[Obs.VX_MPS] = self.vx_mps
+        o[Obs.AX_MPS2] = self.ax_mps2
+        o[Obs.VY_MPS] = self.vy_mps
+        o[Obs.R_RADPS] = self.r_radps
+        o[Obs.DELTA_RAD] = self.delta_rad
+        o[Obs.S_DOT_MPS] = self.vx_mps if self.s_dot_mps is None else self.s_dot_mps
+        o[Obs.S_M] = self.s_m
+        return o
+
+
+def gains_to_array(gains) -> np.ndarray:
+    """Flatten a frozen gains dataclass to float64, in field order (bools and ints become floats)."""
+    return np.array([float(getattr(gains, f.name)) for f in dataclasses.fields(gains)], dtype=np.float64)
+
+
+def replace_gains(gains, overrides: dict[str, float]):
+    """Return ``gains`` with fields replaced; an unknown name raises ``KeyError`` listing the valid ones."""
+    names = [f.name for f in dataclasses.fields(gains)]
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise KeyError(f"unknown gain(s) {unknown} for {type(gains).__name__}; valid: {names}")
+    typed = {}
+    for f in dataclasses.fields(gains):
+        if f.name in overrides:
+            v = overrides[f.name]
+            typed[f.name] = type(getattr(gains, f.name))(v)
+    return dataclasses.replace(gains, **typed)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Registry entry: everything the loop needs to run a law.
+
+    ``step`` is the numba-compiled law; ``init_memory(gains_arr, nom_arr, obs0_arr) -> mem`` builds the
+    initial memory (it may depend on the first observation, e.g. the DOB's p(0) = -l1 x1(0)).
+    ``gains`` maps a configuration name (``paper``, ``realistic``) to the default gains dataclass.
+    """
+
+    name: str
+    summary: str
+    step: Callable
+    init_memory: Callable
+    gains: dict
+    in_paper: bool = True
+
+
+class LateralController:
+    """Stateful shell around a pure law: ``reset()`` and ``steer(obs)`` (road-wheel angle, rad)."""
+
+    def __init__(self, spec: ControllerSpec, gains, nom: np.ndarray):
+        self.spec = spec
+        self.name = spec.name
+        self.gains = gains
+        self.gains_arr = gains_to_array(gains)
+        self.nom = np.asarray(nom, dtype=np.float64)
+        self.diag = np.full(N_DIAG, np.nan)
+        self.mem: np.ndarray | None = None
+        self._mem0: np.ndarray | None = None
+
+    def reset(self, obs0: LateralObservation | np.ndarray | None = None) -> None:
+        """Restore the initial memory (built from ``obs0``, or from the last reset's observation)."""
+        if obs0 is not None:
+            o = obs0.to_array() if isinstance(obs0, LateralObservation) else np.asarray(obs0, float)
+            self._mem0 = np.asarray(self.spec.init_memory(self.gains_arr, self.nom, o), dtype=np.float64)
+        elif self._mem0 is None:
+            self._mem0 = np.asarray(
+                self.spec.init_memory(self.gains_arr, self.nom, np.zeros(N_OBS)), dtype=np.float64
+            )
+        self.mem = self._mem0.copy()
+        self.diag[:] = np.nan
+
+    def steer(self, obs: LateralObservation | np.ndarray) -> float:
+        o = obs.to_array() if isinstance(obs, LateralObservation) else np.asarray(obs, float)
+        if self.mem is None:
+            self.reset(o)
+        return float(self.spec.step(o, self.nom, self.gains_arr, self.mem, self.diag))

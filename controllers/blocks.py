@@ -1,0 +1,90 @@
+"""Shared pure pieces of the sliding-mode family (numba-compiled, scalar in, scalar out).
+
+Control-oriented model (model.md section 2; the paper's eq. 1 with g2 = [1, 0]'):
+
+    x1 = y_L = e_y + L_s sin(e_psi)                                              (P6)
+    x2 = v_x sin(e_psi) + v_y cos(e_psi) + L_s cos(e_psi) (r - rho s_dot)        (2.1)
+    x1_dot = x2 + d,   x2_dot = a(x) + b1 delta + b2 rho                         (C1)
+    a_nom = a11 v_y + a12 r  [+ v_x_dot (e_psi - L_s rho) - L_s v_x rho_dot]
+    b1 = C_f/m + L_s l_f C_f / I_z,   b2 = -v_x^2
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .base import Nom, Obs
+
+
+@njit(cache=True, inline="always")
+def sign(z):
+    """sign with sign(0) = 0 (model.md 3.0)."""
+    if z > 0.0:
+        return 1.0
+    if z < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def sat(z):
+    """sat(z) = clip(z, -1, 1)."""
+    if z > 1.0:
+        return 1.0
+    if z < -1.0:
+        return -1.0
+    return z
+
+
+@njit(cache=True, inline="always")
+def clip(z, lo, hi):
+    if z > hi:
+        return hi
+    if z < lo:
+        return lo
+    return z
+
+
+@njit(cache=True, inline="always")
+def sgnpow(z, q):
+    """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (model.md 3.4)."""
+    return sign(z) * abs(z) ** q
+
+
+@njit(cache=True)
+def lookahead_states(obs, nom):
+    """(x1, x2) of the control-oriented model, eqs. (P6) and (2.1). x1 [m], x2 [m/s]."""
+    ls = nom[Nom.LOOKAHEAD_M]
+    epsi = obs[Obs.E_PSI_RAD]
+    x1 = obs[Obs.E_Y_M] + ls * math.sin(epsi)
+    x2 = (
+        obs[Obs.VX_MPS] * math.sin(epsi)
+        + obs[Obs.VY_MPS] * math.cos(epsi)
+        + ls * math.cos(epsi) * (obs[Obs.R_RADPS] - obs[Obs.KAPPA_1PM] * obs[Obs.S_DOT_MPS])
+    )
+    return x1, x2
+
+
+@njit(cache=True)
+def nominal_a_b1_b2(obs, nom):
+    """a_nom [m/s^3], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""
+    m = nom[Nom.MASS_KG]
+    iz = nom[Nom.IZ_KGM2]
+    lf = nom[Nom.LF_M]
+    lr = nom[Nom.LR_M]
+    cf = nom[Nom.CF_N_PER_RAD]
+    cr = nom[Nom.CR_N_PER_RAD]
+    ls = nom[Nom.LOOKAHEAD_M]
+    vx = max(obs[Obs.VX_MPS], 1.0)
+    a11 = -(cf + cr) / (m * vx) + ls * (lr * cr - lf * cf) / (iz * vx)
+    a12 = (lr * cr - lf * cf) / (m * vx) - ls * (lf * lf * cf + lr * lr * cr) / (iz * vx)
+    a = a11 * obs[Obs.VY_MPS] + a12 * obs[Obs.R_RADPS]
+    if nom[Nom.USE_BRACKET] > 0.5:
+        rho = obs[Obs.KAPPA_1PM]
+        rho_dot = obs[Obs.DKAPPA_DS_1PM2] * obs[Obs.S_DOT_MPS]
+        a += obs[Obs.AX_MPS2] * (obs[Obs.E_PSI_RAD] - ls * rho) - ls * vx * rho_dot
+    b1 = cf / m + ls * lf * cf / iz
+    b2 = -vx * vx
+    return a, b1, b2

@@ -1,0 +1,125 @@
+"""Conventional sliding-mode control, the paper's eq. (33) (model.md 3.1), and its boundary-layer variant.
+
+    sigma = x2 + c x1                                                             [m/s]   (model.md 3.1)
+    delta = -(1/b1) ( a_nom + b2 rho + c x2 + k sign(sigma) )                     [rad]   (33)
+    delta = -(1/b1) ( a_nom + b2 rho + c x2 + k sat(sigma / phi) )                [rad]   (33), Fig. 7
+
+- x1 = y_L [m], x2 [m/s], a_nom [m/s^2], b1 [(m/s^2)/rad], b2 rho [m/s^2] from :mod:`controllers.blocks`
+  (the nominal Table-1 model; eq. 33 writes a(x), b1(x): the controller can only use the nominal ones).
+- The paper states no sliding surface for this law; sigma = x2 + c x1 (no d_hat) is the standard one
+  [model.md 3.1, I]. No typo fix applies to eq. (33); sign(0) = 0.
+- ``smc`` uses sign (chatters +-k/b1 = +-0.0058 rad at L_s = 5 m); ``smc-sat`` replaces sign(sigma) by
+  sat(sigma/phi), sat(z) = clip(z, -1, 1), phi = 0.05 m/s [model.md 3.1, A] (k/phi Ts = 0.06 at 1 kHz).
+- Table 2: c = 5 1/s, k = 3 m/s^2 in both configurations (model.md 3.6 (ii) gives no other values).
+- Memoryless: ``mem`` has length 0. The returned command is *not* clipped (the loop applies the steering
+  limit, as for every law).
+
+Diagnostics: ``Diag.SIGMA`` = sigma [m/s]; ``Diag.AUX`` = the switching term k sign(sigma) or
+k sat(sigma/phi) [m/s^2]; ``Diag.D_HAT`` and ``Diag.THETA_NORM`` are NaN.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from numba import njit
+
+from .base import ControllerSpec, Diag, Obs
+from .blocks import lookahead_states, nominal_a_b1_b2, sat, sign
+
+
+@dataclass(frozen=True, slots=True)
+class SMCGains:
+    """Conventional SMC with sign, Table 2 of the paper."""
+
+    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
+    k_mps2: float = 3.0  # switching gain k [m/s^2]
+
+
+@dataclass(frozen=True, slots=True)
+class SMCSatGains:
+    """Conventional SMC with the boundary layer sat(sigma/phi) (Fig. 7); Table 2 plus phi."""
+
+    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
+    k_mps2: float = 3.0  # switching gain k [m/s^2]
+    phi_mps: float = 0.05  # boundary-layer width phi [m/s] (not in the paper, model.md 3.1 [A])
+
+
+class G(IntEnum):
+    """Index of each gain in ``gains_to_array(SMCGains | SMCSatGains)`` (field order)."""
+
+    C = 0
+    K = 1
+    PHI = 2  # SMCSatGains only
+
+
+def _check_layout(cls, names):
+    fields = [f.name for f in dataclasses.fields(cls)]
+    if fields != list(names):
+        raise AssertionError(f"{cls.__name__} field order {fields} != index layout {list(names)}")
+
+
+_check_layout(SMCGains, ["c_1ps", "k_mps2"])
+_check_layout(SMCSatGains, ["c_1ps", "k_mps2", "phi_mps"])
+
+
+@njit(cache=True)
+def _equivalent_part(obs, nom, c):
+    """sigma [m/s] and a_nom + b2 rho + c x2 [m/s^2] and b1 [(m/s^2)/rad]."""
+    x1, x2 = lookahead_states(obs, nom)
+    a, b1, b2 = nominal_a_b1_b2(obs, nom)
+    sigma = x2 + c * x1
+    return sigma, a + b2 * obs[Obs.KAPPA_1PM] + c * x2, b1
+
+
+@njit(cache=True)
+def smc_step(obs, nom, gains, mem, diag):
+    """Eq. (33) with sign(sigma). Returns delta_cmd [rad] (unclipped)."""
+    c = gains[G.C]
+    sigma, eq, b1 = _equivalent_part(obs, nom, c)
+    sw = gains[G.K] * sign(sigma)  # k sign(sigma)            [m/s^2]
+    delta = -(eq + sw) / b1  # (33)
+    diag[Diag.SIGMA] = sigma
+    diag[Diag.D_HAT] = np.nan
+    diag[Diag.THETA_NORM] = np.nan
+    diag[Diag.AUX] = sw
+    return delta
+
+
+@njit(cache=True)
+def smc_sat_step(obs, nom, gains, mem, diag):
+    """Eq. (33) with sat(sigma/phi) (Fig. 7). Returns delta_cmd [rad] (unclipped)."""
+    c = gains[G.C]
+    sigma, eq, b1 = _equivalent_part(obs, nom, c)
+    sw = gains[G.K] * sat(sigma / gains[G.PHI])  # k sat(sigma/phi)   [m/s^2]
+    delta = -(eq + sw) / b1  # (33), boundary layer
+    diag[Diag.SIGMA] = sigma
+    diag[Diag.D_HAT] = np.nan
+    diag[Diag.THETA_NORM] = np.nan
+    diag[Diag.AUX] = sw
+    return delta
+
+
+def smc_init(gains_arr, nom, obs0):
+    """Conventional SMC has no memory."""
+    return np.zeros(0)
+
+
+SPEC = ControllerSpec(
+    name="smc",
+    summary="conventional SMC (eq. 33, sign)",
+    step=smc_step,
+    init_memory=smc_init,
+    gains={"paper": SMCGains(), "realistic": SMCGains()},
+)
+
+SPEC_SAT = ControllerSpec(
+    name="smc-sat",
+    summary="conventional SMC with boundary layer sat(sigma/phi) (eq. 33, Fig. 7)",
+    step=smc_sat_step,
+    init_memory=smc_init,
+    gains={"paper": SMCSatGains(), "realistic": SMCSatGains()},
+)

@@ -1,0 +1,325 @@
+"""DOB-based sliding-mode control with the double hyperbolic reaching law: ``asmc-dob`` and ``afsmc-dob``.
+
+Common part (model.md 3.3-3.5)::
+
+    d_hat = p + l1 x1 + l2 x2                                          [m/s]    (2)
+    sigma = x2 + c x1 + d_hat                                          [m/s]    (9)
+    R(sigma) = k1 tanh(alpha sigma) + k2 |sigma| asinh(eta sgnpow(sigma, q))   [m/s^2]   (6)
+    delta = -(1/b1) ( a_hat + b2 rho + c (x2 + d_hat) + R(sigma) )    [rad]    (10), corrected
+
+Typo fixes (model.md 3.7):
+
+- #2, eq. (10): the spurious "+ d_hat" is dropped (it leaves -d_hat uncancelled in sigma_dot, eq. 13; read
+  as a lost dot, and Assumption 4 sets d_hat_dot = 0) and the vehicle's b2 rho is added, as in Yang et al.
+  u = -b^-1 [a + c (x2 + d_hat) + k sgn sigma].
+- #3, eqs. (14)-(15): the closed loop is sigma_dot = (a - a_hat) + (b - b_hat) u + (c + l1) e_d - R(sigma)
+  with e_d = d - d_hat (no extra sigma factor on the reaching terms); that is what this law realises.
+- #4, eq. (20): the adaptive law has the opposite sign, theta_hat_dot = +(1/gamma1) sigma xi.
+- #7: sigma^q is coded as sgnpow(sigma, q) = sign(sigma) |sigma|^q (identical for odd q = 9).
+- Remark 2: b_hat = b1 (nominal, constant), so eq. (21) and gamma2 are not used.
+
+``asmc-dob`` (model.md 3.4): a_hat = a_nom (the nominal Table-1 model, :func:`controllers.blocks.nominal_a_b1_b2`)
+and the standard DOB (f2 = a_nom + b2 rho). No adaptation ("ASMC" performs none, model.md 3.7 #14).
+
+``afsmc-dob`` (model.md 3.5): the fuzzy correction form
+
+    a_hat = a_nom + theta' xi(z),   theta(0) = 0                                  (3), model.md 3.5
+    theta_dot = (1/gamma1) ( sigma xi(z) - kappa theta )                          (20) sign-corrected,
+                                                                                  sigma-modification kappa
+    optional projection |theta_i| <= theta_max (clip after each step)
+
+- fuzzy inputs z: ``fuzzy_inputs`` = 0: (x1, x2) (seed eq. 3), 1: (beta, r) (model.md 3.5 option B);
+  see :mod:`controllers.fuzzy` for the 5 x 5 Gaussian partition.
+- observer: ``observer`` = 0: standard DOB (f2 = a_nom + b2 rho), 1: DOB-FS (f2 = a_hat + b2 rho). With
+  l2 = 0 both are identical (model.md 3.7 #6); l2 != 0 is supported.
+- freeze (anti-windup, model.md 3.5 [A]): with ``freeze_on_saturation`` = 1, theta is not updated in a
+  period where |delta_cmd| > delta_max (``Nom.DELTA_MAX_RAD``) and the update would move the command further
+  out (the same directional rule as st-smc's z). During saturation sigma_dot is not the designed one, so
+  the gradient sigma xi would otherwise integrate the actuator limit into theta.
+- With kappa = 0 and no projection/freeze, V = sigma^2/2 + (gamma1/2) |theta* - theta|^2 (eq. 11 without
+  the b-part) satisfies V_dot = sigma ((c + l1) e_d + w) - sigma R(sigma) (model.md 3.7 #3-#5), i.e. V
+  decreases wherever k1 tanh(alpha |sigma|) > |w + (c + l1) e_d|.
+
+Discrete implementation (model.md 3.6): zero-order hold at the control period Ts = ``obs[Obs.DT_S]``; p and
+theta by forward Euler at Ts, *after* computing the command from the values at t_k. The DOB is fed the
+command clipped to +-delta_max (the loop applies that clip; the actual road-wheel angle obs[DELTA_RAD] is
+the *previous* period's) unless ``dob_u_measured`` = 1. The returned command is not clipped.
+The boundary layer of tanh needs k1 alpha Ts (b/b_hat) < 2 (Errata E4); :func:`reaching_loop_gain` gives it.
+
+Units: c [1/s], k1, k2 [m/s^2], alpha [s/m], eta [(s/m)^q], q [-], l1 [1/s], l2 [-], gamma1 [s^2]
+(V in (m/s)^2, theta in m/s^2), kappa_sigma_s [s], theta_max_mps2 [m/s^2].
+
+Memory layout (float64):
+
+- ``asmc-dob``: mem[0] = p [m/s].
+- ``afsmc-dob``: mem[0] = p [m/s]; mem[1:26] = theta [m/s^2] (rule order of :mod:`controllers.fuzzy`);
+  mem[26:51] = xi, a scratch segment the step overwrites every call (kept in mem so the step allocates
+  nothing; it holds the basis functions of the last call, useful for inspection).
+
+Diagnostics: ``Diag.SIGMA`` = sigma [m/s]; ``Diag.D_HAT`` = d_hat [m/s] (the value used at t_k);
+``Diag.THETA_NORM`` = |theta|_2 [m/s^2] after the update (afsmc-dob; NaN for asmc-dob);
+``Diag.AUX`` = asmc-dob: the reaching term R(sigma) [m/s^2]; afsmc-dob: the fuzzy correction
+theta' xi(z) [m/s^2] used at t_k.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from numba import njit
+
+from .base import ControllerSpec, Diag, Nom, Obs
+from .blocks import lookahead_states, nominal_a_b1_b2, sgnpow
+from .fuzzy import N_RULES, fuzzy_basis, fuzzy_inputs, fuzzy_partition
+from .observers import dob_estimate, dob_initial_state, dob_update
+
+
+@dataclass(frozen=True, slots=True)
+class ASMCDOBGains:
+    """ASMC-DOB: DOB + double hyperbolic reaching law with the nominal model. Defaults: Table 2."""
+
+    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
+    k1_mps2: float = 1e4  # tanh gain k1 [m/s^2]
+    k2_mps2: float = 1e4  # asinh gain k2 [m/s^2]
+    alpha: float = 15.0  # tanh slope alpha [s/m]
+    eta: float = 10.0  # asinh scale eta [(s/m)^q]
+    q: float = 9.0  # power q [-] (odd integer in the paper)
+    l1_1ps: float = 6.0  # DOB gain l1 [1/s]
+    l2: float = 0.0  # DOB gain l2 [-] (Table 2: l = [6, 0])
+    dob_u_measured: float = 0.0  # 0: DOB uses the clipped command, 1: the measured road-wheel angle
+
+
+@dataclass(frozen=True, slots=True)
+class AFSMCDOBGains:
+    """AFSMC-DOB (proposed controller): ASMC-DOB plus the adaptive fuzzy a_hat. Defaults: Table 2."""
+
+    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
+    k1_mps2: float = 1e4  # tanh gain k1 [m/s^2]
+    k2_mps2: float = 1e4  # asinh gain k2 [m/s^2]
+    alpha: float = 15.0  # tanh slope alpha [s/m]
+    eta: float = 10.0  # asinh scale eta [(s/m)^q]
+    q: float = 9.0  # power q [-]
+    l1_1ps: float = 6.0  # DOB gain l1 [1/s]
+    l2: float = 0.0  # DOB gain l2 [-]
+    dob_u_measured: float = 0.0  # 0: DOB uses the clipped command, 1: the measured road-wheel angle
+    gamma1: float = 0.05  # adaptation weight gamma1 [s^2] (theta_dot = (1/gamma1) (...))
+    kappa_sigma_s: float = 0.0  # sigma-modification kappa [s] (0: off, as in the paper)
+    projection: float = 0.0  # 1: clip every theta_i to +-theta_max_mps2
+    theta_max_mps2: float = 50.0  # projection bound [m/s^2]
+    fuzzy_inputs: float = 0.0  # 0: z = (x1, x2) (seed eq. 3), 1: z = (beta, r) (model.md 3.5 B)
+    observer: float = 1.0  # 0: standard DOB (a_nom), 1: DOB-FS (a_hat)
+    freeze_on_saturation: float = 1.0  # 1: no adaptation step that drives a saturated command further
+
+
+class G(IntEnum):
+    """Index of each gain in ``gains_to_array(...)``; ASMCDOBGains is the prefix up to DOB_U_MEASURED."""
+
+    C = 0
+    K1 = 1
+    K2 = 2
+    ALPHA = 3
+    ETA = 4
+    Q = 5
+    L1 = 6
+    L2 = 7
+    DOB_U_MEASURED = 8
+    GAMMA1 = 9
+    KAPPA = 10
+    PROJECTION = 11
+    THETA_MAX = 12
+    FUZZY_INPUTS = 13
+    OBSERVER = 14
+    FREEZE = 15
+
+
+class M(IntEnum):
+    """Memory layout (afsmc-dob uses all of it, asmc-dob only P)."""
+
+    P = 0  # DOB internal state p [m/s]
+    THETA = 1  # theta_1 .. theta_25 [m/s^2] at mem[1:26]
+    XI = 1 + N_RULES  # xi_1 .. xi_25 scratch at mem[26:51]
+
+
+ASMC_MEM_LEN = 1
+AFSMC_MEM_LEN = 1 + 2 * N_RULES
+_XI0 = int(M.XI)  # plain int: the offset argument of fuzzy_basis
+
+
+def _check_layout(cls, n):
+    fields = [f.name.upper() for f in dataclasses.fields(cls)]
+    expected = [
+        "C_1PS", "K1_MPS2", "K2_MPS2", "ALPHA", "ETA", "Q", "L1_1PS", "L2", "DOB_U_MEASURED",
+        "GAMMA1", "KAPPA_SIGMA_S", "PROJECTION", "THETA_MAX_MPS2", "FUZZY_INPUTS", "OBSERVER",
+        "FREEZE_ON_SATURATION",
+    ][:n]
+    if fields != expected or len(G) < n:
+        raise AssertionError(f"{cls.__name__} field order {fields} does not match the index layout G")
+
+
+_check_layout(ASMCDOBGains, 9)
+_check_layout(AFSMCDOBGains, 16)
+
+
+@njit(cache=True)
+def reaching_term(sigma, k1, alpha, k2, eta, q):
+    """R(sigma) = k1 tanh(alpha sigma) + k2 |sigma| asinh(eta sgnpow(sigma, q)) [m/s^2], eq. (6)."""
+    return k1 * math.tanh(alpha * sigma) + k2 * abs(sigma) * math.asinh(eta * sgnpow(sigma, q))
+
+
+@njit(cache=True)
+def _dob_u(delta, obs, dmax, measured):
+    """Steering the DOB assumes over the period [rad]."""
+    if measured > 0.5:
+        return obs[Obs.DELTA_RAD]
+    if delta > dmax:
+        return dmax
+    if delta < -dmax:
+        return -dmax
+    return delta
+
+
+@njit(cache=True)
+def asmc_dob_step(obs, nom, gains, mem, diag):
+    """ASMC-DOB, eqs. (2), (6), (9), (10) corrected. Returns delta_cmd [rad] (unclipped)."""
+    c = gains[G.C]
+    l1 = gains[G.L1]
+    l2 = gains[G.L2]
+    dt = obs[Obs.DT_S]
+    x1, x2 = lookahead_states(obs, nom)
+    a_nom, b1, b2 = nominal_a_b1_b2(obs, nom)
+    b2rho = b2 * obs[Obs.KAPPA_1PM]
+    p = mem[M.P]
+    d_hat = dob_estimate(p, x1, x2, l1, l2)  # (2)
+    sigma = x2 + c * x1 + d_hat  # (9)
+    reach = reaching_term(sigma, gains[G.K1], gains[G.ALPHA], gains[G.K2], gains[G.ETA], gains[G.Q])
+    delta = -(a_nom + b2rho + c * (x2 + d_hat) + reach) / b1  # (10) corrected, 3.7 #2
+    u = _dob_u(delta, obs, nom[Nom.DELTA_MAX_RAD], gains[G.DOB_U_MEASURED])
+    mem[M.P] = dob_update(p, x1, x2, a_nom + b2rho, b1, u, l1, l2, dt)  # (2), forward Euler
+    diag[Diag.SIGMA] = sigma
+    diag[Diag.D_HAT] = d_hat
+    diag[Diag.THETA_NORM] = np.nan
+    diag[Diag.AUX] = reach
+    return delta
+
+
+@njit(cache=True)
+def afsmc_dob_step(obs, nom, gains, mem, diag):
+    """AFSMC-DOB, eqs. (2), (3), (6), (9), (10), (20) corrected. Returns delta_cmd [rad] (unclipped)."""
+    c = gains[G.C]
+    l1 = gains[G.L1]
+    l2 = gains[G.L2]
+    dt = obs[Obs.DT_S]
+    x1, x2 = lookahead_states(obs, nom)
+    a_nom, b1, b2 = nominal_a_b1_b2(obs, nom)
+    b2rho = b2 * obs[Obs.KAPPA_1PM]
+    # fuzzy correction theta' xi(z), eq. (3); xi goes into the scratch segment of mem
+    option = 1 if gains[G.FUZZY_INPUTS] > 0.5 else 0
+    z1, z2 = fuzzy_inputs(option, x1, x2, obs)
+    r1, w1, r2, w2 = fuzzy_partition(option)
+    fuzzy_basis(z1, z2, r1, w1, r2, w2, mem, _XI0)
+    a_fz = 0.0
+    for i in range(N_RULES):
+        a_fz += mem[M.THETA + i] * mem[M.XI + i]
+    a_hat = a_nom + a_fz  # model.md 3.5
+    p = mem[M.P]
+    d_hat = dob_estimate(p, x1, x2, l1, l2)  # (2)
+    sigma = x2 + c * x1 + d_hat  # (9)
+    reach = reaching_term(sigma, gains[G.K1], gains[G.ALPHA], gains[G.K2], gains[G.ETA], gains[G.Q])
+    delta = -(a_hat + b2rho + c * (x2 + d_hat) + reach) / b1  # (10) corrected, 3.7 #2
+    dmax = nom[Nom.DELTA_MAX_RAD]
+    # observer: DOB (a_nom) or DOB-FS (a_hat), forward Euler
+    u = _dob_u(delta, obs, dmax, gains[G.DOB_U_MEASURED])
+    a_obs = a_hat if gains[G.OBSERVER] > 0.5 else a_nom
+    mem[M.P] = dob_update(p, x1, x2, a_obs + b2rho, b1, u, l1, l2, dt)
+    # adaptive law (20), sign-corrected (3.7 #4), with sigma-modification
+    rate = dt / gains[G.GAMMA1]
+    kappa = gains[G.KAPPA]
+    d_afz = 0.0  # change of theta' xi this update would cause [m/s^2]
+    for i in range(N_RULES):
+        d_afz += rate * (sigma * mem[M.XI + i] - kappa * mem[M.THETA + i]) * mem[M.XI + i]
+    # delta = -(... + theta' xi ...)/b1: d_afz > 0 moves delta down
+    frozen = gains[G.FREEZE] > 0.5 and abs(delta) > dmax and (-d_afz) * delta > 0.0
+    proj = gains[G.PROJECTION] > 0.5
+    tmax = gains[G.THETA_MAX]
+    nrm2 = 0.0
+    for i in range(N_RULES):
+        th = mem[M.THETA + i]
+        if not frozen:
+            th += rate * (sigma * mem[M.XI + i] - kappa * th)
+            if proj:
+                if th > tmax:
+                    th = tmax
+                elif th < -tmax:
+                    th = -tmax
+            mem[M.THETA + i] = th
+        nrm2 += th * th
+    diag[Diag.SIGMA] = sigma
+    diag[Diag.D_HAT] = d_hat
+    diag[Diag.THETA_NORM] = math.sqrt(nrm2)
+    diag[Diag.AUX] = a_fz
+    return delta
+
+
+def asmc_dob_init(gains_arr, nom, obs0):
+    """mem = [p(0)] with p(0) = -(l1 x1(0) + l2 x2(0)), so d_hat(0) = 0 (Errata E8)."""
+    x1, x2 = lookahead_states(np.asarray(obs0, dtype=np.float64), np.asarray(nom, dtype=np.float64))
+    mem = np.zeros(ASMC_MEM_LEN)
+    mem[M.P] = dob_initial_state(x1, x2, gains_arr[G.L1], gains_arr[G.L2])
+    return mem
+
+
+def afsmc_dob_init(gains_arr, nom, obs0):
+    """mem = [p(0), theta(0) = 0 (25), xi scratch (25)], p(0) as for asmc-dob."""
+    x1, x2 = lookahead_states(np.asarray(obs0, dtype=np.float64), np.asarray(nom, dtype=np.float64))
+    mem = np.zeros(AFSMC_MEM_LEN)
+    mem[M.P] = dob_initial_state(x1, x2, gains_arr[G.L1], gains_arr[G.L2])
+    return mem
+
+
+def reaching_loop_gain(gains, dt_s: float, b_ratio: float = 1.0) -> float:
+    """k1 alpha Ts (b/b_hat): the linearised boundary-layer loop gain; stable below 2 (Errata E4).
+
+    Parameters
+    ----------
+    gains : ASMCDOBGains | AFSMCDOBGains
+    dt_s : float
+        Control period [s].
+    b_ratio : float
+        True b1 over nominal b1 [-].
+    """
+    return gains.k1_mps2 * gains.alpha * dt_s * b_ratio
+
+
+_REALISTIC_COMMON = dict(c_1ps=5.0, k1_mps2=15.0, k2_mps2=5.0, alpha=15.0, eta=10.0, q=9.0, l1_1ps=6.0, l2=0.0)
+
+SPEC_ASMC = ControllerSpec(
+    name="asmc-dob",
+    summary="DOB + double hyperbolic reaching law, nominal model (eqs. 2, 6, 9, 10 corrected)",
+    step=asmc_dob_step,
+    init_memory=asmc_dob_init,
+    gains={"paper": ASMCDOBGains(), "realistic": ASMCDOBGains(**_REALISTIC_COMMON)},
+)
+
+SPEC_AFSMC = ControllerSpec(
+    name="afsmc-dob",
+    summary="adaptive fuzzy SMC + DOB-FS, double hyperbolic reaching law (eqs. 2-10, 20 corrected)",
+    step=afsmc_dob_step,
+    init_memory=afsmc_dob_init,
+    gains={
+        "paper": AFSMCDOBGains(),
+        "realistic": AFSMCDOBGains(
+            **_REALISTIC_COMMON,
+            gamma1=0.05,
+            kappa_sigma_s=0.01,
+            projection=1.0,
+            theta_max_mps2=50.0,
+            fuzzy_inputs=1.0,
+            observer=1.0,
+            freeze_on_saturation=1.0,
+        ),
+    },
+)

@@ -1,0 +1,69 @@
+"""Super-twisting sliding-mode control, the paper's eq. (32) with its sign corrected (model.md 3.2, 3.7 #1).
+
+    sigma = x2 + c x1                                                         [m/s]
+    delta = -(1/b1) ( a_nom + b2 rho + c x2 + alpha1 |sigma|^(1/2) sign(sigma) + z )
+    z_dot = alpha2 sign(sigma),  z(0) = 0                                     (z in m/s^2)
+
+The super-twisting terms sit inside b1^-1, giving Levant's form
+sigma_dot = -alpha1 |sigma|^(1/2) sign(sigma) - z + phi(t). Anti-windup: z is frozen while the
+unsaturated command exceeds the steering limit and z would push it further (model.md 3.2 [A]).
+Diagnostics: ``Diag.AUX`` holds z [m/s^2].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .base import ControllerSpec, Diag, Nom, Obs
+from .blocks import lookahead_states, nominal_a_b1_b2, sign
+
+
+@dataclass(frozen=True, slots=True)
+class STGains:
+    """Super-twisting gains, Table 2 of the paper."""
+
+    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
+    alpha1: float = 2.0  # [m^(1/2)/s^(3/2)]
+    alpha2: float = 8.0  # [m/s^3]
+    anti_windup: float = 1.0  # 1: freeze z while the steering saturates
+
+
+@njit(cache=True)
+def st_step(obs, nom, gains, mem, diag):
+    c = gains[0]
+    alpha1 = gains[1]
+    alpha2 = gains[2]
+    x1, x2 = lookahead_states(obs, nom)
+    a, b1, b2 = nominal_a_b1_b2(obs, nom)
+    rho = obs[Obs.KAPPA_1PM]
+    sigma = x2 + c * x1
+    z = mem[0]
+    delta = -(a + b2 * rho + c * x2 + alpha1 * math.sqrt(abs(sigma)) * sign(sigma) + z) / b1
+    dmax = nom[Nom.DELTA_MAX_RAD]
+    dz = alpha2 * sign(sigma)
+    saturated = abs(delta) > dmax
+    # z enters delta with a minus sign: dz > 0 drives delta down
+    if not (gains[3] > 0.5 and saturated and (-dz) * delta > 0.0):
+        mem[0] = z + dz * obs[Obs.DT_S]
+    diag[Diag.SIGMA] = sigma
+    diag[Diag.D_HAT] = np.nan
+    diag[Diag.THETA_NORM] = np.nan
+    diag[Diag.AUX] = z
+    return delta
+
+
+def st_init(gains_arr, nom, obs0):
+    return np.zeros(1)
+
+
+SPEC = ControllerSpec(
+    name="st-smc",
+    summary="super-twisting SMC (eq. 32, sign corrected, anti-windup)",
+    step=st_step,
+    init_memory=st_init,
+    gains={"paper": STGains(), "realistic": STGains()},
+)

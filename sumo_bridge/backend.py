@@ -1,0 +1,150 @@
+"""SumoBackend: the ego and its traffic inside a running SUMO (libsumo or TraCI)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .ego import bumper_to_cog, from_sumo_angle_deg, push_ego
+from .session import sumo_command
+
+EGO = "ego"
+EGO_TYPE = "ego_type"
+BG_TYPE = "bg_type"
+ROUTE = "ego_route"
+
+
+class SumoBackend:
+    """Implements the loop's TrafficBackend with a real SUMO.
+
+    ``start`` launches SUMO (one per process), adds the ego on the route and ``traffic`` seeded background
+    vehicles on the route's roads; ``step`` writes the ego pose, steps SUMO, reads the pose back and the
+    car-following speed behind the ego's leader.
+    """
+
+    name = "sumo"
+
+    def __init__(self, api_name: str = "libsumo", gui: bool = False, leader_range_m: float = 200.0):
+        self.api_name = api_name
+        self.gui = gui
+        self.leader_range_m = leader_range_m
+        self.api = None
+        self._session = None
+
+    # ------------------------------------------------------------------ set-up
+    def start(self, setup, pose0) -> None:
+        from .session import sumo_session
+
+        sc = setup.scenario
+        cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui)
+        self._session = sumo_session(cmd, self.api_name)
+        api = self.api = self._session.__enter__()
+        self.setup = setup
+        self.d_bumper = setup.vehicle.cog_to_bumper_m
+        edges = list(setup.route_edges)
+        api.route.add(ROUTE, edges)
+        api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+        api.vehicletype.setLength(EGO_TYPE, setup.vehicle.length_m)
+        api.vehicletype.setWidth(EGO_TYPE, setup.vehicle.width_m)
+        api.vehicletype.setColor(EGO_TYPE, (255, 40, 40, 255))
+        api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
+        if sc.mu is not None:
+            for lid in setup.lane_ids:
+                api.lane.setFriction(lid, float(sc.mu))
+        # the lane and edge of every path grid point, for moveToXY's edge hint
+        self.edge_of = [lid.rsplit("_", 1)[0] for lid in setup.lane_ids]
+        self._add_traffic(setup, edges)
+        api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
+                        departLane="0")
+        api.vehicle.setSpeedMode(EGO, 0)
+        api.vehicle.setLaneChangeMode(EGO, 0)
+        x, y, psi = pose0
+        push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, 6), self.d_bumper, "")
+        api.simulationStep()
+        self.t0 = api.simulation.getTime()
+
+    def _add_traffic(self, setup, edges) -> None:
+        sc = setup.scenario
+        n = sc.traffic
+        if n <= 0:
+            return
+        api = self.api
+        net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
+        lanes = [api.edge.getLaneNumber(e) for e in edges]
+        cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
+        total = cum[-1]
+        rng = np.random.default_rng(sc.seed)
+        s_ego = setup.start_s_m
+        # spread vehicles over the first ~1.5 km ahead and 150 m behind, keeping clear of the ego
+        lo, hi = 0.0, min(total - 20.0, s_ego + 1500.0)
+        placed = 0
+        tries = 0
+        while placed < n and tries < 50 * n:
+            tries += 1
+            s = float(rng.uniform(lo, hi))
+            if abs(s - s_ego) < 25.0:
+                continue
+            j = int(np.searchsorted(cum, s, side="right") - 1)
+            j = min(max(j, 0), len(edges) - 1)
+            pos = s - cum[j]
+            if pos < 1.0 or pos > net_lengths[j] - 1.0:
+                continue
+            lane = int(rng.integers(0, lanes[j]))
+            vid = f"bg{placed:03d}"
+            rid = f"r_{vid}"
+            api.route.add(rid, edges[j:])
+            api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{pos:.2f}",
+                            departLane=str(lane), departSpeed="desired")
+            placed += 1
+
+    # ------------------------------------------------------------------ per step
+    def step(self, t_s, pose, vx_mps, s_m):
+        api = self.api
+        x, y, psi = pose
+        push_ego(api, EGO, x, y, psi, vx_mps, self.d_bumper, "")
+        api.simulationStep()
+        fault = ""
+        fatal = False
+        out = {"sumo_time_s": api.simulation.getTime() - self.t0, "collisions": 0}
+        try:
+            bx, by = api.vehicle.getPosition(EGO)
+        except Exception:
+            out.update(sumo_x_m=math.nan, sumo_y_m=math.nan, drift_m=math.nan, v_cap_mps=math.inf,
+                       gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
+            return out
+        if EGO in api.simulation.getStartingTeleportIDList():
+            fault, fatal = "ego teleported by SUMO", True
+        sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
+        out["sumo_x_m"], out["sumo_y_m"] = sx, sy
+        out["drift_m"] = math.hypot(sx - x, sy - y)
+        v_cap = math.inf
+        gap = math.nan
+        lead = api.vehicle.getLeader(EGO, self.leader_range_m)
+        if lead and lead[0]:
+            lid, gap = lead
+            try:
+                v_cap = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
+                                                   api.vehicle.getDecel(lid), lid)
+            except Exception:
+                v_cap = math.inf
+        out["v_cap_mps"] = v_cap
+        out["gap_m"] = gap
+        if api.simulation.getCollidingVehiclesNumber() > 0:
+            n = 0
+            for c in api.simulation.getCollisions():
+                if EGO in (c.collider, c.victim):
+                    n += 1
+            out["collisions"] = n
+            if n:
+                fault = fault or "collision with traffic"
+        out["fault"] = fault
+        out["fatal"] = fatal
+        return out
+
+    def close(self) -> None:
+        if self._session is not None:
+            try:
+                self._session.__exit__(None, None, None)
+            finally:
+                self._session = None

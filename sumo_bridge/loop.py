@@ -1,0 +1,324 @@
+"""The one co-simulation loop.
+
+Per SUMO step (``sumo_step_s``): the compiled kernel advances plant + controller over the step's control
+periods; the ego's true pose is written into SUMO (``moveToXY`` at the front bumper, keepRoute 3) with its
+true speed; SUMO steps; the pose SUMO reports is read back and compared with the model's; the leader's
+gap gives SUMO's car-following speed, which caps the ego's speed target for the next step.
+
+The loop is SUMO-agnostic: a :class:`TrafficBackend` (``SumoBackend`` or the offline ``NullBackend``)
+does the talking.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from controllers import registry
+from controllers.base import N_DIAG, N_NOM, N_OBS, Diag, Nom, gains_to_array, replace_gains
+from vehiclemodel.dynamics import N_X, X, disturbance_mps, plant_array
+from vehiclemodel.params import VehicleParams
+from vehiclemodel.path import PathCol, ReferencePath, path_pose
+from vehiclemodel.profile import max_lateral_demand, speed_profile
+
+from .errors import UserError
+from .kernel import FAILURE_REASONS, N_LIM, St, Status, advance, new_stats
+from .results import TIMESERIES_COLUMNS
+from .scenario import Scenario
+
+COL = {c: i for i, c in enumerate(TIMESERIES_COLUMNS)}
+
+
+@dataclass
+class RunSetup:
+    """Everything resolved from a Scenario before the loop starts (no SUMO running yet)."""
+
+    scenario: Scenario
+    path: ReferencePath
+    net_file: Path | None
+    route_edges: tuple[str, ...]
+    lane_ids: list[str]
+    lane_idx: np.ndarray | None
+    start_s_m: float
+    vehicle: VehicleParams
+    plant: np.ndarray
+    nom: np.ndarray
+    spec: object
+    gains: object
+    gains_arr: np.ndarray
+    max_lateral_demand_mps2: float
+    feasible: bool
+    info: dict = field(default_factory=dict)
+
+
+def lane_frictions(net_file: Path) -> dict[str, float]:
+    """Lane ``friction`` attributes of a .net.xml (sumolib does not read them); default 1."""
+    out: dict[str, float] = {}
+    try:
+        import gzip
+
+        opener = gzip.open if str(net_file).endswith(".gz") else open
+        with opener(net_file, "rb") as fh:
+            for _ev, el in ET.iterparse(fh):
+                if el.tag == "lane" and "friction" in el.attrib:
+                    out[el.attrib["id"]] = float(el.attrib["friction"])
+                el.clear()
+    except (ET.ParseError, OSError, ValueError) as exc:
+        raise UserError(f"network file {net_file} is malformed: {exc}") from None
+    return out
+
+
+def nominal_array(vehicle: VehicleParams, lookahead_m: float, delta_max_rad: float, use_bracket: bool) -> np.ndarray:
+    nom = np.zeros(N_NOM)
+    nom[Nom.MASS_KG] = vehicle.mass_kg
+    nom[Nom.IZ_KGM2] = vehicle.yaw_inertia_kgm2
+    nom[Nom.LF_M] = vehicle.lf_m
+    nom[Nom.LR_M] = vehicle.lr_m
+    nom[Nom.CF_N_PER_RAD] = vehicle.cf_n_per_rad
+    nom[Nom.CR_N_PER_RAD] = vehicle.cr_n_per_rad
+    nom[Nom.LOOKAHEAD_M] = lookahead_m
+    nom[Nom.DELTA_MAX_RAD] = delta_max_rad
+    nom[Nom.USE_BRACKET] = 1.0 if use_bracket else 0.0
+    return nom
+
+
+def controller_gains(sc: Scenario):
+    spec = registry.CONTROLLERS[sc.controller]
+    base = spec.gains.get(sc.config) or spec.gains["realistic"]
+    try:
+        gains = replace_gains(base, sc.gains_dict())
+    except (KeyError, ValueError, TypeError) as exc:
+        raise UserError(str(exc).strip("'\"")) from None
+    return spec, gains
+
+
+def finish_path(path: ReferencePath, sc: Scenario) -> ReferencePath:
+    """Fill friction (scenario override) and the speed profile (lane limits -> feasible/as-stated)."""
+    g = path.grid.copy()
+    if sc.mu is not None:
+        g[PathCol.MU] = sc.mu
+    v = speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
+                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, closed=path.closed)
+    g[PathCol.VREF_MPS] = v
+    g[PathCol.DVREF_DS_1PS] = np.gradient(v, path.ds_m)
+    return ReferencePath(path.ds_m, g, path.closed, dict(path.info))
+
+
+def feasibility(path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[float, bool]:
+    """Largest v_ref^2 |kappa| over the part of the path reachable in the run, against mu g."""
+    s = path.s_m
+    v = path.col(PathCol.VREF_MPS)
+    reach = start_s_m + duration_s * float(np.max(v)) + 50.0
+    m = (s >= start_s_m - 1.0) & (s <= reach)
+    ay = v[m] ** 2 * np.abs(path.col(PathCol.KAPPA_1PM)[m])
+    mu = path.col(PathCol.MU)[m]
+    demand = float(ay.max()) if ay.size else 0.0
+    return demand, bool(np.all(ay <= mu * 9.81 + 1e-9))
+
+
+def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
+    """Resolve the network, route, path, plant and controller of a scenario (UserError on bad input)."""
+    from . import network as netmod  # sumolib lives there
+
+    spec, gains = controller_gains(sc)
+    rc = sc.run_config
+    vehicle = VehicleParams()
+    lane_ids: list[str] = []
+    lane_idx = None
+    net_file = None
+    route_edges: tuple[str, ...] = ()
+    start_s = 10.0
+    if path is None:
+        entry = netmod.resolve_network(sc.network)
+        net_file = entry.net_file
+        fr = lane_frictions(net_file)
+        net = netmod.read_net(net_file)
+        rspec = netmod.resolve_route(entry, sc.route)
+        geom = netmod.route_geometry(net, rspec)
+        path, lane_idx = netmod.reference_path_from_route(geom, tol_m=sc.path_tol_m)
+        mu = np.array([fr.get(geom.lanes_in_order[i], 1.0) for i in lane_idx])
+        path = path.with_column(PathCol.MU, mu)
+        lane_ids = geom.lanes_in_order
+        route_edges = rspec.edges
+        start_s = rspec.start_s_m
+    path = finish_path(path, sc)
+    demand, feasible = feasibility(path, start_s, sc.duration_s)
+    plant_vehicle = vehicle.perturbed(sc.uncertainty)
+    plant = plant_array(plant_vehicle, rc.actuator, tyre=sc.resolved_tyre,
+                        a_acc_mps2=max(sc.a_acc_mps2, 0.1), a_dec_mps2=max(sc.a_dec_mps2, 0.1) * 2.0,
+                        disturbance=sc.disturbance, d_amp_mps=sc.d_amp_mps, d_t0_s=sc.d_t0_s,
+                        d_period_s=sc.d_period_s)
+    nom = nominal_array(vehicle, sc.lookahead_m, rc.actuator.delta_max_rad, sc.use_bracket)
+    return RunSetup(sc, path, net_file, route_edges, lane_ids, lane_idx, start_s, vehicle, plant, nom,
+                    spec, gains, gains_to_array(gains), demand, feasible)
+
+
+class NullBackend:
+    """No traffic, no SUMO: the same loop offline (tests, pure-numerics studies)."""
+
+    name = "null"
+
+    def start(self, setup: RunSetup, x0_pose) -> None:
+        pass
+
+    def step(self, t_s, pose, vx_mps, s_m):
+        return {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan,
+                "drift_m": math.nan, "v_cap_mps": math.inf, "gap_m": math.nan,
+                "collisions": 0, "fault": ""}
+
+    def close(self) -> None:
+        pass
+
+
+def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarray, dict]:
+    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run."""
+    sc = setup.scenario
+    backend = backend or NullBackend()
+    wall0 = time.perf_counter()
+    dt = sc.resolved_dt_control_s
+    n_ctrl = int(round(sc.sumo_step_s / dt))
+    n_sub = setup.scenario.run_config.n_sub
+    n_steps = int(round(sc.duration_s / sc.sumo_step_s))
+    path = setup.path
+    grid, ds, closed = path.grid, path.ds_m, path.closed
+    x = np.zeros(N_X)
+    x[X.S_M] = setup.start_s_m
+    x[X.E_Y_M] = sc.e_y0_m
+    x[X.VX_MPS] = path.at(setup.start_s_m, PathCol.VREF_MPS)
+    obs = np.zeros(N_OBS)
+    from .kernel import fill_obs
+
+    scratch = np.zeros(N_X)
+    fill_obs(obs, x, 0.0, dt, setup.plant, grid, ds, closed, math.inf, scratch)
+    mem = np.asarray(setup.spec.init_memory(setup.gains_arr, setup.nom, obs), dtype=np.float64)
+    diag = np.full(N_DIAG, np.nan)
+    stats = new_stats()
+    lim = np.zeros(N_LIM)
+    lim[0] = sc.max_e_y_m or 0.0
+    lim[1] = sc.beta_max_rad
+    lim[2] = (path.length_m - 1.0) if not closed else 0.0
+    work = np.zeros((6, N_X))
+    rows = np.full((n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
+    ls = sc.lookahead_m
+
+    def record(i, t, ctx):
+        px, py, ppsi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
+        r = rows[i]
+        r[COL["t_s"]] = t
+        r[COL["sumo_time_s"]] = ctx["sumo_time_s"]
+        r[COL["s_m"]] = x[X.S_M]
+        r[COL["x_m"]] = px
+        r[COL["y_m"]] = py
+        r[COL["psi_rad"]] = math.atan2(math.sin(ppsi), math.cos(ppsi))
+        r[COL["vx_mps"]] = x[X.VX_MPS]
+        r[COL["vy_mps"]] = x[X.VY_MPS]
+        r[COL["r_radps"]] = x[X.R_RADPS]
+        r[COL["e_y_m"]] = x[X.E_Y_M]
+        r[COL["e_psi_rad"]] = x[X.E_PSI_RAD]
+        r[COL["y_l_m"]] = x[X.E_Y_M] + ls * math.sin(x[X.E_PSI_RAD])
+        r[COL["kappa_1pm"]] = path.at(x[X.S_M], PathCol.KAPPA_1PM)
+        r[COL["delta_rad"]] = x[X.DELTA_RAD]
+        r[COL["delta_cmd_rad"]] = stats[St.LAST_CMD] if stats[St.N] > 0 else math.nan
+        r[COL["sigma"]] = diag[Diag.SIGMA]
+        r[COL["d_true"]] = disturbance_mps(t, setup.plant)
+        r[COL["d_hat"]] = diag[Diag.D_HAT]
+        r[COL["theta_norm"]] = diag[Diag.THETA_NORM]
+        r[COL["mu"]] = path.at(x[X.S_M], PathCol.MU)
+        r[COL["v_ref_mps"]] = path.at(x[X.S_M], PathCol.VREF_MPS)
+        r[COL["v_cap_mps"]] = ctx["v_cap_mps"] if math.isfinite(ctx["v_cap_mps"]) else math.nan
+        r[COL["sumo_x_m"]] = ctx["sumo_x_m"]
+        r[COL["sumo_y_m"]] = ctx["sumo_y_m"]
+        r[COL["sumo_drift_m"]] = ctx["drift_m"]
+        r[COL["gap_front_m"]] = ctx["gap_m"]
+        return px, py, ppsi
+
+    pose0 = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
+    backend.start(setup, pose0)
+    ctx = {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan, "drift_m": math.nan,
+           "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0, "fault": ""}
+    record(0, 0.0, ctx)
+    status = Status.OK
+    t = 0.0
+    i_last = 0
+    max_drift = 0.0
+    n_drift = 0
+    collisions = 0
+    faults: list[str] = []
+    v_cap = math.inf
+    failure_time = math.nan
+    reason = ""
+    try:
+        for i in range(1, n_steps + 1):
+            t = (i - 1) * sc.sumo_step_s
+            code, k_done = advance(x, t, n_ctrl, n_sub, dt, v_cap, setup.plant, grid, ds, closed,
+                                   setup.spec.step, setup.nom, setup.gains_arr, mem, diag, obs, stats, lim, work)
+            t = (i - 1) * sc.sumo_step_s + k_done * dt
+            if code != 0:
+                status = Status(code)
+                pose = record(i, t, ctx)
+                i_last = i
+                failure_time = t
+                reason = FAILURE_REASONS[status]
+                break
+            px, py, ppsi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
+            ctx = backend.step(t, (px, py, ppsi), x[X.VX_MPS], x[X.S_M])
+            v_cap = ctx["v_cap_mps"]
+            record(i, t, ctx)
+            i_last = i
+            d = ctx["drift_m"]
+            if d == d:
+                max_drift = max(max_drift, d)
+                if d > 0.01:
+                    n_drift += 1
+                    if n_drift == 1:
+                        faults.append(f"SUMO pose drifted {d:.3g} m from the model's at t = {t:.2f} s")
+            collisions += ctx["collisions"]
+            if ctx["fault"]:
+                faults.append(f"{ctx['fault']} at t = {t:.2f} s")
+                if ctx.get("fatal") or sc.on_sumo_fault == "stop":
+                    failure_time = t
+                    reason = ctx["fault"]
+                    break
+            if progress is not None and i % 100 == 0:
+                progress(i, n_steps)
+    finally:
+        backend.close()
+    rows = rows[: i_last + 1]
+    n = max(stats[St.N], 1.0)
+    t_end = float(rows[-1, COL["t_s"]])
+    completed = (not reason) and status == Status.OK
+    summary = {
+        "completed": bool(completed),
+        "failure_reason": reason,
+        "failure_time_s": failure_time,
+        "t_end_s": t_end,
+        "rms_e_y_m": math.sqrt(stats[St.SUM_EY2] / n),
+        "max_abs_e_y_m": stats[St.MAX_EY],
+        "rms_y_l_m": math.sqrt(stats[St.SUM_YL2] / n),
+        "max_abs_y_l_m": stats[St.MAX_YL],
+        "rms_e_psi_rad": math.sqrt(stats[St.SUM_EPSI2] / n),
+        "rms_delta_rad": math.sqrt(stats[St.SUM_D2] / n),
+        "max_abs_delta_rad": stats[St.MAX_D],
+        "rms_delta_rate_radps": math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
+        "tv_delta_radps": stats[St.TV_D] / max(t_end, 1e-9),
+        "saturated_fraction": stats[St.N_SAT] / n,
+        "max_abs_ay_mps2": stats[St.MAX_AY],
+        "max_abs_beta_rad": stats[St.MAX_BETA],
+        "max_lateral_demand_mps2": setup.max_lateral_demand_mps2,
+        "feasible": setup.feasible,
+        "max_sumo_drift_m": max_drift if backend.name != "null" else math.nan,
+        "n_drift_over_1cm": n_drift,
+        "collisions": collisions,
+        "sumo_faults": "; ".join(faults),
+        "n_control_steps": int(stats[St.N]),
+        "wall_s": time.perf_counter() - wall0,
+    }
+    return rows, summary
+
+
+__all__ = ["RunSetup", "prepare", "run_episode", "NullBackend", "max_lateral_demand"]

@@ -1,0 +1,109 @@
+"""The one results schema, and writers that never leave a half-written file (write, then rename)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+TIMESERIES_COLUMNS: tuple[str, ...] = (
+    "t_s", "sumo_time_s", "s_m", "x_m", "y_m", "psi_rad", "vx_mps", "vy_mps", "r_radps",
+    "e_y_m", "e_psi_rad", "y_l_m", "kappa_1pm", "delta_rad", "delta_cmd_rad",
+    "sigma", "d_true", "d_hat", "theta_norm", "mu", "v_ref_mps", "v_cap_mps",
+    "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m",
+)
+"""One row per SUMO step. ``sigma`` [m/s], ``d_true``/``d_hat`` [m/s] (the mismatched disturbance on
+e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline run has no such value.
+``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position)."""
+
+SUMMARY_METRICS: tuple[str, ...] = (
+    "completed", "failure_reason", "failure_time_s", "t_end_s",
+    "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m", "rms_e_psi_rad",
+    "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps",
+    "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
+    "max_lateral_demand_mps2", "feasible",
+    "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
+    "n_control_steps", "wall_s",
+)
+"""Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
+variation per second, the chattering measure."""
+
+CSV_FLOAT_FORMAT = "%.10g"
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    _atomic_write_bytes(path, text.encode())
+
+
+def format_float(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if math.isnan(v):
+            return "nan"
+        return CSV_FLOAT_FORMAT % v
+    s = "" if v is None else str(v)
+    if any(ch in s for ch in ',"\n'):
+        s = '"' + s.replace('"', '""') + '"'
+    return s
+
+
+def csv_text(columns, rows) -> str:
+    """Deterministic CSV text: fixed float format, '\\n' line ends."""
+    out = [",".join(columns)]
+    for r in rows:
+        out.append(",".join(format_float(v) for v in r))
+    return "\n".join(out) + "\n"
+
+
+def write_timeseries(path: Path, data: np.ndarray) -> None:
+    """``data``: (n, len(TIMESERIES_COLUMNS)) float array."""
+    lines = [",".join(TIMESERIES_COLUMNS)]
+    fmt = CSV_FLOAT_FORMAT
+    for row in data:
+        lines.append(",".join("nan" if v != v else fmt % v for v in row))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _jsonable(v):
+    if isinstance(v, (np.floating,)):
+        v = float(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.bool_,)):
+        return bool(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def write_json(path: Path, obj) -> None:
+    atomic_write_text(path, json.dumps(_jsonable(obj), indent=2, sort_keys=False) + "\n")

@@ -1,0 +1,208 @@
+"""Scenarios: frozen dataclasses (from the command line or TOML), validated at the boundary.
+
+Two named configurations (model.md 3.6 and errata E3, E4, E6):
+
+- ``paper``: Table-2 gains as printed; no actuator dynamics, delta = clip(delta_cmd, +-0.5 rad); controller
+  and plant at 10 microseconds (5 microseconds when the plant uncertainty is >= 30 %, E4); linear tyre
+  with mu scaling the cornering stiffness.
+- ``realistic``: 1 kHz control, plant RK4 at 0.1 ms; steering limited to 0.5 rad and 0.7 rad/s behind a
+  5 ms lag (E6); Dugoff tyre; the scaled gains of model.md 3.6 (ii).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vehiclemodel.dynamics import DIST_KINDS
+from vehiclemodel.params import TYRE_MODELS, ActuatorParams
+from vehiclemodel.profile import SPEED_PROFILES
+
+from .errors import UserError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    name: str
+    dt_control_s: float
+    dt_control_high_uncertainty_s: float
+    n_sub: int  # RK4 sub-steps of the plant per control period
+    actuator: ActuatorParams
+    tyre: str
+    summary: str
+
+
+CONFIGS: dict[str, RunConfig] = {
+    "paper": RunConfig(
+        "paper", 1e-5, 5e-6, 1, ActuatorParams(mode="direct", delta_max_rad=0.5), "linear-mu",
+        "Table-2 gains, 10 us (5 us at >=30 % uncertainty), steering clipped at 0.5 rad, linear mu*C tyre",
+    ),
+    "realistic": RunConfig(
+        "realistic", 1e-3, 1e-3, 10,
+        ActuatorParams(mode="rate", delta_max_rad=0.5, rate_max_radps=0.7, tau_s=0.005), "dugoff",
+        "1 kHz control, 0.5 rad / 0.7 rad/s steering with 5 ms lag, Dugoff tyre, scaled gains",
+    ),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """Everything that defines one run. SI units; ``None`` means "from the network / configuration"."""
+
+    network: str = "paper_track"
+    route: str = ""  # catalogue route name or edge list; "" = the network's default route
+    controller: str = "st-smc"
+    config: str = "realistic"
+    duration_s: float = 90.0
+    traffic: int = 20  # background vehicles on the route's roads
+    seed: int = 0
+    speed_profile: str = "feasible"
+    mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
+    uncertainty: float = 0.0  # plant m, C_f, C_r scaled by (1 + uncertainty)
+    tyre: str | None = None  # None = the configuration's tyre
+    disturbance: str = "none"  # mismatched disturbance on e_y_dot: none | sine | steps
+    d_amp_mps: float = 1.0
+    d_t0_s: float = 10.0
+    d_period_s: float = 20.0
+    lookahead_m: float = 5.0  # L_s of y_L (model.md 1.2)
+    dt_control_s: float | None = None  # None = the configuration's
+    sumo_step_s: float = 0.01
+    e_y0_m: float = 0.0  # initial lateral offset
+    max_e_y_m: float | None = None  # "left the road" bound; None = half the lane width
+    beta_max_rad: float = 0.5  # "spin" bound on |side-slip|
+    a_acc_mps2: float = 3.0  # speed-profile limits
+    a_dec_mps2: float = 3.0
+    path_tol_m: float = 0.05  # smoothing tolerance of the reference path to SUMO's lane centre
+    use_bracket: bool = True  # include the known term of (C1) in the nominal model
+    gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
+    on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def run_config(self) -> RunConfig:
+        return CONFIGS[self.config]
+
+    @property
+    def resolved_dt_control_s(self) -> float:
+        if self.dt_control_s is not None:
+            return self.dt_control_s
+        c = self.run_config
+        return c.dt_control_high_uncertainty_s if self.uncertainty >= 0.3 - 1e-12 else c.dt_control_s
+
+    @property
+    def resolved_tyre(self) -> str:
+        return self.tyre or self.run_config.tyre
+
+    def gains_dict(self) -> dict[str, float]:
+        return dict(self.gains)
+
+    def asdict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["gains"] = dict(self.gains)
+        return d
+
+
+def _finite(name, v, *, positive=False, nonneg=False, lo=None, hi=None):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise UserError(f"{name} must be a number, got {v!r}")
+    if not math.isfinite(v):
+        raise UserError(f"{name} must be finite, got {v!r}")
+    if positive and v <= 0:
+        raise UserError(f"{name} must be > 0, got {v!r}")
+    if nonneg and v < 0:
+        raise UserError(f"{name} must be >= 0, got {v!r}")
+    if lo is not None and v < lo:
+        raise UserError(f"{name} must be >= {lo}, got {v!r}")
+    if hi is not None and v > hi:
+        raise UserError(f"{name} must be <= {hi}, got {v!r}")
+
+
+def validate(sc: Scenario) -> None:
+    """Raise UserError naming the field and the allowed values."""
+    from controllers.registry import CONTROLLERS
+
+    if sc.controller not in CONTROLLERS:
+        raise UserError(f"unknown controller {sc.controller!r}; known: {', '.join(CONTROLLERS)}")
+    if sc.config not in CONFIGS:
+        raise UserError(f"unknown configuration {sc.config!r}; known: {', '.join(CONFIGS)}")
+    if sc.speed_profile not in SPEED_PROFILES:
+        raise UserError(f"speed_profile must be one of {', '.join(SPEED_PROFILES)}, got {sc.speed_profile!r}")
+    if sc.tyre is not None and sc.tyre not in TYRE_MODELS:
+        raise UserError(f"tyre must be one of {', '.join(TYRE_MODELS)}, got {sc.tyre!r}")
+    if sc.disturbance not in DIST_KINDS:
+        raise UserError(f"disturbance must be one of {', '.join(DIST_KINDS)}, got {sc.disturbance!r}")
+    if sc.on_sumo_fault not in ("stop", "continue"):
+        raise UserError(f"on_sumo_fault must be 'stop' or 'continue', got {sc.on_sumo_fault!r}")
+    if isinstance(sc.traffic, bool) or not isinstance(sc.traffic, int) or sc.traffic < 0:
+        raise UserError(f"traffic must be an integer >= 0, got {sc.traffic!r}")
+    if isinstance(sc.seed, bool) or not isinstance(sc.seed, int) or sc.seed < 0:
+        raise UserError(f"seed must be an integer >= 0, got {sc.seed!r}")
+    _finite("duration_s", sc.duration_s, positive=True)
+    _finite("sumo_step_s", sc.sumo_step_s, positive=True)
+    if sc.mu is not None:
+        _finite("mu", sc.mu, positive=True, hi=2.0)
+    _finite("uncertainty", sc.uncertainty, lo=-0.9, hi=5.0)
+    for name in ("d_amp_mps", "d_t0_s", "e_y0_m", "a_acc_mps2", "a_dec_mps2"):
+        _finite(name, getattr(sc, name))
+    for name in ("d_period_s", "lookahead_m", "beta_max_rad", "path_tol_m", "a_acc_mps2", "a_dec_mps2"):
+        _finite(name, getattr(sc, name), positive=True)
+    if sc.max_e_y_m is not None:
+        _finite("max_e_y_m", sc.max_e_y_m, positive=True)
+    if sc.dt_control_s is not None:
+        _finite("dt_control_s", sc.dt_control_s, positive=True)
+    dt = sc.resolved_dt_control_s
+    ratio = sc.sumo_step_s / dt
+    if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+        raise UserError(f"the control step {dt:g} s must divide the SUMO step {sc.sumo_step_s:g} s")
+    for k, v in sc.gains:
+        _finite(f"gain {k}", v)
+
+
+SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
+
+
+def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
+    """Build a Scenario from a TOML-like mapping; unknown keys and wrong types are UserErrors."""
+    unknown = sorted(set(d) - set(SCENARIO_FIELDS))
+    if unknown:
+        raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
+    kw = dict(d)
+    if "gains" in kw:
+        g = kw["gains"]
+        if not isinstance(g, dict):
+            raise UserError(f"{where}: gains must be a table of name = number")
+        kw["gains"] = tuple(sorted((str(k), float(v)) for k, v in g.items()))
+    for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
+                 "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
+                 "mu", "dt_control_s", "max_e_y_m"):
+        if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
+            kw[name] = float(kw[name])
+    try:
+        return Scenario(**kw)
+    except UserError as exc:
+        raise UserError(f"{where}: {exc}") from None
+    except TypeError as exc:
+        raise UserError(f"{where}: {exc}") from None
+
+
+def load_scenario_toml(path: Path) -> Scenario:
+    try:
+        doc = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise UserError(f"scenario file {path} does not exist") from None
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"scenario file {path} is not valid TOML: {exc}") from None
+    return scenario_from_mapping(doc.get("scenario", doc), where=str(path))
+
+
+field  # re-exported for type checkers

@@ -1,0 +1,63 @@
+"""Start and stop SUMO (libsumo by default, TraCI over a socket on request), always closing it.
+
+libsumo allows one simulation per process, so a process holds at most one :class:`SumoSession` at a time.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+
+os.environ.setdefault("LIBSUMO_AS_TRACI", "quiet")  # silence libsumo's pyarrow ABI warning
+
+import sumolib  # noqa: E402
+
+from .errors import UserError  # noqa: E402
+
+
+def sumo_binary(gui: bool = False) -> str:
+    return sumolib.checkBinary("sumo-gui" if gui else "sumo")
+
+
+def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: bool = False,
+                 extra: list[str] | None = None) -> list[str]:
+    """The SUMO command line: sublane model on, collisions warned and checked at junctions, no jam
+    teleports (sumo-coupling.md 3.1), seeded."""
+    cmd = [
+        sumo_binary(gui), "-n", str(net_file),
+        "--step-length", repr(float(step_length_s)),
+        "--lateral-resolution", "0.8",
+        "--collision.action", "warn",
+        "--collision.check-junctions", "true",
+        "--time-to-teleport", "-1",
+        "--seed", str(int(seed)),
+        "--no-step-log", "true",
+        "--no-warnings", "true",
+        "--duration-log.disable", "true",
+    ]
+    if gui:
+        cmd += ["--start", "true", "--quit-on-end", "true"]
+    return cmd + list(extra or [])
+
+
+@contextmanager
+def sumo_session(cmd: list[str], backend: str = "libsumo"):
+    """Context manager yielding the started SUMO API module (``libsumo`` or ``traci``); always closes."""
+    if backend == "libsumo":
+        import libsumo as api
+    elif backend == "traci":
+        import traci as api
+    else:
+        raise UserError(f"unknown SUMO backend {backend!r}; expected 'libsumo' or 'traci'")
+    try:
+        api.start(cmd)
+    except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError types
+        raise UserError(f"SUMO failed to start on {cmd[2]}: {str(exc).strip() or type(exc).__name__}") from None
+    try:
+        yield api
+    finally:
+        try:
+            api.close()
+        except Exception:
+            pass

@@ -1,0 +1,1 @@
+"""Vehicle plant, tyres, reference path and integrators: pure numerics, never SUMO."""

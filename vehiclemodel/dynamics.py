@@ -1,0 +1,237 @@
+"""Nonlinear single-track plant in path (Frenet) coordinates, model.md section 1.2.
+
+State ``x`` (layout :class:`X`): s, e_y, e_psi, v_y, r, v_x, delta.
+
+    alpha_f = delta - atan2(v_y + l_f r, v_x),   alpha_r = -atan2(v_y - l_r r, v_x)
+    v_y_dot = (F_yf cos(delta) + F_yr) / m - v_x r                                    (P1)
+    r_dot   = (l_f F_yf cos(delta) - l_r F_yr) / I_z                                  (P2)
+    s_dot   = (v_x cos(e_psi) - v_y sin(e_psi)) / (1 - rho(s) e_y)                    (P3)
+    e_y_dot = v_x sin(e_psi) + v_y cos(e_psi) + d(t)                                   (P4)
+    e_psi_dot = r - rho(s) s_dot                                                       (P5)
+
+Speed is prescribed (the paper takes it from CarSim): v_x tracks v_target = min(v_ref(s), v_cap), where
+v_ref is the path's speed profile and v_cap a cap set from outside (SUMO's car-following speed behind a
+leader), with the feed-forward d v_ref/ds s_dot and a proportional term, clipped to accel/decel limits.
+
+Steering: in ``direct`` actuator mode delta is a held state set by the loop each control period; in
+``rate`` mode delta_dot = clip((delta_cmd - delta)/tau, +-rate_max) (model.md 4.1, errata E6).
+
+The global pose is not integrated: it follows from the path, X = x_p(s) - e_y sin psi_p(s), ...
+(:func:`vehiclemodel.path.path_pose`), so the pose written to SUMO and the errors can never disagree.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+import numpy as np
+from numba import njit
+
+from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams
+from .path import path_interp
+from .tires import tyre_force_n
+
+
+class X(IntEnum):
+    """Plant state layout, shared by the RHS, the kernel, the tests and the CSV writer."""
+
+    S_M = 0
+    E_Y_M = 1
+    E_PSI_RAD = 2
+    VY_MPS = 3
+    R_RADPS = 4
+    VX_MPS = 5
+    DELTA_RAD = 6
+
+
+N_X = len(X)
+
+
+class P(IntEnum):
+    """Plant parameter-array layout (float64), built by :func:`plant_array`."""
+
+    MASS_KG = 0
+    IZ_KGM2 = 1
+    LF_M = 2
+    LR_M = 3
+    CF_N_PER_RAD = 4
+    CR_N_PER_RAD = 5
+    FZF_N = 6
+    FZR_N = 7
+    TYRE = 8  # tires.LINEAR / LINEAR_MU / DUGOFF
+    ACT_RATE = 9  # 0: direct (held) steering, 1: rate-limited lag
+    DELTA_MAX_RAD = 10
+    RATE_MAX_RADPS = 11
+    TAU_S = 12
+    MU_OVERRIDE = 13  # > 0: use this friction instead of the path's
+    KV_1PS = 14  # speed-tracking gain
+    A_ACC_MPS2 = 15
+    A_DEC_MPS2 = 16
+    D_KIND = 17  # disturbance: 0 none, 1 sine, 2 smoothed steps
+    D_AMP_MPS = 18
+    D_T0_S = 19
+    D_PERIOD_S = 20
+    V_FLOOR_MPS = 21
+
+
+N_P = len(P)
+
+DIST_KINDS = ("none", "sine", "steps")
+
+
+def plant_array(
+    vehicle: VehicleParams,
+    actuator: ActuatorParams,
+    tyre: str = "dugoff",
+    mu_override: float = 0.0,
+    kv_1ps: float = 2.0,
+    a_acc_mps2: float = 3.0,
+    a_dec_mps2: float = 6.0,
+    disturbance: str = "none",
+    d_amp_mps: float = 1.0,
+    d_t0_s: float = 10.0,
+    d_period_s: float = 20.0,
+) -> np.ndarray:
+    """Pack the plant's parameters into the float64 array the compiled RHS reads (layout :class:`P`)."""
+    if tyre not in TYRE_MODELS:
+        raise ValueError(f"tyre must be one of {TYRE_MODELS}, got {tyre!r}")
+    if disturbance not in DIST_KINDS:
+        raise ValueError(f"disturbance must be one of {DIST_KINDS}, got {disturbance!r}")
+    p = np.zeros(N_P)
+    fzf, fzr = vehicle.axle_loads_n()
+    p[P.MASS_KG] = vehicle.mass_kg
+    p[P.IZ_KGM2] = vehicle.yaw_inertia_kgm2
+    p[P.LF_M] = vehicle.lf_m
+    p[P.LR_M] = vehicle.lr_m
+    p[P.CF_N_PER_RAD] = vehicle.cf_n_per_rad
+    p[P.CR_N_PER_RAD] = vehicle.cr_n_per_rad
+    p[P.FZF_N] = fzf
+    p[P.FZR_N] = fzr
+    p[P.TYRE] = TYRE_MODELS.index(tyre)
+    p[P.ACT_RATE] = 1.0 if actuator.mode == "rate" else 0.0
+    p[P.DELTA_MAX_RAD] = actuator.delta_max_rad
+    p[P.RATE_MAX_RADPS] = actuator.rate_max_radps
+    p[P.TAU_S] = actuator.tau_s
+    p[P.MU_OVERRIDE] = mu_override
+    p[P.KV_1PS] = kv_1ps
+    p[P.A_ACC_MPS2] = a_acc_mps2
+    p[P.A_DEC_MPS2] = a_dec_mps2
+    p[P.D_KIND] = DIST_KINDS.index(disturbance)
+    p[P.D_AMP_MPS] = d_amp_mps
+    p[P.D_T0_S] = d_t0_s
+    p[P.D_PERIOD_S] = d_period_s
+    p[P.V_FLOOR_MPS] = 1.0
+    return p
+
+
+@njit(cache=True)
+def disturbance_mps(t, p):
+    """Mismatched disturbance d(t) entering e_y_dot (model.md 4.2) [m/s].
+
+    sine: d = A sin(2 pi (t - t0)/T) for t >= t0; steps: +-A switching every T/2 after t0 with 1 s
+    raised-cosine ramps.
+    """
+    kind = p[P.D_KIND]
+    if kind == 0.0:
+        return 0.0
+    t0 = p[P.D_T0_S]
+    if t < t0:
+        return 0.0
+    a = p[P.D_AMP_MPS]
+    per = p[P.D_PERIOD_S]
+    if kind == 1.0:
+        return a * math.sin(2.0 * math.pi * (t - t0) / per)
+    half = 0.5 * per
+    k = math.floor((t - t0) / half)
+    tau = (t - t0) - k * half
+    level = 1.0 if (k % 2) == 0 else -1.0
+    if k == 0:
+        prev = 0.0
+    else:
+        prev = -level
+    if tau < 1.0:
+        w = 0.5 - 0.5 * math.cos(math.pi * tau)
+        return a * (prev + (level - prev) * w)
+    return a * level
+
+
+@njit(cache=True)
+def lateral_forces(x, p, mu):
+    """Axle lateral forces (F_yf, F_yr) [N] of the plant at state x."""
+    vx = max(x[5], p[P.V_FLOOR_MPS])
+    vy = x[3]
+    r = x[4]
+    delta = x[6]
+    alpha_f = delta - math.atan2(vy + p[P.LF_M] * r, vx)
+    alpha_r = -math.atan2(vy - p[P.LR_M] * r, vx)
+    model = int(p[P.TYRE])
+    fyf = tyre_force_n(model, alpha_f, p[P.CF_N_PER_RAD], p[P.FZF_N], mu)
+    fyr = tyre_force_n(model, alpha_r, p[P.CR_N_PER_RAD], p[P.FZR_N], mu)
+    return fyf, fyr
+
+
+@njit(cache=True)
+def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
+    """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
+    s = x[0]
+    ey = x[1]
+    epsi = x[2]
+    vy = x[3]
+    r = x[4]
+    vx = x[5]
+    delta = x[6]
+    rho = path_interp(grid, ds, closed, s, 3)
+    mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else path_interp(grid, ds, closed, s, 5)
+    fyf, fyr = lateral_forces(x, p, mu)
+    cd = math.cos(delta)
+    m = p[P.MASS_KG]
+    dx[3] = (fyf * cd + fyr) / m - vx * r  # (P1)
+    dx[4] = (p[P.LF_M] * fyf * cd - p[P.LR_M] * fyr) / p[P.IZ_KGM2]  # (P2)
+    s_dot = (vx * math.cos(epsi) - vy * math.sin(epsi)) / (1.0 - rho * ey)  # (P3)
+    dx[0] = s_dot
+    dx[1] = vx * math.sin(epsi) + vy * math.cos(epsi) + disturbance_mps(t, p)  # (P4)
+    dx[2] = r - rho * s_dot  # (P5)
+    vref = path_interp(grid, ds, closed, s, 6)
+    if vref <= v_cap:
+        ax = path_interp(grid, ds, closed, s, 7) * s_dot + p[P.KV_1PS] * (vref - vx)
+    else:
+        ax = p[P.KV_1PS] * (v_cap - vx)
+    dx[5] = min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    if p[P.ACT_RATE] > 0.5:
+        rate = (delta_cmd - delta) / p[P.TAU_S]
+        rmax = p[P.RATE_MAX_RADPS]
+        dx[6] = min(max(rate, -rmax), rmax)
+    else:
+        dx[6] = 0.0
+
+
+@njit(cache=True)
+def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt):
+    """One classical RK4 step of :func:`plant_rhs`, in place on x, with the command held (ZOH).
+
+    ``k1..k4, xt`` are caller-provided scratch arrays of length N_X.
+    """
+    n = x.shape[0]
+    plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, k1)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    plant_rhs(xt, t + 0.5 * h, delta_cmd, v_cap, p, grid, ds, closed, k2)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    plant_rhs(xt, t + 0.5 * h, delta_cmd, v_cap, p, grid, ds, closed, k3)
+    for i in range(n):
+        xt[i] = x[i] + h * k3[i]
+    plant_rhs(xt, t + h, delta_cmd, v_cap, p, grid, ds, closed, k4)
+    for i in range(n):
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.ndarray, path) -> np.ndarray:
+    """Allocating convenience wrapper of :func:`plant_rhs` (tests, solve_ivp oracle)."""
+    dx = np.zeros(N_X)
+    plant_rhs(np.asarray(x, float), t, delta_cmd, v_cap, p, path.grid, path.ds_m, path.closed, dx)
+    return dx
+
+
+__all__ = ["X", "P", "N_X", "N_P", "plant_array", "plant_rhs", "rk4_step", "rhs_vector", "G_MPS2"]
