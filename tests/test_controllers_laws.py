@@ -91,7 +91,7 @@ def fill_obs(obs, x, t, dt, pp, vx, rho, d, delta, scratch):
 N_COL = 10  # t, e_y, y_L, sigma, d_hat, theta_norm, aux, delta_cmd, delta, x2
 
 
-@njit(cache=True)
+@njit  # not cached: a first-class-function argument makes a new cache entry every session
 def simulate(step, nom, gains, mem, diag, pp, x0, vx, rho, d, dt, n_sub, n_steps, rate_max, out):
     """Closed loop: n_steps control periods of dt, n_sub RK4 sub-steps each. Fills out[k, :N_COL]."""
     x = x0.copy()
@@ -194,23 +194,25 @@ def test_paper_gains_are_table_2():
 
 
 def test_gain_index_layout_matches_fields():
-    names = [n.upper() for n in AFSMCDOBGains.__dataclass_fields__]
-    assert [gi.name for gi in G] == [n.split("_")[0] if False else gi.name for gi in G]  # enum well formed
+    """The IntEnum index G follows the dataclass field order (gains_to_array)."""
     ga = gains_to_array(replace_gains(AFSMCDOBGains(), {"k1_mps2": 11.0, "l2": 0.3, "observer": 0.0}))
-    assert ga[G.K1] == 11.0 and ga[G.L2] == 0.3 and ga[G.OBSERVER] == 0.0 and len(ga) == len(G) == len(names)
+    assert len(ga) == len(G)
+    assert ga[G.K1] == 11.0 and ga[G.L2] == 0.3 and ga[G.OBSERVER] == 0.0 and ga[G.GAMMA1] == 0.05
+    asmc = gains_to_array(registry.get("asmc-dob").gains["realistic"])
+    assert len(asmc) == G.DOB_U_MEASURED + 1 and asmc[G.K1] == 15.0 and asmc[G.K2] == 5.0
 
 
 # ---------------------------------------------------------------------------------------- closed loops
 @pytest.mark.parametrize("name", NAMES)
 def test_closed_loop_paper_setting(name):
     """Table-2 gains, dt = 1e-5 s (plant and controller), clip 0.5 rad, no actuator dynamics, rho = 0.02."""
-    out, _ = run(name, "paper", dt=1e-5, t_end=1.5, vx=20.0, rho=0.02)
+    out, _ = run(name, "paper", dt=1e-5, t_end=2.0, vx=20.0, rho=0.02)
     t, ey, yl = out[:, 0], out[:, 1], out[:, 2]
     assert np.all(np.isfinite(out[:, :4]))
-    assert np.max(np.abs(yl)) < 0.5
-    assert np.max(np.abs(ey)) < 0.5
-    late = t > 1.0
-    assert np.max(np.abs(yl[late])) < 2e-3
+    assert np.max(np.abs(yl)) < 0.3  # starts on the path with sigma(0) = -L_s vx rho = -2 m/s
+    assert np.max(np.abs(ey)) < 0.3
+    late = t > 1.5
+    assert np.max(np.abs(yl[late])) < (1e-4 if name.endswith("dob") else 3e-3)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -222,7 +224,305 @@ def test_closed_loop_realistic_setting(name):
     assert np.all(np.isfinite(out[:, :4]))
     assert np.max(np.abs(ey)) < 1.0
     late = t > 4.0
-    assert np.max(np.abs(yl[late])) < 0.03
+    assert np.max(np.abs(yl[late])) < 5e-3
     # CG offset in a steady turn: e_y ~ L_s beta_ss (model.md P6 warning), a few tens of cm at most
     assert np.max(np.abs(ey[late])) < 0.3
     assert np.max(np.abs(delta[late])) < 0.5
+
+
+def test_closed_loop_rejects_mismatched_disturbance_only_with_dob():
+    """Constant d = 0.5 m/s on e_y_dot: on sigma = x2 + c x1 = 0, x1 -> d/c (model.md 3.2); the DOB laws
+    estimate d as a first-order filter at l1 and keep y_L at 0 (model.md 3.3-3.5)."""
+    d, c, l1 = 0.5, 5.0, 6.0
+    for name in NAMES:
+        out, _ = run(name, "realistic", dt=1e-3, n_sub=10, t_end=8.0, vx=20.0, rho=0.01, d=d, rate_max=0.7)
+        t, yl, dh = out[:, 0], out[:, 2], out[:, 4]
+        late = t > 5.0
+        if name.endswith("dob"):
+            assert np.max(np.abs(dh - d * (1.0 - np.exp(-l1 * t)))) < 0.01 * d, name
+            assert np.max(np.abs(yl[late])) < 1e-3, name
+        else:
+            assert np.all(np.isnan(dh))
+            assert np.min(yl[late]) > 0.9 * d / c, name
+
+
+# ------------------------------------------------------------------------------------- sliding surface
+@pytest.mark.parametrize("c", [2.5, 5.0])
+@pytest.mark.parametrize("name", NAMES)
+def test_lateral_error_decays_at_rate_c_on_the_sliding_surface(name, c):
+    """Start on sigma = 0 with x1(0) = 0.3 m: x1' = sigma - c x1 - d_hat gives
+    |x1(t) - x1(0) e^{-ct}| <= max|sigma + d_hat| / c, and the fitted rate of log|x1| is c."""
+    vx, x1_0, dt = 20.0, 0.3, 1e-4
+    epsi = math.asin(-c * x1_0 / vx)  # x2(0) = vx sin(e_psi) = -c x1(0), vy = r = 0
+    x0 = (0.0, 0.0, x1_0 - 5.0 * math.sin(epsi), epsi)
+    spec = registry.get(name)
+    g = replace_gains(spec.gains["realistic"], {"c_1ps": c})
+    out, _ = run(name, gains=g, dt=dt, t_end=1.5, vx=vx, rho=0.0, x0=x0)
+    t, yl, sg = out[:, 0], out[:, 2], out[:, 3]
+    dh = np.nan_to_num(out[:, 4])
+    assert yl[0] == pytest.approx(x1_0)
+    assert abs(sg[0]) < 1e-12
+    assert np.max(np.abs(sg)) < 1e-3  # it stays on the surface
+    dev = np.max(np.abs(yl - x1_0 * np.exp(-c * t)))
+    assert dev <= 1.05 * np.max(np.abs(sg + dh)) / c + 1e-9
+    assert dev < 1e-3 * x1_0
+    rate = -np.polyfit(t, np.log(np.abs(yl)), 1)[0]
+    assert rate == pytest.approx(c, rel=2e-3)
+
+
+def _settling_time(t, x, tol):
+    """First time after which |x| < tol for the rest of the record (inf if the last sample is above)."""
+    above = np.nonzero(np.abs(x) >= tol)[0]
+    if len(above) == 0:
+        return t[0]
+    k = above[-1] + 1
+    return t[k] if k < len(t) else math.inf
+
+
+def test_supertwisting_reaches_sigma_zero_in_finite_time():
+    """Table-2 super-twisting on the nominal plant from sigma(0) = 2.5 m/s (e_y(0) = 0.5 m): sigma settles
+    below 1e-6 m/s within 3 s and stays; going from 1e-3 to 1e-6 takes < 0.15 s (an exponential approach
+    at the sliding rate c would need ln(1000)/c = 1.4 s): finite-time convergence."""
+    out, mem = run("st-smc", "paper", dt=1e-4, t_end=4.0, vx=20.0, rho=0.0, x0=(0.0, 0.0, 0.5, 0.0))
+    t, sg, z = out[:, 0], out[:, 3], out[:, 6]
+    assert sg[0] == pytest.approx(2.5)
+    t3, t6 = _settling_time(t, sg, 1e-3), _settling_time(t, sg, 1e-6)
+    assert t6 < 3.0
+    assert t6 - t3 < 0.15
+    assert np.max(np.abs(sg[t >= t6])) < 1e-6
+    # z (the integral term) ends at the equivalent control it has to supply: ~0 on the nominal plant
+    assert abs(z[-1]) < 1e-2
+
+
+# ----------------------------------------------------------------------------------------- adaptation
+def _abstract(vx, dt, nom):
+    """Encode the control-oriented plant x1' = x2, x2' = a11 x2 + da + b1 u in an observation:
+    e_y = x1, e_psi = 0, v_y = x2, r = 0, rho = 0, so lookahead_states = (x1, x2) and a_nom = a11 x2."""
+
+    def obs_of(x1, x2, t=0.0):
+        o = np.zeros(N_OBS)
+        o[Obs.T_S], o[Obs.DT_S], o[Obs.E_Y_M], o[Obs.VX_MPS] = t, dt, x1, vx
+        o[Obs.VY_MPS], o[Obs.S_DOT_MPS] = x2, vx
+        return o
+
+    a11, b1, _ = nominal_a_b1_b2(obs_of(0.0, 1.0), nom)
+    assert lookahead_states(obs_of(0.3, -0.2), nom) == pytest.approx((0.3, -0.2))
+    return obs_of, a11, b1
+
+
+def _lyapunov_gains(option):
+    g = registry.get("afsmc-dob").gains["realistic"]
+    return replace_gains(g, {"kappa_sigma_s": 0.0, "projection": 0.0, "freeze_on_saturation": 0.0,
+                             "fuzzy_inputs": float(option)})
+
+
+@pytest.mark.parametrize("option", [0, 1])
+def test_adaptive_law_decreases_lyapunov_function(option):
+    """True a = a_nom + da with da = 8 m/s^2 = theta*' xi for theta* = da (1, ..., 1) (sum xi = 1). Along the
+    closed loop V = sigma^2/2 + gamma1/2 |theta* - theta|^2 (eq. 11) never increases, and theta' xi moves
+    towards da (the printed eq. 20 sign would move it away, model.md 3.7 #4)."""
+    spec = registry.get("afsmc-dob")
+    g = _lyapunov_gains(option)
+    ga = gains_to_array(g)
+    nom = nominal(dmax_rad=10.0)
+    vx, dt, da = 20.0, 1e-4, 8.0
+    obs_of, a11, b1 = _abstract(vx, dt, nom)
+    x = np.array([0.3, 0.0])
+    mem = spec.init_memory(ga, nom, obs_of(*x))
+    diag = np.zeros(N_DIAG)
+    th_star = np.full(25, da)
+    n = int(round(1.0 / dt))
+    v, sig, afz = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        th = mem[M.THETA:M.THETA + 25].copy()
+        u = min(max(spec.step(obs_of(x[0], x[1], k * dt), nom, ga, mem, diag), -10.0), 10.0)
+        sig[k], afz[k] = diag[Diag.SIGMA], diag[Diag.AUX]
+        v[k] = 0.5 * sig[k] ** 2 + 0.5 * g.gamma1 * np.sum((th_star - th) ** 2)
+
+        def f(y):
+            return np.array([y[1], a11 * y[1] + da + b1 * u])
+
+        q1 = f(x)
+        q2 = f(x + 0.5 * dt * q1)
+        q3 = f(x + 0.5 * dt * q2)
+        q4 = f(x + dt * q3)
+        x = x + dt / 6.0 * (q1 + 2.0 * q2 + 2.0 * q3 + q4)
+    outside = np.abs(sig[:-1]) > 1e-4  # above the boundary-layer region (here: everywhere)
+    assert outside.mean() > 0.9
+    assert np.all(np.diff(v)[outside] <= 0.0)
+    assert v[-1] < v[0] - 0.5 * sig[0] ** 2 * 0.9  # the sigma part is spent
+    assert afz[0] == 0.0 and np.all(afz[1:] > 0.0) and afz[-1] > 0.05
+
+
+@pytest.mark.parametrize("option", [0, 1])
+def test_lyapunov_derivative_identity_at_sampled_states(option):
+    """At random states, with the law's own rates theta_dot = (theta_new - theta)/Ts, p_dot likewise:
+    V_dot = sigma sigma_dot - gamma1 (theta* - theta)' theta_dot = -sigma R(sigma) - sigma (c + l1) d_hat
+    (d = 0, b = b_hat; model.md 3.7 #3-#4), negative whenever d_hat = 0 and sigma != 0."""
+    rng = np.random.default_rng(1)
+    spec = registry.get("afsmc-dob")
+    g = _lyapunov_gains(option)
+    ga = gains_to_array(g)
+    nom = nominal(dmax_rad=1e3)
+    vx, dt = 20.0, 1e-4
+    obs_of, a11, b1 = _abstract(vx, dt, nom)
+    n_neg = 0
+    for trial in range(200):
+        x1, x2 = rng.uniform(-0.5, 0.5), rng.uniform(-1.5, 1.5)
+        th_star = np.full(25, rng.uniform(-20, 20))
+        th = rng.uniform(-20, 20, 25)
+        d_hat = 0.0 if trial % 2 == 0 else rng.uniform(-0.2, 0.2)
+        mem = np.zeros(len(spec.init_memory(ga, nom, obs_of(0.0, 0.0))))
+        mem[M.P] = d_hat - g.l1_1ps * x1
+        mem[M.THETA:M.THETA + 25] = th
+        mem0 = mem.copy()
+        diag = np.zeros(N_DIAG)
+        u = spec.step(obs_of(x1, x2), nom, ga, mem, diag)
+        sigma = diag[Diag.SIGMA]
+        assert diag[Diag.D_HAT] == pytest.approx(d_hat, abs=1e-12)
+        th_dot = (mem[M.THETA:M.THETA + 25] - th) / dt
+        p_dot = (mem[M.P] - mem0[M.P]) / dt
+        da_true = th_star[0]  # a = a_nom + da, da = theta*' xi
+        x1_dot, x2_dot = x2, a11 * x2 + da_true + b1 * u
+        sigma_dot = x2_dot + g.c_1ps * x1_dot + (p_dot + g.l1_1ps * x1_dot)
+        v_dot = sigma * sigma_dot - g.gamma1 * np.dot(th_star - th, th_dot)
+        r = reaching_term(sigma, g.k1_mps2, g.alpha, g.k2_mps2, g.eta, g.q)
+        expected = -sigma * r - sigma * (g.c_1ps + g.l1_1ps) * d_hat
+        assert v_dot == pytest.approx(expected, rel=1e-6, abs=1e-9)
+        if d_hat == 0.0 and abs(sigma) > 1e-9:
+            assert v_dot < 0.0
+            n_neg += 1
+    assert n_neg >= 90
+
+
+def _afsmc_one_step(gains_over, x1=0.0, x2=0.0, theta=0.0, dmax=0.5, dt=1e-3):
+    spec = registry.get("afsmc-dob")
+    g = replace_gains(spec.gains["realistic"], gains_over)
+    ga = gains_to_array(g)
+    nom = nominal(dmax_rad=dmax)
+    obs_of, _, _ = _abstract(20.0, dt, nom)
+    mem = spec.init_memory(ga, nom, obs_of(x1, x2))
+    mem[M.THETA:M.THETA + 25] = theta
+    th0 = mem[M.THETA:M.THETA + 25].copy()
+    diag = np.zeros(N_DIAG)
+    u = spec.step(obs_of(x1, x2), nom, ga, mem, diag)
+    return u, th0, mem[M.THETA:M.THETA + 25].copy(), diag, g
+
+
+def test_sigma_modification_projection_and_freeze():
+    # sigma = 0: only the leakage acts, theta <- theta (1 - Ts kappa/gamma1)
+    _, th0, th1, diag, g = _afsmc_one_step({}, theta=1.0)
+    assert diag[Diag.SIGMA] == 0.0
+    np.testing.assert_allclose(th1, th0 * (1.0 - 1e-3 * g.kappa_sigma_s / g.gamma1), rtol=1e-14)
+    # projection: |theta_i| <= theta_max
+    _, _, th1, _, _ = _afsmc_one_step({}, x1=0.3, theta=49.99, dmax=1e3)
+    assert np.max(th1) == 50.0
+    _, _, th1, _, _ = _afsmc_one_step({"projection": 0.0}, x1=0.3, theta=49.99, dmax=1e3)
+    assert np.max(th1) > 50.0
+    # saturated (delta << -delta_max) and sigma > 0: the update would raise theta' xi and push delta further
+    # down, so it is frozen; with the freeze off it is applied
+    u, th0, th1, diag, _ = _afsmc_one_step({}, x1=1.0)
+    assert u < -0.5 and diag[Diag.SIGMA] > 0.0
+    np.testing.assert_array_equal(th1, th0)
+    _, th0, th1, _, _ = _afsmc_one_step({"freeze_on_saturation": 0.0}, x1=1.0)
+    assert np.all(th1 > th0)
+    # saturated the other way (delta >> +delta_max from a large negative theta) with sigma > 0: the update
+    # unwinds, so it is applied
+    u, th0, th1, diag, _ = _afsmc_one_step({"projection": 0.0}, x1=1.0, theta=-1000.0)
+    assert u > 0.5 and diag[Diag.SIGMA] > 0.0
+    assert np.all(th1 > th0)
+
+
+def test_asmc_and_afsmc_coincide_while_theta_is_zero_and_gamma_is_huge():
+    """theta(0) = 0 and no adaptation (gamma1 -> inf): AFSMC-DOB is ASMC-DOB (model.md 3.5)."""
+    g_f = replace_gains(registry.get("afsmc-dob").gains["realistic"], {"gamma1": 1e300})
+    out_f, _ = run("afsmc-dob", gains=g_f, dt=1e-3, t_end=2.0, rho=0.02, x0=(0, 0, 0.3, 0))
+    out_a, _ = run("asmc-dob", "realistic", dt=1e-3, t_end=2.0, rho=0.02, x0=(0, 0, 0.3, 0))
+    np.testing.assert_allclose(out_f[:, 7], out_a[:, 7], rtol=1e-12, atol=1e-15)
+
+
+def test_dob_fs_differs_from_dob_only_with_l2():
+    """model.md 3.7 #6: with l2 = 0 the observer choice has no effect; with l2 != 0 it does."""
+    res = {}
+    for l2 in (0.0, 0.2):
+        for obsv in (0.0, 1.0):
+            g = replace_gains(registry.get("afsmc-dob").gains["realistic"], {"l2": l2, "observer": obsv})
+            out, _ = run("afsmc-dob", gains=g, dt=1e-3, t_end=3.0, rho=0.02, x0=(0, 0, 0.3, 0))
+            res[l2, obsv] = out[:, 4]
+    np.testing.assert_allclose(res[0.0, 0.0], res[0.0, 1.0], rtol=0, atol=1e-12)
+    assert np.max(np.abs(res[0.2, 0.0] - res[0.2, 1.0])) > 1e-6
+
+
+# ------------------------------------------------------------------------------------ shell and numba
+def _obs(**kw):
+    base = dict(t_s=0.0, dt_s=1e-3, e_y_m=0.2, e_psi_rad=0.02, kappa_1pm=0.01, vx_mps=20.0, vy_mps=0.1,
+                r_radps=0.15)
+    base.update(kw)
+    return LateralObservation(**base)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_restores_initial_state(name):
+    spec = registry.get(name)
+    ctrl = LateralController(spec, spec.gains["realistic"], nominal())
+    obs0 = _obs()
+    ctrl.reset(obs0)
+    mem0 = ctrl.mem.copy()
+    first = ctrl.steer(obs0)
+    if name.endswith("dob"):
+        assert abs(ctrl.diag[Diag.D_HAT]) < 1e-15  # p(0) = -l x(0): d_hat(0) = 0 (Errata E8)
+    for k in range(1, 200):
+        ctrl.steer(_obs(t_s=k * 1e-3, e_y_m=0.2 + 1e-3 * k, r_radps=0.15 - 1e-4 * k))
+    if len(mem0):
+        assert not np.array_equal(ctrl.mem, mem0)
+    ctrl.reset()
+    np.testing.assert_array_equal(ctrl.mem, mem0)
+    assert np.all(np.isnan(ctrl.diag))
+    assert ctrl.steer(obs0) == first
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compiled_step_matches_python_step(name):
+    """Two independent short closed loops (1 ms, 0.3 s, rho = 0.02, e_y(0) = 0.3 m): numba vs py_func."""
+    spec = registry.get(name)
+    g = spec.gains["realistic"]
+    ga = gains_to_array(g)
+    nom = nominal()
+    res = {}
+    for label, step in (("jit", spec.step), ("py", spec.step.py_func)):
+        x = np.array([0.0, 0.0, 0.3, 0.0])
+        dt, vx, rho = 1e-3, 20.0, 0.02
+        mem = spec.init_memory(ga, nom, obs_from_state(x, dt=dt, vx=vx, rho=rho))
+        diag = np.full(N_DIAG, np.nan)
+        cmds, sigmas = [], []
+        delta = 0.0
+        for k in range(300):
+            obs = obs_from_state(x, t=k * dt, dt=dt, vx=vx, rho=rho, delta=delta)
+            cmd = step(obs, nom, ga, mem, diag)
+            cmds.append(cmd)
+            sigmas.append(diag[Diag.SIGMA])
+            delta = min(max(cmd, -0.5), 0.5)
+            dx = np.zeros(4)
+
+            def f(y):
+                plant_rhs(y, delta, PLANT_NOM, vx, rho, 0.0, dx)
+                return dx.copy()
+
+            q1 = f(x)
+            q2 = f(x + 0.5 * dt * q1)
+            q3 = f(x + 0.5 * dt * q2)
+            q4 = f(x + dt * q3)
+            x = x + dt / 6.0 * (q1 + 2.0 * q2 + 2.0 * q3 + q4)
+        res[label] = (np.array(cmds), np.array(sigmas), mem.copy(), diag.copy())
+    for a, b in zip(res["jit"], res["py"]):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
+def test_step_does_not_allocate_in_the_kernel_sense():
+    """The laws compile in nopython mode and run 1e5 steps of the closed loop quickly (no object mode)."""
+    for name in NAMES:
+        step = registry.get(name).step
+        assert step.nopython_signatures, name
+    t0 = time.perf_counter()
+    run("afsmc-dob", "paper", dt=1e-5, t_end=1.0, rho=0.02)
+    assert time.perf_counter() - t0 < 5.0

@@ -225,25 +225,31 @@ def build_path(
     if len(pts) < 4:
         raise ValueError(f"path needs at least 4 distinct points, got {len(pts)}")
     ring = np.vstack([pts, pts[:1]]) if closed else pts
-    seg = np.hypot(*np.diff(ring, axis=0).T)
-    u_raw = np.concatenate([[0.0], np.cumsum(seg)])
-    n_rs = max(int(math.ceil(u_raw[-1] / resample_m)), 8)
-    u_rs = np.linspace(0.0, u_raw[-1], n_rs + 1)
+    # keep every vertex (resampling along chords would pull a coarse arc inwards) and subdivide only
+    # long segments, so the spline cannot overshoot across a long straight
+    xs, ys, ws = [ring[0, 0]], [ring[0, 1]], [1.0]
+    for a, b in zip(ring[:-1], ring[1:]):
+        n_sub = max(int(math.ceil(np.hypot(*(b - a)) / (3.0 * resample_m))), 1)
+        for k in range(1, n_sub + 1):
+            xs.append(a[0] + (b[0] - a[0]) * k / n_sub)
+            ys.append(a[1] + (b[1] - a[1]) * k / n_sub)
+            ws.append(1.0 if k == n_sub else 0.2)  # chord points only guide, vertices anchor
+    xr, yr, wr = np.array(xs), np.array(ys), np.array(ws)
     if closed:
-        u_rs = u_rs[:-1]
-    xr = np.interp(u_rs, u_raw, ring[:, 0])
-    yr = np.interp(u_rs, u_raw, ring[:, 1])
+        xr, yr, wr = xr[:-1], yr[:-1], wr[:-1]
+    u_raw = arc_length_of_points(ring)
+    u_rs = arc_length_of_points(np.c_[xr, yr])
 
-    sigma = tol_m / 3.0
+    sigma = tol_m / 10.0  # start gentle: a large sigma lets the spline wander within tol and bends kappa
     tck = None
     dev = np.inf
     for _ in range(12):
-        smooth = len(xr) * sigma * sigma
-        tck, _u = interpolate.splprep([xr, yr], u=u_rs if not closed else None, s=smooth, k=3,
+        smooth = float(np.sum(wr * wr)) * sigma * sigma
+        tck, _u = interpolate.splprep([xr, yr], w=wr, u=u_rs if not closed else None, s=smooth, k=3,
                                       per=1 if closed else 0, quiet=2)
         uu = np.linspace(tck[0][0], tck[0][-1], max(4 * len(xr), 2000))
         sx, sy = interpolate.splev(uu, tck)
-        dev = float(polyline_distance(np.asarray(sx), np.asarray(sy), pts[:, 0], pts[:, 1]).max())
+        dev = float(polyline_distance(np.asarray(sx), np.asarray(sy), xr, yr).max())
         if dev <= tol_m:
             break
         sigma *= 0.5

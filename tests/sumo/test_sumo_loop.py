@@ -1,0 +1,115 @@
+"""End to end against real SUMO (libsumo + the wheel's netconvert) on tiny networks built here."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from netgen import circle_arc_net, straight_net
+from sumo_bridge import network as N
+from sumo_bridge.ego import from_sumo_angle_deg, to_sumo_angle_deg
+from sumo_bridge.runner import run_to_dir
+from sumo_bridge.scenario import Scenario
+from vehiclemodel.path import PathCol
+
+
+@pytest.fixture(scope="module")
+def arc_net(tmp_path_factory):
+    return circle_arc_net(tmp_path_factory.mktemp("arc"), radius_m=100.0)
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    return straight_net(tmp_path_factory.mktemp("straight"), lanes=2)
+
+
+def test_arc_network_path_curvature_matches_radius(arc_net):
+    e = N.resolve_network(str(arc_net))
+    geom = N.route_geometry(N.read_net(e.net_file), N.resolve_route(e, "e0,e1,e2,e3"))
+    assert any(lid.startswith(":") for lid in geom.lanes_in_order), "internal junction lanes are joined"
+    path, _ = N.reference_path_from_route(geom, tol_m=0.05)
+    s, k = path.s_m, path.col(PathCol.KAPPA_1PM)
+    arc = (s > 100.0) & (s < path.length_m - 40.0)  # 40 m clear of the straight-to-arc step and the end
+    assert np.all(np.abs(k[arc] * 100.0 - 1.0) < 0.02)
+    assert np.all(np.abs(k[(s > 5) & (s < 40)]) < 1e-3)  # the lead-in straight
+
+
+@pytest.mark.parametrize("psi", [-3.0, -1.2, 0.0, 0.7, 2.5, math.pi])
+def test_sumo_angle_round_trip(psi):
+    a = to_sumo_angle_deg(psi)
+    assert 0.0 <= a < 360.0
+    back = from_sumo_angle_deg(a)
+    assert math.isclose(math.cos(back), math.cos(psi), abs_tol=1e-12)
+    assert math.isclose(math.sin(back), math.sin(psi), abs_tol=1e-12)
+    assert to_sumo_angle_deg(0.0) == 90.0 and to_sumo_angle_deg(math.pi / 2) == 0.0  # east, north
+
+
+def test_sumo_pose_round_trip_with_traffic(arc_net, tmp_path):
+    sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", controller="st-smc", config="realistic",
+                  duration_s=15.0, traffic=6, seed=3, e_y0_m=0.4)
+    summ = run_to_dir(sc, tmp_path, plot=False)
+    df = pd.read_csv(tmp_path / "timeseries.csv")
+    assert summ["completed"], summ
+    assert summ["max_sumo_drift_m"] < 0.01
+    d = df.sumo_drift_m.dropna()
+    assert len(d) == len(df) - 1 and (d < 0.01).all()
+    # the lateral offset (0.4 m at start) is kept exactly by SUMO, not snapped to the lane centre
+    assert np.hypot(df.sumo_x_m[1] - df.x_m[1], df.sumo_y_m[1] - df.y_m[1]) < 1e-6
+    assert abs(df.e_y_m[1]) > 0.3
+    assert summ["max_abs_e_y_m"] < 0.5
+
+
+def test_straight_road_controller_converges_from_offset(straight, tmp_path):
+    sc = Scenario(network=str(straight), route="e0,e1,e2", duration_s=20.0, traffic=0, e_y0_m=1.0)
+    summ = run_to_dir(sc, tmp_path, plot=False)
+    df = pd.read_csv(tmp_path / "timeseries.csv")
+    assert summ["completed"]
+    assert abs(df.e_y_m.iloc[-1]) < 0.02 and abs(df.e_y_m.iloc[0] - 1.0) < 1e-12
+
+
+def test_left_the_road_run_recorded_as_failed(arc_net, tmp_path):
+    # mu = 0.2 with the as-stated 20 m/s on R = 100 m needs 4 m/s^2 > mu g: the Dugoff tyre saturates
+    sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", duration_s=30.0, traffic=0, mu=0.2,
+                  speed_profile="as-stated")
+    summ = run_to_dir(sc, tmp_path, plot=True)
+    assert summ["completed"] is False
+    assert "left the road" in summ["failure_reason"] or "spin" in summ["failure_reason"]
+    assert 3.0 < summ["failure_time_s"] < 30.0
+    assert summ["feasible"] is False
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["completed"] is False and saved["failure_time_s"] == pytest.approx(summ["failure_time_s"])
+    df = pd.read_csv(tmp_path / "timeseries.csv")
+    assert df.t_s.iloc[-1] == pytest.approx(summ["failure_time_s"])
+    assert (tmp_path / "lateral_error.png").stat().st_size > 1000
+
+
+def test_same_seed_gives_byte_identical_csv(arc_net, tmp_path):
+    sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", duration_s=5.0, traffic=8, seed=11)
+    run_to_dir(sc, tmp_path / "a", plot=False)
+    run_to_dir(sc, tmp_path / "b", plot=False)
+    assert (tmp_path / "a" / "timeseries.csv").read_bytes() == (tmp_path / "b" / "timeseries.csv").read_bytes()
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "sumo_bridge.cli", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["run", "--controller", "nope"], "unknown controller"),
+    (["run", "--config", "fast"], "unknown configuration"),
+    (["run", "--mu", "0"], "mu must be > 0"),
+    (["run", "--network", "/nonexistent/x.net.xml"], "does not exist"),
+    (["run", "--gain", "zzz=1"], "unknown gain"),
+    (["run", "--route", "e000,nonexistent_edge"], "nonexistent_edge"),
+])
+def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
+    r = _cli(*args, "--out", str(tmp_path / "o"), "--duration", "1")
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], r.stderr
