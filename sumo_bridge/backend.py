@@ -124,10 +124,14 @@ class SumoBackend:
         if lead and lead[0]:
             lid, gap = lead
             try:
-                v_cap = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
-                                                   api.vehicle.getDecel(lid), lid)
+                v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
+                                                      api.vehicle.getDecel(lid), lid)
             except Exception:
-                v_cap = math.inf
+                v_follow = math.inf
+            # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
+            # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
+            if v_follow < vx_mps:
+                v_cap = v_follow
         out["v_cap_mps"] = v_cap
         out["gap_m"] = gap
         if api.simulation.getCollidingVehiclesNumber() > 0:

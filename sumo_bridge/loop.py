@@ -140,7 +140,8 @@ def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
         net = netmod.read_net(net_file)
         rspec = netmod.resolve_route(entry, sc.route)
         geom = netmod.route_geometry(net, rspec)
-        path, lane_idx = netmod.reference_path_from_route(geom, tol_m=sc.path_tol_m)
+        path, lane_idx = netmod.reference_path_from_route(
+            geom, tol_m=sc.path_tol_m if sc.path_tol_m is not None else entry.path_tol_m)
         mu = np.array([fr.get(geom.lanes_in_order[i], 1.0) for i in lane_idx])
         path = path.with_column(PathCol.MU, mu)
         lane_ids = geom.lanes_in_order

@@ -14,7 +14,6 @@ internal junction ("via") lanes between them (sumolib ``withInternal=True``), sm
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +51,7 @@ class NetworkEntry:
     source: str = ""
     default_route: str = ""
     routes: dict = field(default_factory=dict)
+    path_tol_m: float = 0.05  # default smoothing tolerance of the reference path to the lane centre
 
 
 def _load_entry(toml_path: Path) -> NetworkEntry:
@@ -71,6 +71,7 @@ def _load_entry(toml_path: Path) -> NetworkEntry:
         source=doc.get("source", ""),
         default_route=doc.get("default_route", next(iter(routes), "")),
         routes=routes,
+        path_tol_m=float(doc.get("path_tol_m", 0.05)),
     )
 
 
@@ -238,5 +239,5 @@ def total_turning_check(path: ReferencePath) -> float:
 
 __all__ = [
     "NETWORKS_DIR", "RouteSpec", "NetworkEntry", "catalogue", "resolve_network", "read_net",
-    "resolve_route", "route_geometry", "reference_path_from_route", "math",
+    "resolve_route", "route_geometry", "reference_path_from_route",
 ]

@@ -80,7 +80,7 @@ class Scenario:
     beta_max_rad: float = 0.5  # "spin" bound on |side-slip|
     a_acc_mps2: float = 3.0  # speed-profile limits
     a_dec_mps2: float = 3.0
-    path_tol_m: float = 0.05  # smoothing tolerance of the reference path to SUMO's lane centre
+    path_tol_m: float | None = None  # smoothing tolerance to SUMO's lane centre; None = the network's
     use_bracket: bool = True  # include the known term of (C1) in the nominal model
     gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
     on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
@@ -154,7 +154,9 @@ def validate(sc: Scenario) -> None:
     _finite("uncertainty", sc.uncertainty, lo=-0.9, hi=5.0)
     for name in ("d_amp_mps", "d_t0_s", "e_y0_m", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name))
-    for name in ("d_period_s", "lookahead_m", "beta_max_rad", "path_tol_m", "a_acc_mps2", "a_dec_mps2"):
+    if sc.path_tol_m is not None:
+        _finite("path_tol_m", sc.path_tol_m, positive=True)
+    for name in ("d_period_s", "lookahead_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name), positive=True)
     if sc.max_e_y_m is not None:
         _finite("max_e_y_m", sc.max_e_y_m, positive=True)

@@ -16,7 +16,6 @@ optionally rate-limits (per period).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -415,9 +414,10 @@ def test_sigma_modification_projection_and_freeze():
     assert diag[Diag.SIGMA] == 0.0
     np.testing.assert_allclose(th1, th0 * (1.0 - 1e-3 * g.kappa_sigma_s / g.gamma1), rtol=1e-14)
     # projection: |theta_i| <= theta_max
-    _, _, th1, _, _ = _afsmc_one_step({}, x1=0.3, theta=49.99, dmax=1e3)
+    _, _, th1, _, _ = _afsmc_one_step({"kappa_sigma_s": 0.0}, x1=1.0, theta=49.999, dmax=1e3)
     assert np.max(th1) == 50.0
-    _, _, th1, _, _ = _afsmc_one_step({"projection": 0.0}, x1=0.3, theta=49.99, dmax=1e3)
+    _, _, th1, _, _ = _afsmc_one_step({"kappa_sigma_s": 0.0, "projection": 0.0}, x1=1.0, theta=49.999,
+                                      dmax=1e3)
     assert np.max(th1) > 50.0
     # saturated (delta << -delta_max) and sigma > 0: the update would raise theta' xi and push delta further
     # down, so it is frozen; with the freeze off it is applied
@@ -518,11 +518,23 @@ def test_compiled_step_matches_python_step(name):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
 
 
-def test_step_does_not_allocate_in_the_kernel_sense():
-    """The laws compile in nopython mode and run 1e5 steps of the closed loop quickly (no object mode)."""
-    for name in NAMES:
-        step = registry.get(name).step
-        assert step.nopython_signatures, name
-    t0 = time.perf_counter()
-    run("afsmc-dob", "paper", dt=1e-5, t_end=1.0, rho=0.02)
-    assert time.perf_counter() - t0 < 5.0
+def test_step_allocates_nothing_per_call():
+    """NRT allocation counts of a compiled closed loop do not grow with the number of steps: the laws run
+    inside a numba kernel without allocating (the fixed count is the loop's own work arrays)."""
+    from numba.core.runtime import _nrt_python, rtsys
+
+    was_on = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        for name in NAMES:
+            counts = []
+            for n in (10, 3000):
+                s0 = rtsys.get_allocation_stats()
+                run(name, "paper", dt=1e-5, t_end=n * 1e-5)
+                s1 = rtsys.get_allocation_stats()
+                counts.append((s1.alloc - s0.alloc, s1.mi_alloc - s0.mi_alloc))
+            assert counts[0] == counts[1], (name, counts)
+            assert registry.get(name).step.nopython_signatures, name
+    finally:
+        if not was_on:
+            _nrt_python.memsys_disable_stats()

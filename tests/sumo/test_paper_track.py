@@ -12,13 +12,17 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-import tomllib
 
 import numpy as np
 import pytest
 import sumolib
 
 from sumo_bridge import paper_track as pt
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 NET_DIR = pt.default_outdir()
 NET_PATH = NET_DIR / "paper_track.net.xml"
@@ -132,7 +136,8 @@ def test_edge_speeds_and_staircase(des):
 def test_network_toml(des):
     with open(NET_DIR / "network.toml", "rb") as f:
         doc = tomllib.load(f)
-    assert set(doc) == {"name", "net", "description", "licence", "source", "default_route", "routes"}
+    assert set(doc) == {"name", "net", "description", "licence", "source", "default_route", "routes", "path_tol_m"}
+    assert 0 < doc["path_tol_m"] <= 0.05
     assert doc["name"] == "paper_track" and doc["net"] == "paper_track.net.xml"
     assert doc["default_route"] == "main"
     route = doc["routes"]["main"]
@@ -211,7 +216,11 @@ def test_libsumo_loads_and_drives_the_route():
     # libsumo allows one simulation per process: run it in a fresh interpreter
     code = textwrap.dedent(
         f"""
-        import tomllib, libsumo, sumolib
+        try:
+            import tomllib
+        except ModuleNotFoundError:
+            import tomli as tomllib
+        import libsumo, sumolib
         with open({str(NET_DIR / "network.toml")!r}, "rb") as f:
             edges = tomllib.load(f)["routes"]["main"]["edges"]
         libsumo.start([sumolib.checkBinary("sumo"), "-n", {str(NET_PATH)!r}, "--no-step-log", "true"])
