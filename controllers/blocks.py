@@ -69,7 +69,7 @@ def lookahead_states(obs, nom):
 
 @njit(cache=True)
 def nominal_a_b1_b2(obs, nom):
-    """a_nom [m/s^3], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""
+    """a_nom [m/s^2], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""
     m = nom[Nom.MASS_KG]
     iz = nom[Nom.IZ_KGM2]
     lf = nom[Nom.LF_M]

@@ -14,12 +14,16 @@ Typo fixes (model.md 3.7):
   u = -b^-1 [a + c (x2 + d_hat) + k sgn sigma].
 - #3, eqs. (14)-(15): the closed loop is sigma_dot = (a - a_hat) + (b - b_hat) u + (c + l1) e_d - R(sigma)
   with e_d = d - d_hat (no extra sigma factor on the reaching terms); that is what this law realises.
-- #4, eq. (20): the adaptive law has the opposite sign, theta_hat_dot = +(1/gamma1) sigma xi.
+- #4, eq. (20): printed theta_tilde_dot = +(1/gamma1) sigma xi doubles the sigma theta_tilde' xi term of
+  eq. (19) instead of cancelling it; with theta_tilde = theta* - theta_hat (eq. 16) the correct law is
+  theta_tilde_dot = -(1/gamma1) sigma xi, i.e. theta_hat_dot = +(1/gamma1) sigma xi.
+- (3.3 with l2 = 0) d_hat_dot = l1 e_d, hence the (c + l1) e_d above (model.md 3.7 #5).
 - #7: sigma^q is coded as sgnpow(sigma, q) = sign(sigma) |sigma|^q (identical for odd q = 9).
 - Remark 2: b_hat = b1 (nominal, constant), so eq. (21) and gamma2 are not used.
 
-``asmc-dob`` (model.md 3.4): a_hat = a_nom (the nominal Table-1 model, :func:`controllers.blocks.nominal_a_b1_b2`)
-and the standard DOB (f2 = a_nom + b2 rho). No adaptation ("ASMC" performs none, model.md 3.7 #14).
+``asmc-dob`` (model.md 3.4): a_hat = a_nom (the nominal Table-1 model,
+:func:`controllers.blocks.nominal_a_b1_b2`) and the standard DOB (f2 = a_nom + b2 rho). No adaptation
+("ASMC" performs none, model.md 3.7 #14).
 
 ``afsmc-dob`` (model.md 3.5): the fuzzy correction form
 
@@ -294,7 +298,10 @@ def reaching_loop_gain(gains, dt_s: float, b_ratio: float = 1.0) -> float:
     return gains.k1_mps2 * gains.alpha * dt_s * b_ratio
 
 
-_REALISTIC_COMMON = dict(c_1ps=5.0, k1_mps2=15.0, k2_mps2=5.0, alpha=15.0, eta=10.0, q=9.0, l1_1ps=6.0, l2=0.0)
+# model.md 3.6 (ii)
+_REALISTIC_COMMON = dict(
+    c_1ps=5.0, k1_mps2=15.0, k2_mps2=5.0, alpha=15.0, eta=10.0, q=9.0, l1_1ps=6.0, l2=0.0
+)
 
 SPEC_ASMC = ControllerSpec(
     name="asmc-dob",

@@ -136,8 +136,8 @@ class TrackSpec:
     tail_m: float = 600.0
     lane_width_m: float = 3.5
     n_lanes: int = 2
-    max_spacing_m: float = 1.0
-    sagitta_tol_m: float = 0.5e-3
+    max_spacing_m: float = 20.0  # sparse on straights: moveToXY's map matching costs ~ shape points
+    sagitta_tol_m: float = 1.0e-3
 
 
 DEFAULT_SPEC = TrackSpec()

@@ -216,7 +216,8 @@ def test_closed_loop_paper_setting(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_closed_loop_realistic_setting(name):
-    """Realistic gains, dt = 1 ms, RK4 at 0.1 ms, rate limit 0.7 rad/s, rho = 0.02 at 20 m/s, e_y(0) = 0.3 m."""
+    """Realistic gains, dt = 1 ms, RK4 at 0.1 ms, rate limit 0.7 rad/s, rho = 0.02 at 20 m/s,
+    e_y(0) = 0.3 m: y_L within 5 mm after 4 s."""
     out, _ = run(name, "realistic", dt=1e-3, n_sub=10, t_end=10.0, vx=20.0, rho=0.02, x0=(0, 0, 0.3, 0),
                  rate_max=0.7)
     t, ey, yl, delta = out[:, 0], out[:, 1], out[:, 2], out[:, 8]
