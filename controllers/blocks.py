@@ -18,7 +18,7 @@ from numba import njit
 from .base import Nom, Obs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sign(z):
     """sign with sign(0) = 0 (model.md 3.0)."""
     if z > 0.0:
@@ -28,7 +28,7 @@ def sign(z):
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sat(z):
     """sat(z) = clip(z, -1, 1)."""
     if z > 1.0:
@@ -38,7 +38,7 @@ def sat(z):
     return z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def clip(z, lo, hi):
     if z > hi:
         return hi
@@ -47,13 +47,13 @@ def clip(z, lo, hi):
     return z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sgnpow(z, q):
     """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (model.md 3.4)."""
     return sign(z) * abs(z) ** q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lookahead_states(obs, nom):
     """(x1, x2) of the control-oriented model, eqs. (P6) and (2.1). x1 [m], x2 [m/s]."""
     ls = nom[Nom.LOOKAHEAD_M]
@@ -67,7 +67,7 @@ def lookahead_states(obs, nom):
     return x1, x2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nominal_a_b1_b2(obs, nom):
     """a_nom [m/s^2], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""
     m = nom[Nom.MASS_KG]

@@ -47,7 +47,7 @@ BETA_OUTER_RAD = 0.08
 R_OUTER_RADPS = 0.8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fuzzy_partition(option):
     """(R1, w1, R2, w2): outer centre and width of input 1 and input 2 for ``option`` (0 = A, 1 = B)."""
     if option == FUZZY_INPUT_BETA_R:
@@ -55,7 +55,7 @@ def fuzzy_partition(option):
     return X1_OUTER_M, 0.5 * X1_OUTER_M, X2_OUTER_MPS, 0.5 * X2_OUTER_MPS
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fuzzy_inputs(option, x1, x2, obs):
     """The fuzzy input pair z = (z1, z2): (x1 [m], x2 [m/s]) for option A, (beta [rad], r [rad/s]) for B."""
     if option == FUZZY_INPUT_BETA_R:
@@ -64,7 +64,7 @@ def fuzzy_inputs(option, x1, x2, obs):
     return x1, x2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fuzzy_basis(z1, z2, r1, w1, r2, w2, out, off):
     """Write the 25 fuzzy basis functions xi(z) (eq. 3) into ``out[off:off + 25]``.
 

@@ -35,7 +35,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dob_estimate(p, x1, x2, l1, l2):
     """d_hat = p + l1 x1 + l2 x2 [m/s], eq. (2).
 
@@ -51,7 +51,7 @@ def dob_estimate(p, x1, x2, l1, l2):
     return p + l1 * x1 + l2 * x2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dob_p_dot(p, x1, x2, f2, b_hat, u, l1, l2):
     """dp/dt [m/s^2] of eq. (2).
 
@@ -75,13 +75,13 @@ def dob_p_dot(p, x1, x2, f2, b_hat, u, l1, l2):
     return -l1 * p - (l1 * lx + l1 * x2 + l2 * (f2 + b_hat * u))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dob_update(p, x1, x2, f2, b_hat, u, l1, l2, dt):
     """One forward-Euler step of eq. (2): p_{k+1} = p_k + dt p_dot [m/s]; ``dt`` in s."""
     return p + dt * dob_p_dot(p, x1, x2, f2, b_hat, u, l1, l2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dob_initial_state(x1, x2, l1, l2):
     """p(0) = -l x(0) [m/s], so that d_hat(0) = 0 (model.md Errata E8)."""
     return -(l1 * x1 + l2 * x2)

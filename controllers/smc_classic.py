@@ -66,7 +66,7 @@ _check_layout(SMCGains, ["c_1ps", "k_mps2"])
 _check_layout(SMCSatGains, ["c_1ps", "k_mps2", "phi_mps"])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _equivalent_part(obs, nom, c):
     """sigma [m/s] and a_nom + b2 rho + c x2 [m/s^2] and b1 [(m/s^2)/rad]."""
     x1, x2 = lookahead_states(obs, nom)
@@ -75,7 +75,7 @@ def _equivalent_part(obs, nom, c):
     return sigma, a + b2 * obs[Obs.KAPPA_1PM] + c * x2, b1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_step(obs, nom, gains, mem, diag):
     """Eq. (33) with sign(sigma). Returns delta_cmd [rad] (unclipped)."""
     c = gains[G.C]
@@ -89,7 +89,7 @@ def smc_step(obs, nom, gains, mem, diag):
     return delta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_sat_step(obs, nom, gains, mem, diag):
     """Eq. (33) with sat(sigma/phi) (Fig. 7). Returns delta_cmd [rad] (unclipped)."""
     c = gains[G.C]

@@ -168,13 +168,13 @@ _check_layout(ASMCDOBGains, 9)
 _check_layout(AFSMCDOBGains, 16)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reaching_term(sigma, k1, alpha, k2, eta, q):
     """R(sigma) = k1 tanh(alpha sigma) + k2 |sigma| asinh(eta sgnpow(sigma, q)) [m/s^2], eq. (6)."""
     return k1 * math.tanh(alpha * sigma) + k2 * abs(sigma) * math.asinh(eta * sgnpow(sigma, q))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dob_u(delta, obs, dmax, measured):
     """Steering the DOB assumes over the period [rad]."""
     if measured > 0.5:
@@ -186,7 +186,7 @@ def _dob_u(delta, obs, dmax, measured):
     return delta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def asmc_dob_step(obs, nom, gains, mem, diag):
     """ASMC-DOB, eqs. (2), (6), (9), (10) corrected. Returns delta_cmd [rad] (unclipped)."""
     c = gains[G.C]
@@ -210,7 +210,7 @@ def asmc_dob_step(obs, nom, gains, mem, diag):
     return delta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def afsmc_dob_step(obs, nom, gains, mem, diag):
     """AFSMC-DOB, eqs. (2), (3), (6), (9), (10), (20) corrected. Returns delta_cmd [rad] (unclipped)."""
     c = gains[G.C]

@@ -32,7 +32,7 @@ class STGains:
     anti_windup: float = 1.0  # 1: freeze z while the steering saturates
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def st_step(obs, nom, gains, mem, diag):
     c = gains[0]
     alpha1 = gains[1]

@@ -49,9 +49,15 @@ class SumoBackend:
         api.vehicletype.setWidth(EGO_TYPE, setup.vehicle.width_m)
         api.vehicletype.setColor(EGO_TYPE, (255, 40, 40, 255))
         api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
+        vclass = setup.path.info.get("vclass", "passenger")  # issue 6: race tracks allow only vip
+        if vclass != "passenger":
+            api.vehicletype.setVehicleClass(EGO_TYPE, vclass)
+            api.vehicletype.setVehicleClass(BG_TYPE, vclass)
         if sc.mu is not None:
             for lid in setup.lane_ids:
                 api.lane.setFriction(lid, float(sc.mu))
+        for lid, fr in setup.info.get("lane_friction", {}).items():  # sc.mu_profile (loop.prepare)
+            api.lane.setFriction(lid, float(fr))
         # the lane and edge of every path grid point, for moveToXY's edge hint
         self.edge_of = [lid.rsplit("_", 1)[0] for lid in setup.lane_ids]
         self._add_traffic(setup, edges)
@@ -65,38 +71,8 @@ class SumoBackend:
         self.t0 = api.simulation.getTime()
 
     def _add_traffic(self, setup, edges) -> None:
-        sc = setup.scenario
-        n = sc.traffic
-        if n <= 0:
-            return
-        api = self.api
-        net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
-        lanes = [api.edge.getLaneNumber(e) for e in edges]
-        cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
-        total = cum[-1]
-        rng = np.random.default_rng(sc.seed)
-        s_ego = setup.start_s_m
-        # spread vehicles over the first ~1.5 km ahead and 150 m behind, keeping clear of the ego
-        lo, hi = 0.0, min(total - 20.0, s_ego + 1500.0)
-        placed = 0
-        tries = 0
-        while placed < n and tries < 50 * n:
-            tries += 1
-            s = float(rng.uniform(lo, hi))
-            if abs(s - s_ego) < 25.0:
-                continue
-            j = int(np.searchsorted(cum, s, side="right") - 1)
-            j = min(max(j, 0), len(edges) - 1)
-            pos = s - cum[j]
-            if pos < 1.0 or pos > net_lengths[j] - 1.0:
-                continue
-            lane = int(rng.integers(0, lanes[j]))
-            vid = f"bg{placed:03d}"
-            rid = f"r_{vid}"
-            api.route.add(rid, edges[j:])
-            api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{pos:.2f}",
-                            departLane=str(lane), departSpeed="desired")
-            placed += 1
+        add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m)
+
 
     # ------------------------------------------------------------------ per step
     def step(self, t_s, pose, vx_mps, s_m):
@@ -152,3 +128,36 @@ class SumoBackend:
                 self._session.__exit__(None, None, None)
             finally:
                 self._session = None
+
+
+def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:
+    """``n`` background vehicles at seeded uniform positions along the route (random lane, desired
+    speed), each on the rest of the route from its edge, 25 m clear of the ego. Vehicles that cannot be
+    inserted at once wait, as SUMO does with any blocked insertion."""
+    if n <= 0:
+        return
+    net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
+    lanes = [api.edge.getLaneNumber(e) for e in edges]
+    cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
+    total = cum[-1]
+    rng = np.random.default_rng(seed)
+    lo, hi = 0.0, total - 20.0
+    placed = 0
+    tries = 0
+    while placed < n and tries < 50 * n:
+        tries += 1
+        s = float(rng.uniform(lo, hi))
+        if abs(s - s_ego) < 25.0:
+            continue
+        j = int(np.searchsorted(cum, s, side="right") - 1)
+        j = min(max(j, 0), len(edges) - 1)
+        pos = s - cum[j]
+        if pos < 1.0 or pos > net_lengths[j] - 1.0:
+            continue
+        lane = int(rng.integers(0, lanes[j]))
+        vid = f"bg{placed:03d}"
+        rid = f"r_{vid}"
+        api.route.add(rid, edges[j:])
+        api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{pos:.2f}",
+                        departLane=str(lane), departSpeed="desired")
+        placed += 1

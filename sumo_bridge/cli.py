@@ -48,8 +48,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
     g = p.add_argument_group("scenario")
     g.add_argument("--scenario", type=Path, help="scenario TOML file (command-line options override it)")
-    g.add_argument("--network", help="catalogue name or path to a .net.xml (default paper_track)")
-    g.add_argument("--route", help="route name from the catalogue or an edge list 'e1,e2,...'")
+    g.add_argument("--network", help="catalogue name or path to a .net.xml, .net.xml.gz or .osm (default paper_track)")
+    g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves) or an edge "
+                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps)")
     g.add_argument("--controller", help=f"one of: {', '.join(CONTROLLERS)} (default st-smc)")
     g.add_argument("--config", help=f"one of: {', '.join(CONFIGS)} (default realistic)")
     g.add_argument("--duration", type=float, dest="duration_s", help="simulated time [s] (default 90)")
@@ -125,8 +126,13 @@ def cmd_networks(a) -> int:
     if a.net_cmd == "list":
         for name, e in netmod.catalogue().items():
             print(f"{name:<16} {e.description}")
-            print(f"{'':<16} routes: {', '.join(e.routes)}; licence: {e.licence}; source: {e.source}")
+            print(f"{'':<16} routes: {', '.join(e.routes) or '-'} (or 'auto', or an edge list); "
+                  f"path tolerance {e.path_tol_m:g} m")
+            print(f"{'':<16} licence: {e.licence or 'not stated'}")
+            print(f"{'':<16} source: {e.source or 'not stated'}; net: {e.net_file}")
         return 0
+    if a.net_cmd == "show":
+        return _networks_show(a, netmod)
     if a.net_cmd == "build":
         if a.name != "paper_track":
             raise UserError(f"only 'paper_track' is generated in code; got {a.name!r}")
@@ -135,7 +141,133 @@ def cmd_networks(a) -> int:
         out = paper_track.build(Path(a.out) if a.out else netmod.NETWORKS_DIR / "paper_track")
         print(f"wrote {out}")
         return 0
-    raise UserError("networks: expected 'list' or 'build'")
+    raise UserError("networks: expected 'list', 'show' or 'build'")
+
+
+def _networks_show(a, netmod) -> int:
+    """``networks show NAME --route R``: curvature, speed profile and smoothing deviation of a route."""
+    import numpy as np
+
+    from vehiclemodel.path import PathCol
+    from vehiclemodel.profile import speed_profile
+
+    entry = netmod.resolve_network(a.name)
+    net = netmod.read_net(entry.net_file)
+    rspec = netmod.resolve_route(entry, a.route, net)
+    geom, path, _ = netmod.route_path(entry, net, rspec)
+    k = path.col(PathCol.KAPPA_1PM)
+    v_lim = path.col(PathCol.VREF_MPS)
+    v = speed_profile(path.ds_m, v_lim, k, path.col(PathCol.MU), "feasible", 3.0, 3.0, closed=path.closed)
+    i = int(np.argmax(np.abs(k)))
+    inf = path.info
+    print(f"{entry.name} route {rspec.name}: {len(rspec.edges)} edges, {'closed circuit' if path.closed else 'open'}, "
+          f"length {path.length_m:.1f} m, drives as vClass {inf.get('vclass')}")
+    if rspec.note:
+        print(f"  {rspec.note}")
+    print(f"  edges: {','.join(rspec.edges)}")
+    print(f"  smoothing: max deviation from SUMO's lane centre {inf['smoothing_max_dev_m']:.3f} m "
+          f"(tolerance {inf['tol_m']:g} m" + (f", relaxed from {inf['tol_requested_m']:g} m to keep the radius "
+                                                 "drivable" if inf.get("tol_relaxed") else "") + ")")
+    print(f"  curvature: max |kappa| {abs(k[i]):.4f} 1/m (radius {1 / max(abs(k[i]), 1e-12):.1f} m) at "
+          f"s = {path.s_m[i]:.1f} m; tightest corner of the raw lane centre (10 m chords) "
+          f"{inf.get('real_min_radius_m', float('nan')):.1f} m")
+    print(f"  speed: lane limit {v_lim.min():.1f}-{v_lim.max():.1f} m/s, feasible profile "
+          f"{v.min():.1f}-{v.max():.1f} m/s (0.8 mu g, 3 m/s^2), lap time {np.sum(path.ds_m / np.maximum(v, 0.1)):.1f} s")
+    if a.no_plot:
+        return 0
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vehiclemodel.path import hausdorff_local, arc_length_of_points
+
+    raw = geom.xy
+    if path.closed:
+        raw = np.vstack([raw, raw[:1]])
+    from vehiclemodel.path import dedupe_polyline
+
+    raw = dedupe_polyline(raw, 0.1)
+    u_raw = arc_length_of_points(raw)
+    xy = np.c_[path.col(PathCol.X_M), path.col(PathCol.Y_M)]
+    u_path = path.s_m * (u_raw[-1] / (path.length_m + (0.0 if path.closed else 0.0)))
+    dev, _ = hausdorff_local(raw, xy, u_raw, u_path, False, window_m=40.0)
+    fig, ax = plt.subplots(4, 1, figsize=(9, 11), constrained_layout=True)
+    ax[0].plot(raw[:, 0], raw[:, 1], "k.-", lw=0.6, ms=2, label="SUMO lane centre")
+    ax[0].plot(xy[:, 0], xy[:, 1], "r-", lw=0.8, label="reference path")
+    ax[0].set_aspect("equal")
+    ax[0].legend(loc="best", fontsize=8)
+    ax[0].set_title(f"{entry.name} / {rspec.name}: {path.length_m:.0f} m")
+    ax[1].plot(path.s_m, k, lw=0.8)
+    ax[1].set_ylabel("kappa [1/m]")
+    ax[2].plot(path.s_m, v_lim, "k--", lw=0.8, label="lane limit")
+    ax[2].plot(path.s_m, v, lw=0.8, label="feasible profile")
+    ax[2].set_ylabel("v [m/s]")
+    ax[2].legend(fontsize=8)
+    ax[3].plot(path.s_m, dev * 100.0, lw=0.8)
+    ax[3].axhline(inf["tol_m"] * 100.0, color="r", ls=":", lw=0.8)
+    ax[3].set_ylabel("deviation [cm]")
+    ax[3].set_xlabel("s [m]")
+    out = Path(a.out) if a.out else REPO_RESULTS / f"network_{entry.name}_{rspec.name}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    print(f"  wrote {out}")
+    return 0
+
+
+def cmd_batch(a) -> int:
+    from .study import format_run_list, load_study
+
+    study = load_study(a.spec)  # every run is validated here, before anything starts
+    if a.dry_run:
+        print(format_run_list(study))
+        return 0
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    if a.scheduler and a.backend != "dask":
+        raise UserError("--scheduler needs --backend dask")
+    from .batch import run_batch
+
+    out = _check_out_dir(a.out if a.out else REPO_RESULTS / a.spec.stem)
+    res = run_batch(study, out, workers=a.workers, backend=a.backend, scheduler=a.scheduler,
+                    resume=a.resume, progress=not a.quiet, argv=sys.argv)
+    done = res.n_runs - res.n_missing
+    print(f"{study.name}: {done} of {res.n_runs} runs recorded ({res.n_skipped} skipped as complete, "
+          f"{res.n_ran} run now), {res.n_failed} failed; wrote {out}/runs.csv")
+    if res.interrupted:
+        print(f"error: interrupted with {res.n_missing} run(s) missing; continue with --resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+def cmd_table(a) -> int:
+    from .table import make_table
+
+    res = make_table(a.dir, a.by.split(","), plot=not a.no_plot)
+    print(res["markdown"], end="")
+    print(f"wrote {res['csv']}, {res['md']}" + (f", {res['png']}" if "png" in res else ""))
+    return 0
+
+
+def cmd_reproduce(a) -> int:
+    from . import reproduce as rep
+
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    if a.runs_every < 1:
+        raise UserError(f"--runs-every must be >= 1, got {a.runs_every}")
+    out = _check_out_dir(a.out if a.out else REPO_RESULTS / "paper_reproduction")
+    if a.report_only:
+        if not (out / "table.csv").exists():
+            raise UserError(f"{out}/table.csv does not exist; run without --report-only first")
+        res = rep.report(out)
+        print(f"wrote {res['report']} and {len(res['figures'])} figures")
+        return 0
+    res = rep.reproduce(out, quick=a.quick, workers=a.workers, progress=not a.quiet, runs_every=a.runs_every)
+    print(f"{res['n_runs']} runs ({res['n_failed']} not completed) on {res['workers']} workers in "
+          f"{res['wall_s']:.0f} s; wrote {out}/table.csv, runs/, figures/, report.md")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,11 +289,53 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
-    n = sub.add_parser("networks", help="list the network catalogue or rebuild the paper track")
-    n.add_argument("net_cmd", choices=["list", "build"])
-    n.add_argument("name", nargs="?", default="paper_track")
-    n.add_argument("--out", help="output folder for build")
+    b = sub.add_parser("bench", help="time a co-simulated run against SUMO's own step cost (six figures)")
+    b.add_argument("--quick", action="store_true", help="short version (under 30 s)")
+    b.add_argument("--repeats", type=int, help="repeats per figure (default 3, quick 1); medians are reported")
+    b.add_argument("--traffic", type=int, default=50, help="traffic vehicles for figures 1-3 (default 50)")
+    b.add_argument("--json", help="also write the figures to this JSON file")
+    b.set_defaults(func=lambda a: __import__("sumo_bridge.bench", fromlist=["main_bench"]).main_bench(a))
+    n = sub.add_parser("networks", help="list the network catalogue, show a route's geometry, or rebuild the paper track")
+    n.add_argument("net_cmd", choices=["list", "show", "build"])
+    n.add_argument("name", nargs="?", default="paper_track",
+                   help="catalogue name, or (show) a path to a .net.xml/.net.xml.gz/.osm file")
+    n.add_argument("--route", help="show: route name, edge list or 'auto' (default: the network's default)")
+    n.add_argument("--no-plot", action="store_true", help="show: print only")
+    n.add_argument("--out", help="output folder for build; output PNG for show")
     n.set_defaults(func=cmd_networks)
+    b = sub.add_parser("batch", help="run a study spec (base scenario x sweep) into DIR: runs.csv, runs/, manifest.json",
+                       description="Run every run of a TOML study spec ([scenario] base, [sweep] Cartesian "
+                                   "product, optional [[runs]]), one SUMO per worker process.")
+    b.add_argument("spec", type=Path, help="study spec TOML, e.g. networks/studies/traffic_density.toml")
+    b.add_argument("--out", type=Path, help="batch folder (default results/<spec name>)")
+    b.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    b.add_argument("--resume", action="store_true", help="continue DIR: skip the runs already complete and valid")
+    b.add_argument("--dry-run", action="store_true", help="print the run list and exit; runs nothing")
+    b.add_argument("--backend", choices=["process", "dask"], default="process",
+                   help="process (default): local worker processes; dask: a Dask distributed cluster")
+    b.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786), or 'local' for a loopback "
+                                       "LocalCluster of --workers processes")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=cmd_batch)
+    t = sub.add_parser("table", help="grouped statistics of a batch folder (CSV, markdown, box-plot figure)")
+    t.add_argument("dir", type=Path, help="batch folder holding runs.csv")
+    t.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
+    t.add_argument("--no-plot", action="store_true", help="skip the figure")
+    t.set_defaults(func=cmd_table)
+    rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
+                                          "table.csv, runs/, figures/, report.md",
+                        description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "
+                                    "as-stated and feasible variants, paper and realistic configurations, "
+                                    "one SUMO per worker process; traffic 0, seed 0.")
+    rp.add_argument("--out", type=Path, help="output folder (default results/paper_reproduction)")
+    rp.add_argument("--quick", action="store_true", help="shortened runs (5 s) of every test, for CI")
+    rp.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    rp.add_argument("--runs-every", type=int, default=1, dest="runs_every",
+                    help="keep every N-th SUMO step in runs/<name>.csv (default 1: all)")
+    rp.add_argument("--report-only", action="store_true", dest="report_only",
+                    help="redraw figures and report.md from DIR's CSVs; runs nothing")
+    rp.add_argument("--quiet", action="store_true", help="no progress bar")
+    rp.set_defaults(func=cmd_reproduce)
     return p
 
 

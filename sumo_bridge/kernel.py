@@ -18,8 +18,8 @@ import numpy as np
 from numba import njit
 
 from controllers.base import Nom
-from vehiclemodel.dynamics import N_X, P, plant_rhs, rk4_step
-from vehiclemodel.path import path_interp
+from vehiclemodel.dynamics import N_X, P, disturbance_mps, plant_rhs, rk4_step
+from vehiclemodel.path import interp_index, path_interp, path_pose
 
 
 class Status(IntEnum):
@@ -80,29 +80,41 @@ def new_stats() -> np.ndarray:
     return st
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scratch):
-    """Observation (controllers.base.Obs layout) from the plant state: full-state measurement."""
+    """Observation (controllers.base.Obs layout) from the plant state: full-state measurement.
+
+    s_dot (P3) and a_x are computed directly (no tyre forces needed), so the observation costs a
+    fraction of a right-hand-side evaluation. ``scratch`` is unused (kept for the call signature).
+    """
     s = x[0]
+    i, j, f = interp_index(ds, grid.shape[1], closed, s)
+    kap = grid[3, i] + f * (grid[3, j] - grid[3, i])
     obs[0] = t
     obs[1] = dt
     obs[2] = x[1]
     obs[3] = x[2]
-    kap = path_interp(grid, ds, closed, s, 3)
     obs[4] = kap
-    obs[5] = path_interp(grid, ds, closed, s, 4)
+    obs[5] = grid[4, i] + f * (grid[4, j] - grid[4, i])
     obs[6] = x[5]
     obs[8] = x[3]
     obs[9] = x[4]
     obs[10] = x[6]
-    # s_dot and a_x from the plant RHS at the current state
-    plant_rhs(x, t, x[6], v_cap, p, grid, ds, closed, scratch)
-    obs[7] = scratch[5]
-    obs[11] = scratch[0]
+    s_dot = (x[5] * math.cos(x[2]) - x[3] * math.sin(x[2])) / (1.0 - kap * x[1])
+    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
+    if vref <= v_cap:
+        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - x[5])
+    else:
+        ax = p[P.KV_1PS] * (v_cap - x[5])
+    obs[7] = min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    obs[11] = s_dot
     obs[12] = s
 
 
-@njit(cache=True)
+# Not cached: ``ctrl_step`` is a first-class function argument, whose type numba cannot key a disk cache
+# on (the index would grow by one entry per process, and pickling it can fail). Compiling it costs
+# about a second per controller per process; everything it calls is cached.
+@njit(cache=False, error_model="numpy")
 def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
             ctrl_step, nom, gains, mem, diag, obs, stats, lim, work):
     """Run ``n_ctrl`` control periods from time ``t0``. Returns (status, periods_done).
@@ -136,7 +148,8 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
             cmd_c = cmd
         if p[P.ACT_RATE] < 0.5:
             x[6] = cmd_c
-        ay = scr[3] + x[5] * x[4]
+        vx0 = x[5]
+        r0 = x[4]
         # statistics at the control rate (the state seen by the controller at this period)
         ey = x[1]
         yl = ey + ls * math.sin(x[2])
@@ -153,10 +166,11 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
             stats[7] += abs(dd)
         stats[11] = d
         stats[8] = max(stats[8], abs(d))
-        stats[9] = max(stats[9], abs(ay))
         stats[10] += x[2] * x[2]
         for j in range(n_sub):
             rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt)
+            if j == 0:  # k1 = f(x) at the start of the period: lateral acceleration a_y = v_y_dot + v_x r
+                stats[9] = max(stats[9], abs(k1[3] + vx0 * r0))
         for i in range(N_X):
             if not math.isfinite(x[i]):
                 return 1, k + 1
@@ -170,3 +184,39 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
         if (not closed) and lim[2] > 0.0 and x[0] >= lim[2]:
             return 4, k + 1
     return 0, n_ctrl
+
+
+@njit(cache=True, error_model="numpy")
+def record_row(row, x, t, grid, ds, closed, ls, p, diag, stats, ctx):
+    """One time-series row (layout results.TIMESERIES_COLUMNS) from the state; ``ctx`` holds the SUMO
+    side: [sumo_time_s, v_cap_mps, sumo_x_m, sumo_y_m, sumo_drift_m, gap_front_m]."""
+    s = x[0]
+    xp, yp, pp = path_pose(grid, ds, closed, s, x[1], x[2])
+    i, j, f = interp_index(ds, grid.shape[1], closed, s)
+    row[0] = t
+    row[1] = ctx[0]
+    row[2] = s
+    row[3] = xp
+    row[4] = yp
+    row[5] = math.atan2(math.sin(pp), math.cos(pp))
+    row[6] = x[5]
+    row[7] = x[3]
+    row[8] = x[4]
+    row[9] = x[1]
+    row[10] = x[2]
+    row[11] = x[1] + ls * math.sin(x[2])
+    row[12] = grid[3, i] + f * (grid[3, j] - grid[3, i])
+    row[13] = x[6]
+    row[14] = stats[14] if stats[0] > 0 else np.nan
+    row[15] = diag[0]
+    row[16] = disturbance_mps(t, p)
+    row[17] = diag[1]
+    row[18] = diag[2]
+    row[19] = grid[5, i] + f * (grid[5, j] - grid[5, i])
+    row[20] = grid[6, i] + f * (grid[6, j] - grid[6, i])
+    row[21] = ctx[1] if math.isfinite(ctx[1]) else np.nan
+    row[22] = ctx[2]
+    row[23] = ctx[3]
+    row[24] = ctx[4]
+    row[25] = ctx[5]
+    return xp, yp, pp

@@ -27,7 +27,7 @@ from vehiclemodel.path import PathCol, ReferencePath, path_pose
 from vehiclemodel.profile import max_lateral_demand, speed_profile
 
 from .errors import UserError
-from .kernel import FAILURE_REASONS, N_LIM, St, Status, advance, new_stats
+from .kernel import FAILURE_REASONS, N_LIM, St, Status, advance, new_stats, record_row
 from .results import TIMESERIES_COLUMNS
 from .scenario import Scenario
 
@@ -70,6 +70,38 @@ def lane_frictions(net_file: Path) -> dict[str, float]:
                 el.clear()
     except (ET.ParseError, OSError, ValueError) as exc:
         raise UserError(f"network file {net_file} is malformed: {exc}") from None
+    return out
+
+
+MU_PROFILE_PAPER_COS = (0.9, 0.1, 30.0)
+"""model.md 5.2 test 1: mu(t) = 0.9 + 0.1 cos(2 pi t / 30), t = paper time of the road position."""
+
+
+def profile_lane_frictions(sc: Scenario, path: ReferencePath, lane_idx: np.ndarray, lanes: list[str],
+                           start_s_m: float) -> dict[str, float]:
+    """Per-lane friction of ``sc.mu_profile`` (SUMO holds one friction per lane).
+
+    ``paper-cos``: each route lane gets the mean over its path grid points of
+    ``0.9 + 0.1 cos(2 pi t(s) / 30)``, where ``t(s)`` is the paper time at which the paper's reference
+    reaches the road position ``s`` (:func:`sumo_bridge.paper_track.t_of_s_ref_s`); a lane without grid
+    points (a short junction lane) takes the previous lane's value. The same values go into the SUMO
+    lanes (``lane.setFriction``) and the path's ``MU`` row, so the plant sees the network's friction.
+    """
+    if sc.mu_profile != "paper-cos":
+        raise UserError(f"unknown mu_profile {sc.mu_profile!r}")
+    if sc.network != "paper_track":
+        raise UserError("mu_profile 'paper-cos' is defined in paper time; it needs network 'paper_track'")
+    from .paper_track import t_of_s_ref_s
+
+    m0, m1, per = MU_PROFILE_PAPER_COS
+    mu_s = m0 + m1 * np.cos(2.0 * math.pi * t_of_s_ref_s(path.s_m - start_s_m) / per)
+    out: dict[str, float] = {}
+    prev = float(mu_s[0])
+    for k, lid in enumerate(lanes):
+        sel = lane_idx == k
+        val = round(float(mu_s[sel].mean()), 4) if np.any(sel) else prev
+        out[lid] = val
+        prev = val
     return out
 
 
@@ -133,19 +165,22 @@ def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
     net_file = None
     route_edges: tuple[str, ...] = ()
     start_s = 10.0
+    info_lane_friction: dict[str, float] = {}
     if path is None:
         entry = netmod.resolve_network(sc.network)
         net_file = entry.net_file
         fr = lane_frictions(net_file)
         net = netmod.read_net(net_file)
-        rspec = netmod.resolve_route(entry, sc.route)
-        geom = netmod.route_geometry(net, rspec)
-        path, lane_idx = netmod.reference_path_from_route(
-            geom, tol_m=sc.path_tol_m if sc.path_tol_m is not None else entry.path_tol_m)
+        rspec = netmod.resolve_route(entry, sc.route, net)
+        # issue 6: the network's tolerance policy, closed circuits (path.info carries laps and vclass)
+        geom, path, lane_idx = netmod.route_path(entry, net, rspec, sc.path_tol_m)
+        if sc.mu_profile != "none":
+            fr = profile_lane_frictions(sc, path, lane_idx, geom.lanes_in_order, rspec.start_s_m)
+            info_lane_friction = fr
         mu = np.array([fr.get(geom.lanes_in_order[i], 1.0) for i in lane_idx])
         path = path.with_column(PathCol.MU, mu)
         lane_ids = geom.lanes_in_order
-        route_edges = rspec.edges
+        route_edges = netmod.sumo_route_edges(rspec, path, rspec.start_s_m, sc.duration_s)  # laps repeated
         start_s = rspec.start_s_m
     path = finish_path(path, sc)
     demand, feasible = feasibility(path, start_s, sc.duration_s)
@@ -156,7 +191,8 @@ def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
                         d_period_s=sc.d_period_s)
     nom = nominal_array(vehicle, sc.lookahead_m, rc.actuator.delta_max_rad, sc.use_bracket)
     return RunSetup(sc, path, net_file, route_edges, lane_ids, lane_idx, start_s, vehicle, plant, nom,
-                    spec, gains, gains_to_array(gains), demand, feasible)
+                    spec, gains, gains_to_array(gains), demand, feasible,
+                    info={"lane_friction": info_lane_friction} if info_lane_friction else {})
 
 
 class NullBackend:
@@ -207,36 +243,16 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     rows = np.full((n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
     ls = sc.lookahead_m
 
+    ctx_arr = np.full(6, np.nan)
+
     def record(i, t, ctx):
-        px, py, ppsi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
-        r = rows[i]
-        r[COL["t_s"]] = t
-        r[COL["sumo_time_s"]] = ctx["sumo_time_s"]
-        r[COL["s_m"]] = x[X.S_M]
-        r[COL["x_m"]] = px
-        r[COL["y_m"]] = py
-        r[COL["psi_rad"]] = math.atan2(math.sin(ppsi), math.cos(ppsi))
-        r[COL["vx_mps"]] = x[X.VX_MPS]
-        r[COL["vy_mps"]] = x[X.VY_MPS]
-        r[COL["r_radps"]] = x[X.R_RADPS]
-        r[COL["e_y_m"]] = x[X.E_Y_M]
-        r[COL["e_psi_rad"]] = x[X.E_PSI_RAD]
-        r[COL["y_l_m"]] = x[X.E_Y_M] + ls * math.sin(x[X.E_PSI_RAD])
-        r[COL["kappa_1pm"]] = path.at(x[X.S_M], PathCol.KAPPA_1PM)
-        r[COL["delta_rad"]] = x[X.DELTA_RAD]
-        r[COL["delta_cmd_rad"]] = stats[St.LAST_CMD] if stats[St.N] > 0 else math.nan
-        r[COL["sigma"]] = diag[Diag.SIGMA]
-        r[COL["d_true"]] = disturbance_mps(t, setup.plant)
-        r[COL["d_hat"]] = diag[Diag.D_HAT]
-        r[COL["theta_norm"]] = diag[Diag.THETA_NORM]
-        r[COL["mu"]] = path.at(x[X.S_M], PathCol.MU)
-        r[COL["v_ref_mps"]] = path.at(x[X.S_M], PathCol.VREF_MPS)
-        r[COL["v_cap_mps"]] = ctx["v_cap_mps"] if math.isfinite(ctx["v_cap_mps"]) else math.nan
-        r[COL["sumo_x_m"]] = ctx["sumo_x_m"]
-        r[COL["sumo_y_m"]] = ctx["sumo_y_m"]
-        r[COL["sumo_drift_m"]] = ctx["drift_m"]
-        r[COL["gap_front_m"]] = ctx["gap_m"]
-        return px, py, ppsi
+        ctx_arr[0] = ctx["sumo_time_s"]
+        ctx_arr[1] = ctx["v_cap_mps"]
+        ctx_arr[2] = ctx["sumo_x_m"]
+        ctx_arr[3] = ctx["sumo_y_m"]
+        ctx_arr[4] = ctx["drift_m"]
+        ctx_arr[5] = ctx["gap_m"]
+        return record_row(rows[i], x, t, grid, ds, closed, ls, setup.plant, diag, stats, ctx_arr)
 
     pose0 = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
     backend.start(setup, pose0)

@@ -5,7 +5,13 @@ A catalogue entry is a folder ``networks/<name>/`` with a ``network.toml``::
     name = "paper_track"; net = "paper_track.net.xml"; licence = "..."; source = "..."
     default_route = "main"
     [routes.main]
-    edges = ["e000", "e001"]; start_s_m = 30.0; lane = 0
+    edges = ["e000", "e001"]; start_s_m = 30.0; lane = 0; closed = false; laps = 1
+
+``net`` is relative to the entry's folder, or names a file inside the installed eclipse-sumo wheel as
+``"{SUMO_HOME}/tools/..."`` (or with the key ``net_from_wheel = "tools/..."``); ``osm`` / ``osm_from_wheel``
+name the OpenStreetMap extract the net was built from. ``--network`` also takes a path to a ``.net.xml``,
+``.net.xml.gz`` or ``.osm`` file (imported by :mod:`sumo_bridge.osm`). ``--route auto`` picks a route
+through the network's sharpest drivable curves (:func:`auto_route`).
 
 The reference path of a route is the concatenation of the chosen lane of every route edge and the
 internal junction ("via") lanes between them (sumolib ``withInternal=True``), smoothed by
@@ -14,6 +20,7 @@ internal junction ("via") lanes between them (sumolib ``withInternal=True``), sm
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +47,8 @@ class RouteSpec:
     start_s_m: float = 10.0
     lane: int = 0
     laps: int = 1
+    closed: bool = False  # a circuit: the last edge connects back to the first; driven for ``laps`` laps
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -52,6 +61,31 @@ class NetworkEntry:
     default_route: str = ""
     routes: dict = field(default_factory=dict)
     path_tol_m: float = 0.05  # default smoothing tolerance of the reference path to the lane centre
+    # with the network's own tolerance, relax it (up to max_tol_m) where the tightest smoothed radius
+    # would otherwise be below min_radius_m (sparse OSM corners); None = the tolerance is binding
+    min_radius_m: float | None = None
+    max_tol_m: float | None = None
+    osm_file: Path | None = None
+    kind: str = "catalogue"  # catalogue | net | osm
+
+
+def _wheel_path(rel: str) -> Path:
+    from .osm import sumo_home
+
+    return (sumo_home() / rel).resolve()
+
+
+def _entry_file(toml_path: Path, doc: dict, key: str) -> Path | None:
+    if f"{key}_from_wheel" in doc:
+        return _wheel_path(doc[f"{key}_from_wheel"])
+    if key not in doc:
+        return None
+    val = str(doc[key])
+    if "{SUMO_HOME}" in val:
+        from .osm import sumo_home
+
+        return Path(val.replace("{SUMO_HOME}", str(sumo_home()))).resolve()
+    return (toml_path.parent / val).resolve()
 
 
 def _load_entry(toml_path: Path) -> NetworkEntry:
@@ -60,19 +94,37 @@ def _load_entry(toml_path: Path) -> NetworkEntry:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"{toml_path}: cannot read network catalogue entry: {exc}") from None
     routes = {}
-    for rname, r in doc.get("routes", {}).items():
-        routes[rname] = RouteSpec(rname, tuple(r["edges"]), float(r.get("start_s_m", 10.0)),
-                                  int(r.get("lane", 0)), int(r.get("laps", 1)))
-    return NetworkEntry(
-        name=doc.get("name", toml_path.parent.name),
-        net_file=(toml_path.parent / doc["net"]).resolve(),
-        description=doc.get("description", ""),
-        licence=doc.get("licence", ""),
-        source=doc.get("source", ""),
-        default_route=doc.get("default_route", next(iter(routes), "")),
-        routes=routes,
-        path_tol_m=float(doc.get("path_tol_m", 0.05)),
-    )
+    try:
+        for rname, r in doc.get("routes", {}).items():
+            routes[rname] = RouteSpec(rname, tuple(r["edges"]), float(r.get("start_s_m", 10.0)),
+                                      int(r.get("lane", 0)), int(r.get("laps", 1)), bool(r.get("closed", False)),
+                                      str(r.get("note", "")))
+        net_file = _entry_file(toml_path, doc, "net")
+        if net_file is None:
+            raise KeyError("net")
+        return NetworkEntry(
+            name=doc.get("name", toml_path.parent.name),
+            net_file=net_file,
+            description=doc.get("description", ""),
+            licence=doc.get("licence", ""),
+            source=doc.get("source", ""),
+            default_route=doc.get("default_route", next(iter(routes), "")),
+            routes=routes,
+            path_tol_m=float(doc.get("path_tol_m", 0.05)),
+            min_radius_m=float(doc["min_radius_m"]) if "min_radius_m" in doc else None,
+            max_tol_m=float(doc["max_tol_m"]) if "max_tol_m" in doc else None,
+            osm_file=_entry_file(toml_path, doc, "osm"),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(f"{toml_path}: bad network catalogue entry ({type(exc).__name__}: {exc})") from None
+
+
+# tolerance for networks given by path: 0.2 m to the lane centre, relaxed up to 1 m where a sparse OSM
+# corner would otherwise leave a radius under 8 m (about 3 wheelbases; a tighter one needs more steering
+# than the 0.5 rad the configurations allow once the controller's margin is counted)
+FILE_NET_TOL_M = 0.2
+FILE_NET_MAX_TOL_M = 1.0
+FILE_NET_MIN_RADIUS_M = 8.0
 
 
 def catalogue() -> dict[str, NetworkEntry]:
@@ -86,42 +138,88 @@ def catalogue() -> dict[str, NetworkEntry]:
 
 
 def resolve_network(name_or_path: str) -> NetworkEntry:
-    """A catalogue name, or a path to a ``.net.xml``/``.net.xml.gz`` file."""
+    """A catalogue name, or a path to a ``.net.xml``/``.net.xml.gz`` or ``.osm`` file."""
     cat = catalogue()
     if name_or_path in cat:
-        return cat[name_or_path]
-    p = Path(name_or_path)
-    if p.suffix in (".xml", ".gz") or p.exists():
+        e = cat[name_or_path]
+        if not e.net_file.is_file():
+            raise UserError(f"network {e.name}: its net file {e.net_file} does not exist")
+        return e
+    p = Path(name_or_path).expanduser()
+    name = p.name.lower()
+    is_osm = name.endswith((".osm", ".osm.xml"))
+    if is_osm or name.endswith((".xml", ".gz")) or p.exists() or "/" in name_or_path:
         if not p.is_file():
-            raise UserError(f"network file {p} does not exist")
+            raise UserError(f"{'OSM' if is_osm else 'network'} file {p} does not exist")
         if p.stat().st_size == 0:
-            raise UserError(f"network file {p} is empty")
-        return NetworkEntry(name=p.name.split(".")[0], net_file=p.resolve())
+            raise UserError(f"{'OSM' if is_osm else 'network'} file {p} is empty")
+        kw = dict(path_tol_m=FILE_NET_TOL_M, max_tol_m=FILE_NET_MAX_TOL_M, min_radius_m=FILE_NET_MIN_RADIUS_M)
+        if is_osm:
+            from .osm import import_osm
+
+            net = import_osm(p)
+            return NetworkEntry(name=p.name.split(".")[0], net_file=net, osm_file=p.resolve(), kind="osm",
+                                source=f"imported from {p} by netconvert", licence="as the OSM extract's", **kw)
+        return NetworkEntry(name=p.name.split(".")[0], net_file=p.resolve(), kind="net", **kw)
     raise UserError(f"unknown network {name_or_path!r}; catalogue: {', '.join(cat) or '(empty)'}; "
-                    "or give a path to a .net.xml file")
+                    "or give a path to a .net.xml, .net.xml.gz or .osm file")
+
+
+_NET_CACHE: dict = {}
 
 
 def read_net(net_file: Path):
     """sumolib network with internal lanes; a malformed file is a UserError."""
+    key = (str(net_file), Path(net_file).stat().st_mtime_ns if Path(net_file).exists() else 0)
+    if key in _NET_CACHE:
+        return _NET_CACHE[key]
+    if not Path(net_file).is_file():
+        raise UserError(f"network file {net_file} does not exist")
     try:
-        return sumolib.net.readNet(str(net_file), withInternal=True)
+        net = sumolib.net.readNet(str(net_file), withInternal=True)
+        if not net.getEdges(withInternal=False):
+            raise ValueError("it has no edges")
+        _NET_CACHE.clear()
+        _NET_CACHE[key] = net
+        return net
     except Exception as exc:
         raise UserError(f"network file {net_file} is not a readable SUMO network: "
                         f"{str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}") from None
 
 
-def resolve_route(entry: NetworkEntry, route: str | None) -> RouteSpec:
-    """A route name from the catalogue entry, or a comma/space separated edge list."""
+def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec:
+    """A route name from the catalogue entry, ``auto``, or a comma/space separated edge list.
+
+    An edge list whose last edge connects back to its first is a closed circuit (add ``@N`` to drive it
+    for N laps, e.g. ``a,b,c@3``)."""
+    if route and route.strip().lower().startswith("auto"):
+        return auto_route(net if net is not None else read_net(entry.net_file), entry)
     if not route:
         if not entry.default_route:
             raise UserError(f"network {entry.name} has no default route; pass --route EDGE1,EDGE2,...")
         return entry.routes[entry.default_route]
     if route in entry.routes:
         return entry.routes[route]
+    laps = 1
+    if "@" in route:
+        route, _, n = route.rpartition("@")
+        try:
+            laps = int(n)
+            if laps < 1:
+                raise ValueError
+        except ValueError:
+            raise UserError(f"route laps must be a positive integer after '@', got {n!r}") from None
     edges = tuple(e for e in route.replace(",", " ").split() if e)
     if not edges:
         raise UserError(f"empty route {route!r}")
-    return RouteSpec("custom", edges)
+    closed = False
+    net = net if net is not None else read_net(entry.net_file)
+    if len(edges) > 1 and all(net.hasEdge(e) for e in edges[-1:] + edges[:1]):
+        closed = net.getEdge(edges[0]) in net.getEdge(edges[-1]).getOutgoing()
+    if laps > 1 and not closed:
+        raise UserError(f"route with {laps} laps does not close: no connection from its last edge "
+                        f"{edges[-1]!r} back to its first {edges[0]!r}")
+    return RouteSpec("custom", edges, laps=laps, closed=closed)
 
 
 @dataclass
@@ -135,10 +233,48 @@ class RouteGeometry:
     edge_ids: list[str]  # per vertex (internal edges included)
     route_edges: tuple[str, ...]
     lanes_in_order: list[str]
+    closed: bool = False
+    laps: int = 1
+    vclass: str = "passenger"
+
+
+def _connection(prev_edge, edge, want_from_lane, want_lane):
+    """The lane connection prev_edge -> edge nearest the wanted lanes (None if there is none)."""
+    cands = []
+    for lane in prev_edge.getLanes():
+        for conn in lane.getOutgoing():
+            if conn.getTo() == edge and conn.getDirection() != "t":
+                cands.append((abs(lane.getIndex() - want_from_lane) + abs(conn.getToLane().getIndex() - want_lane),
+                              lane.getIndex(), conn))
+    if not cands:  # a turn-around connection is allowed if it is the only one
+        for lane in prev_edge.getLanes():
+            for conn in lane.getOutgoing():
+                if conn.getTo() == edge:
+                    cands.append((0, lane.getIndex(), conn))
+    if not cands:
+        return None
+    cands.sort(key=lambda c: (c[0], c[1]))
+    return cands[0][2]
+
+
+def _via_lanes(net, conn) -> list:
+    out = []
+    via = conn.getViaLaneID()
+    guard = 0
+    while via and guard < 16:
+        vl = net.getLane(via)
+        out.append(vl)
+        nxt = [c for c in vl.getOutgoing()]
+        via = nxt[0].getViaLaneID() if nxt and nxt[0].getViaLaneID() else ""
+        guard += 1
+    return out
 
 
 def route_geometry(net, route: RouteSpec) -> RouteGeometry:
-    """Concatenate lane and via-lane shapes along the route; errors name the offending edge."""
+    """Concatenate lane and via-lane shapes along the route; errors name the offending edge.
+
+    For a closed route the junction lanes from the last edge back to the first are appended, so the
+    polyline closes on itself."""
     lane_seq: list = []
     for i, eid in enumerate(route.edges):
         if not net.hasEdge(eid):
@@ -156,29 +292,25 @@ def route_geometry(net, route: RouteSpec) -> RouteGeometry:
         if edge not in prev_edge.getOutgoing():
             raise UserError(f"route does not connect: no connection from edge {route.edges[i - 1]!r} "
                             f"to edge {eid!r}")
-        # the lane of the previous edge that connects to this edge, preferring the chosen index
-        cands = []
-        for lane in prev_edge.getLanes():
-            for conn in lane.getOutgoing():
-                if conn.getTo() == edge:
-                    cands.append((abs(lane.getIndex() - route.lane) + abs(conn.getToLane().getIndex() - li),
-                                  lane.getIndex(), conn))
-        if not cands:
+        conn = _connection(prev_edge, edge, route.lane, li)
+        if conn is None:
             raise UserError(f"route does not connect: no lane connection from edge {route.edges[i - 1]!r} "
                             f"to edge {eid!r}")
-        cands.sort(key=lambda c: (c[0], c[1]))
-        conn = cands[0][2]
         if conn.getFromLane() != prev:
             lane_seq[-1] = conn.getFromLane()
-        via = conn.getViaLaneID()
-        guard = 0
-        while via and guard < 16:
-            vl = net.getLane(via)
-            lane_seq.append(vl)
-            nxt = [c for c in vl.getOutgoing()]
-            via = nxt[0].getViaLaneID() if nxt and nxt[0].getViaLaneID() else ""
-            guard += 1
+        lane_seq.extend(_via_lanes(net, conn))
         lane_seq.append(conn.getToLane())
+    if route.closed:
+        first, last = net.getEdge(route.edges[0]), net.getEdge(route.edges[-1])
+        conn = _connection(last, first, lane_seq[-1].getIndex(), lane_seq[0].getIndex())
+        if conn is None or first not in last.getOutgoing():
+            raise UserError(f"closed route does not close: no connection from its last edge "
+                            f"{route.edges[-1]!r} to its first {route.edges[0]!r}")
+        if conn.getFromLane() != lane_seq[-1] and len(route.edges) > 1:
+            lane_seq[-1] = conn.getFromLane()
+        if conn.getToLane() != lane_seq[0]:
+            lane_seq[0] = conn.getToLane()
+        lane_seq.extend(_via_lanes(net, conn))
     pts, lids, spd, wid, eids = [], [], [], [], []
     for lane in lane_seq:
         for (x, y, *_) in lane.getShape():
@@ -187,8 +319,32 @@ def route_geometry(net, route: RouteSpec) -> RouteGeometry:
             spd.append(lane.getSpeed())
             wid.append(lane.getWidth())
             eids.append(lane.getEdge().getID())
-    return RouteGeometry(np.array(pts, float), lids, np.array(spd), np.array(wid), eids,
+    if route.closed and pts:  # close the ring on the first lane's start
+        x0, y0 = pts[0]
+        pts.append((x0, y0))
+        lids.append(lids[0]); spd.append(spd[0]); wid.append(wid[0]); eids.append(eids[0])
+    geom = RouteGeometry(np.array(pts, float), lids, np.array(spd), np.array(wid), eids,
                          tuple(route.edges), [ln.getID() for ln in lane_seq])
+    geom.closed = bool(route.closed)
+    geom.laps = int(route.laps)
+    geom.vclass = route_vclass(lane_seq)
+    return geom
+
+
+def route_vclass(lanes) -> str:
+    """The SUMO vehicle class the ego drives as: ``passenger`` where every route lane allows it,
+    else ``vip`` (a passenger car with privileges: race tracks such as the Spreewaldring allow only vip)."""
+    allowed = [ln.getPermissions() for ln in lanes if not ln.getID().startswith(":")]
+    for vc in DRIVABLE_VCLASSES:
+        if all(vc in a for a in allowed):
+            return vc
+    bad = next((ln.getID() for ln in lanes if not ln.getID().startswith(":")
+                and not (set(DRIVABLE_VCLASSES) & ln.getPermissions())), "?")
+    raise UserError(f"route is not drivable by a car: lane {bad!r} allows neither "
+                    f"{' nor '.join(DRIVABLE_VCLASSES)}")
+
+
+DRIVABLE_VCLASSES = ("passenger", "vip")
 
 
 def lane_lookup(path: ReferencePath, geom: RouteGeometry, laps: int = 1):
@@ -202,23 +358,209 @@ def lane_lookup(path: ReferencePath, geom: RouteGeometry, laps: int = 1):
 
 
 def reference_path_from_route(geom: RouteGeometry, tol_m: float = 0.05, ds_m: float = 0.25,
-                              closed: bool = False) -> tuple[ReferencePath, np.ndarray]:
+                              closed: bool | None = None, min_radius_m: float | None = None,
+                              max_tol_m: float | None = None) -> tuple[ReferencePath, np.ndarray]:
     """Smooth reference path of a route, with lane speed limits and half widths filled in.
 
     Returns the path and, per grid point, the index of the SUMO lane it lies on
-    (into ``geom.lanes_in_order``).
+    (into ``geom.lanes_in_order``). ``closed=None``: as the route (``geom.closed``). ``info`` gains
+    ``laps``, ``vclass`` and ``real_min_radius_m`` (the tightest corner of the raw lane centre, measured
+    over 10 m chords, see :func:`vehiclemodel.path.polyline_curvature_estimate`).
     """
+    from vehiclemodel.path import polyline_curvature_estimate
+
+    closed = geom.closed if closed is None else bool(closed)
     if len(geom.xy) < 2:
         raise UserError("route has fewer than two shape points")
     try:
-        path = build_path(geom.xy, ds_m=ds_m, tol_m=tol_m, closed=closed)
+        path = build_path(geom.xy, ds_m=ds_m, tol_m=tol_m, closed=closed, min_radius_m=min_radius_m,
+                          max_tol_m=max_tol_m)
     except ValueError as exc:
         raise UserError(f"cannot build a reference path: {exc}") from None
     lane_idx, vidx = lane_lookup(path, geom)
     g = path.grid.copy()
     g[PathCol.VREF_MPS] = geom.lane_speed_mps[vidx]
     g[PathCol.HALF_WIDTH_M] = 0.5 * geom.lane_width_m[vidx]
-    return ReferencePath(path.ds_m, g, closed, dict(path.info)), lane_idx
+    info = dict(path.info)
+    kr = polyline_curvature_estimate(geom.xy, 5.0, closed=closed)
+    info["real_min_radius_m"] = 1.0 / max(float(np.abs(kr).max()), 1e-12) if kr.size else math.inf
+    info["laps"] = geom.laps
+    info["vclass"] = geom.vclass
+    return ReferencePath(path.ds_m, g, closed, info), lane_idx
+
+
+def route_path(entry: NetworkEntry, net, rspec: RouteSpec, tol_m: float | None = None,
+               ds_m: float = 0.25) -> tuple[RouteGeometry, ReferencePath, np.ndarray]:
+    """Geometry and reference path of a route with the network's tolerance policy
+    (``tol_m`` given: that tolerance is binding; None: the entry's, relaxed as the entry allows)."""
+    geom = route_geometry(net, rspec)
+    if tol_m is None:
+        path, idx = reference_path_from_route(geom, entry.path_tol_m, ds_m, min_radius_m=entry.min_radius_m,
+                                              max_tol_m=entry.max_tol_m)
+    else:
+        path, idx = reference_path_from_route(geom, tol_m, ds_m)
+    return geom, path, idx
+
+
+def sumo_route_edges(rspec: RouteSpec, path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[str, ...]:
+    """The edge list SUMO gets: a closed route repeated for its laps, and at least for as many laps
+    as the run can cover at the profile's top speed (plus one), so SUMO never reaches the route's end."""
+    if not rspec.closed:
+        return tuple(rspec.edges)
+    vmax = float(np.max(path.col(PathCol.VREF_MPS))) if path.n else 0.0
+    reach = (start_s_m + duration_s * max(vmax, 1.0)) / max(path.length_m, 1.0)
+    n = max(int(rspec.laps), int(math.ceil(reach))) + 1
+    return tuple(rspec.edges) * n
+
+
+AUTO_MIN_LENGTH_M = 300.0
+AUTO_MAX_CANDIDATES = 16
+
+
+def _drivable(edge) -> bool:
+    return edge.getFunction() != "internal" and any(
+        set(DRIVABLE_VCLASSES) & ln.getPermissions() for ln in edge.getLanes())
+
+
+def _successors(edge) -> list:
+    out = []
+    for to, conns in edge.getOutgoing().items():
+        if _drivable(to) and any(c.getDirection() != "t" for c in conns):
+            out.append(to)
+    return out
+
+
+def _edge_sharpness(edge) -> float:
+    from vehiclemodel.path import polyline_curvature_estimate
+
+    xy = np.array([p[:2] for p in edge.getLane(0).getShape()], float)
+    if len(xy) < 3 or edge.getLength() < 10.5:
+        return 0.0
+    k = polyline_curvature_estimate(xy, 5.0)
+    return float(np.abs(k).max()) if k.size else 0.0
+
+
+def _shortest_cycle(start, max_len: float):
+    """Shortest (by length) cycle through ``start``: Dijkstra from its successors back to it."""
+    import heapq
+
+    dist = {}
+    prev = {}
+    heap = []
+    for s in _successors(start):
+        d = start.getLength() + s.getLength()
+        if s == start:
+            return [start]
+        if d < dist.get(s, math.inf):
+            dist[s] = d
+            prev[s] = None
+            heapq.heappush(heap, (d, s.getID(), s))
+    while heap:
+        d, _, e = heapq.heappop(heap)
+        if d > dist.get(e, math.inf) or d > max_len:
+            continue
+        for s in _successors(e):
+            if s == start:
+                seq = [e]
+                while prev[seq[-1]] is not None:
+                    seq.append(prev[seq[-1]])
+                return [start] + seq[::-1]
+            nd = d + s.getLength()
+            if nd < dist.get(s, math.inf):
+                dist[s] = nd
+                prev[s] = e
+                heapq.heappush(heap, (nd, s.getID(), s))
+    return None
+
+
+def _greedy_open(seed, sharp: dict, min_len: float) -> list:
+    """A simple path through ``seed``, extended forward (then backward) into the sharpest successors."""
+    seq = [seed]
+    seen = {seed}
+    length = seed.getLength()
+    while length < min_len:
+        nxt = [s for s in _successors(seq[-1]) if s not in seen]
+        if not nxt:
+            break
+        s = max(nxt, key=lambda e: (sharp.get(e, 0.0), e.getLength()))
+        seq.append(s)
+        seen.add(s)
+        length += s.getLength()
+    while length < min_len:
+        prv = [e for e in seq[0].getIncoming() if _drivable(e) and e not in seen and seq[0] in _successors(e)]
+        if not prv:
+            break
+        e = max(prv, key=lambda x: (sharp.get(x, 0.0), x.getLength()))
+        seq.insert(0, e)
+        seen.add(e)
+        length += e.getLength()
+    return seq
+
+
+def auto_route(net, entry: NetworkEntry, min_length_m: float = AUTO_MIN_LENGTH_M) -> RouteSpec:
+    """A connected, drivable route through the network's sharpest curves.
+
+    Drivable: normal edges with a lane a passenger car (or vip) may use, connections that are not
+    turn-arounds. Candidates: the shortest circuit through each of the sharpest edges (closed routes) and a
+    route grown from each of them into its sharpest neighbours (open routes), each at least
+    ``min_length_m`` long. Every candidate is smoothed exactly like the run's reference path and scored on
+    the *smoothed* curvature (not raw polyline corners): candidates whose tightest smoothed radius is
+    drivable (>= the network's minimum radius, default 8 m) win by their tightest radius, then by total
+    turning; circuits are preferred at equal radius (they can be driven for several laps).
+    """
+    edges = [e for e in net.getEdges(withInternal=False) if _drivable(e)]
+    if not edges:
+        raise UserError(f"network {entry.name} has no drivable road (no lane allows "
+                        f"{' or '.join(DRIVABLE_VCLASSES)})")
+    sharp = {e: _edge_sharpness(e) for e in edges}
+    seeds = sorted(edges, key=lambda e: (-sharp[e], e.getID()))[:AUTO_MAX_CANDIDATES]
+    total = sum(e.getLength() for e in edges)
+    cands: dict[tuple, bool] = {}
+    for s in seeds:
+        cyc = _shortest_cycle(s, max_len=max(20 * min_length_m, total + 1.0))
+        if cyc and sum(e.getLength() for e in cyc) >= min_length_m:
+            ids = [e.getID() for e in cyc]
+            k = ids.index(min(ids))
+            cands.setdefault(tuple(ids[k:] + ids[:k]), True)
+        seq = _greedy_open(s, sharp, min_length_m)
+        if sum(e.getLength() for e in seq) >= min_length_m:
+            cands.setdefault(tuple(e.getID() for e in seq), False)
+    min_r = entry.min_radius_m or FILE_NET_MIN_RADIUS_M
+    best = None
+    last_err = ""
+    for ids, closed in list(cands.items())[: 2 * AUTO_MAX_CANDIDATES]:
+        if closed:  # start the circuit on its longest edge, where the ego can settle before a corner
+            k = max(range(len(ids)), key=lambda i: net.getEdge(ids[i]).getLength())
+            ids = ids[k:] + ids[:k]
+        rs = RouteSpec("auto", ids, start_s_m=10.0, closed=closed)
+        try:
+            _geom, path, _ = route_path(entry, net, rs)
+        except UserError as exc:
+            last_err = str(exc)
+            continue
+        k = np.abs(path.col(PathCol.KAPPA_1PM))
+        if not closed:  # the free ends of an open spline are not corners
+            s = path.s_m
+            k = k[(s > 20.0) & (s < path.length_m - 20.0)]
+        if k.size == 0:
+            continue
+        r_min = 1.0 / max(float(k.max()), 1e-12)
+        turning = float(np.sum(k) * path.ds_m)
+        drivable = r_min >= min_r * 0.999
+        score = (drivable, round(-r_min, 1), closed, turning)
+        if best is None or score > best[0]:
+            best = (score, rs, r_min, path.length_m)
+    if best is None:
+        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m"
+                        + (f" ({last_err})" if last_err else ""))
+    (drivable, *_), rs, r_min, length = best
+    if not drivable:
+        raise UserError(f"network {entry.name} has no drivable route: the best candidate "
+                        f"({rs.edges[0]} ... {rs.edges[-1]}) has a {r_min:.1f} m corner, under the "
+                        f"{min_r:g} m minimum radius")
+    note = (f"auto: {'circuit' if rs.closed else 'open route'} of {len(rs.edges)} edges, "
+            f"{length:.0f} m, tightest smoothed radius {r_min:.1f} m")
+    return RouteSpec("auto", rs.edges, rs.start_s_m, rs.lane, 1, rs.closed, note)
 
 
 def edge_at(geom: RouteGeometry, lane_index_per_point: np.ndarray, k: int) -> str:
@@ -239,5 +581,6 @@ def total_turning_check(path: ReferencePath) -> float:
 
 __all__ = [
     "NETWORKS_DIR", "RouteSpec", "NetworkEntry", "catalogue", "resolve_network", "read_net",
-    "resolve_route", "route_geometry", "reference_path_from_route",
+    "resolve_route", "route_geometry", "reference_path_from_route", "route_path", "auto_route",
+    "sumo_route_edges", "route_vclass",
 ]

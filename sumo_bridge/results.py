@@ -32,6 +32,23 @@ SUMMARY_METRICS: tuple[str, ...] = (
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
 variation per second, the chattering measure."""
 
+RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "status")
+"""First columns of a batch's ``runs.csv``. ``status``: ``ok`` (the run produced its results; see
+``completed``), ``crashed`` (its worker died on both attempts) or ``error`` (it raised)."""
+
+RUNS_CONTEXT_COLUMNS: tuple[str, ...] = (
+    "network", "route", "controller", "config", "duration_s", "traffic", "seed", "mu", "uncertainty",
+    "tyre", "disturbance", "speed_profile", "dt_control_s", "sumo_step_s", "route_length_m",
+    "path_smoothing_max_dev_m",
+)
+"""Scenario columns every ``runs.csv`` carries (after the spec's own swept parameters)."""
+
+RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m != "wall_s")
+"""The summary metrics of ``runs.csv``: all but wall-clock time, so the table is deterministic."""
+
+TIMING_COLUMNS: tuple[str, ...] = ("run_id", "status", "attempts", "wall_s", "worker")
+"""``timing.csv``: the non-deterministic side of a batch (attempts, wall time, worker)."""
+
 CSV_FLOAT_FORMAT = "%.10g"
 
 

@@ -53,6 +53,10 @@ CONFIGS: dict[str, RunConfig] = {
 }
 
 
+MU_PROFILES = ("none", "paper-cos")
+"""Friction profiles along the road, set per SUMO lane (loop.profile_lane_frictions)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
     """Everything that defines one run. SI units; ``None`` means "from the network / configuration"."""
@@ -66,6 +70,7 @@ class Scenario:
     seed: int = 0
     speed_profile: str = "feasible"
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
+    mu_profile: str = "none"  # none | paper-cos: per-lane friction 0.9 + 0.1 cos(2 pi t/30) (paper track)
     uncertainty: float = 0.0  # plant m, C_f, C_r scaled by (1 + uncertainty)
     tyre: str | None = None  # None = the configuration's tyre
     disturbance: str = "none"  # mismatched disturbance on e_y_dot: none | sine | steps
@@ -151,6 +156,10 @@ def validate(sc: Scenario) -> None:
     _finite("sumo_step_s", sc.sumo_step_s, positive=True)
     if sc.mu is not None:
         _finite("mu", sc.mu, positive=True, hi=2.0)
+    if sc.mu_profile not in MU_PROFILES:
+        raise UserError(f"mu_profile must be one of {', '.join(MU_PROFILES)}, got {sc.mu_profile!r}")
+    if sc.mu_profile != "none" and sc.mu is not None:
+        raise UserError("give either mu (constant friction) or mu_profile, not both")
     _finite("uncertainty", sc.uncertainty, lo=-0.9, hi=5.0)
     for name in ("d_amp_mps", "d_t0_s", "e_y0_m", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name))

@@ -5,15 +5,15 @@ libsumo allows one simulation per process, so a process holds at most one :class
 
 from __future__ import annotations
 
-import os
 from contextlib import contextmanager
 from pathlib import Path
 
-os.environ.setdefault("LIBSUMO_AS_TRACI", "quiet")  # silence libsumo's pyarrow ABI warning
+import sumolib
 
-import sumolib  # noqa: E402
+from .errors import UserError
 
-from .errors import UserError  # noqa: E402
+# Note: LIBSUMO_AS_TRACI must not be set: it turns ``import traci`` into libsumo, and the TraCI backend
+# (and its benchmark) would silently measure libsumo.
 
 
 def sumo_binary(gui: bool = False) -> str:

@@ -14,14 +14,18 @@ built (so the scenario's own physical checks apply: mu > 0, duration > 0, ...) b
 the first problem is a :class:`~sumo_bridge.errors.UserError` naming the file, the table, the key and
 the allowed values.
 
-``run_id`` is the first 12 hex digits of the SHA-1 of the run's *resolved* scenario (every field,
-defaults included, as canonical JSON), so it does not depend on how the spec spelled the run (sweep or
-explicit, ``mu = 1`` or ``mu = 1.0``, key order); two specs that ask for the same run give it the same id,
-and any change to any parameter (or a new Scenario field) gives a new id.
+``run_id`` is the first 12 hex digits of the SHA-1 of the run's *resolved* scenario as canonical JSON
+(sorted keys, ``mu = 1`` and ``mu = 1.0`` alike), leaving out the fields that equal the Scenario defaults.
+So the id does not depend on how the spec spelled the run (sweep or explicit, key order, a default written
+out or not); two specs that ask for the same run give it the same id; any change of a parameter gives a
+new id; and adding a new Scenario field (with a default that keeps the old behaviour) keeps every existing
+id, so ``--resume`` still recognises old runs. If a *default* changes, the id stays but the stored record's
+resolved scenario no longer matches, and ``--resume`` reruns the run (see ``batch.load_valid_record``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -79,9 +83,24 @@ def _canonical(v):
     return v
 
 
+def scenario_defaults() -> dict:
+    """The default value of every Scenario field (as in ``Scenario.asdict``)."""
+    out = {}
+    for name, f in SCENARIO_FIELDS.items():
+        if f.default is not dataclasses.MISSING:
+            out[name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:  # pragma: no cover
+            out[name] = f.default_factory()
+    out["gains"] = dict(out.get("gains") or ())
+    return out
+
+
 def run_id_of(sc: Scenario) -> str:
     """Stable 12-hex-digit id of a resolved scenario (see the module docstring)."""
-    blob = json.dumps(_canonical(sc.asdict()), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    d = _canonical(sc.asdict())
+    defaults = _canonical(scenario_defaults())
+    key = {k: v for k, v in d.items() if k not in defaults or defaults[k] != v}
+    blob = json.dumps(key, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha1(blob.encode()).hexdigest()[:12]
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams
-from .path import path_interp
+from .path import interp_index, path_interp
 from .tires import tyre_force_n
 
 
@@ -125,7 +125,7 @@ def plant_array(
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def disturbance_mps(t, p):
     """Mismatched disturbance d(t) entering e_y_dot (model.md 4.2) [m/s].
 
@@ -156,7 +156,7 @@ def disturbance_mps(t, p):
     return a * level
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def lateral_forces(x, p, mu):
     """Axle lateral forces (F_yf, F_yr) [N] of the plant at state x."""
     vx = max(x[5], p[P.V_FLOOR_MPS])
@@ -171,7 +171,17 @@ def lateral_forces(x, p, mu):
     return fyf, fyr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def actuator_rate(delta_cmd, delta, p):
+    """d delta/dt: 0 in direct mode, else clip((delta_cmd - delta)/tau, +-rate_max) [rad/s]."""
+    if p[P.ACT_RATE] > 0.5:
+        rate = (delta_cmd - delta) / p[P.TAU_S]
+        rmax = p[P.RATE_MAX_RADPS]
+        return min(max(rate, -rmax), rmax)
+    return 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
     """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
     s = x[0]
@@ -181,39 +191,39 @@ def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
     r = x[4]
     vx = x[5]
     delta = x[6]
-    rho = path_interp(grid, ds, closed, s, 3)
-    mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else path_interp(grid, ds, closed, s, 5)
+    i, j, f = interp_index(ds, grid.shape[1], closed, s)
+    rho = grid[3, i] + f * (grid[3, j] - grid[3, i])
+    mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else grid[5, i] + f * (grid[5, j] - grid[5, i])
     fyf, fyr = lateral_forces(x, p, mu)
     cd = math.cos(delta)
     m = p[P.MASS_KG]
     dx[3] = (fyf * cd + fyr) / m - vx * r  # (P1)
     dx[4] = (p[P.LF_M] * fyf * cd - p[P.LR_M] * fyr) / p[P.IZ_KGM2]  # (P2)
-    s_dot = (vx * math.cos(epsi) - vy * math.sin(epsi)) / (1.0 - rho * ey)  # (P3)
+    ce = math.cos(epsi)
+    se = math.sin(epsi)
+    s_dot = (vx * ce - vy * se) / (1.0 - rho * ey)  # (P3)
     dx[0] = s_dot
-    dx[1] = vx * math.sin(epsi) + vy * math.cos(epsi) + disturbance_mps(t, p)  # (P4)
+    dx[1] = vx * se + vy * ce + disturbance_mps(t, p)  # (P4)
     dx[2] = r - rho * s_dot  # (P5)
-    vref = path_interp(grid, ds, closed, s, 6)
+    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
     if vref <= v_cap:
-        ax = path_interp(grid, ds, closed, s, 7) * s_dot + p[P.KV_1PS] * (vref - vx)
+        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - vx)
     else:
         ax = p[P.KV_1PS] * (v_cap - vx)
     dx[5] = min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
-    if p[P.ACT_RATE] > 0.5:
-        rate = (delta_cmd - delta) / p[P.TAU_S]
-        rmax = p[P.RATE_MAX_RADPS]
-        dx[6] = min(max(rate, -rmax), rmax)
-    else:
-        dx[6] = 0.0
+    dx[6] = actuator_rate(delta_cmd, delta, p)
 
 
-@njit(cache=True)
-def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt):
+@njit(cache=True, error_model="numpy")
+def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt, have_k1=False):
     """One classical RK4 step of :func:`plant_rhs`, in place on x, with the command held (ZOH).
 
-    ``k1..k4, xt`` are caller-provided scratch arrays of length N_X.
+    ``k1..k4, xt`` are caller-provided scratch arrays of length N_X. With ``have_k1`` the caller has
+    already evaluated k1 = f(x) (the kernel reuses the evaluation it made for the observation).
     """
     n = x.shape[0]
-    plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, k1)
+    if not have_k1:
+        plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, k1)
     for i in range(n):
         xt[i] = x[i] + 0.5 * h * k1[i]
     plant_rhs(xt, t + 0.5 * h, delta_cmd, v_cap, p, grid, ds, closed, k2)

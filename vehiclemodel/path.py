@@ -89,7 +89,7 @@ class ReferencePath:
                              -1.0 if s_hint_m is None else float(s_hint_m), float(window_m))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def path_interp(grid, ds, closed, s, c):
     """Linear interpolation of row ``c`` of the uniform grid at arc length s (clamped at open ends)."""
     n = grid.shape[1]
@@ -113,7 +113,26 @@ def path_interp(grid, ds, closed, s, c):
     return grid[c, i] + f * (grid[c, i + 1] - grid[c, i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def interp_index(ds, n, closed, s):
+    """(i, j, f): grid indices and fraction for linear interpolation at s (clamped on open paths).
+
+    Open paths hold the end values beyond the ends (f is clipped to [0, 1])."""
+    u = s / ds
+    if closed:
+        u = u % n
+        i = int(math.floor(u))
+        j = i + 1 if i + 1 < n else 0
+        return i, j, u - i
+    if u <= 0.0:
+        return 0, 1, 0.0
+    if u >= n - 1:
+        return n - 2, n - 1, 1.0
+    i = int(u)
+    return i, i + 1, u - i
+
+
+@njit(cache=True, error_model="numpy")
 def path_pose(grid, ds, closed, s, e_y, e_psi):
     """CG pose from Frenet coordinates: X = x_p - e_y sin psi_p, Y = y_p + e_y cos psi_p, psi = psi_p + e_psi."""
     xp = path_interp(grid, ds, closed, s, 0)
@@ -122,7 +141,7 @@ def path_pose(grid, ds, closed, s, e_y, e_psi):
     return xp - e_y * math.sin(pp), yp + e_y * math.cos(pp), pp + e_psi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project_point(grid, ds, closed, x, y, s_hint, window):
     """Nearest point on the piecewise-linear grid polyline; see :meth:`ReferencePath.project`."""
     n = grid.shape[1]
@@ -193,6 +212,116 @@ def polyline_distance(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.nda
     return out
 
 
+def despike_polyline(xy: np.ndarray, max_turn_deg: float = 150.0) -> tuple[np.ndarray, int]:
+    """Drop back-tracking vertices (the polyline turns by more than ``max_turn_deg`` there).
+
+    SUMO shapes carry such spikes where a lane shape is cut at a junction or where OSM nodes were placed
+    out of order; a smooth path cannot follow them. Returns the cleaned polyline and the number dropped.
+    """
+    pts = np.asarray(xy, float)
+    cos_lim = math.cos(math.radians(max_turn_deg))
+    dropped = 0
+    while len(pts) >= 3:
+        d = np.diff(pts, axis=0)
+        ln = np.hypot(d[:, 0], d[:, 1])
+        c = np.einsum("ij,ij->i", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-18)
+        bad = np.flatnonzero(c < cos_lim) + 1  # vertices where the direction reverses
+        if bad.size == 0:
+            break
+        keep = np.ones(len(pts), bool)
+        keep[bad[::2]] = False  # at most every other one per pass, so a pair of spikes shrinks evenly
+        dropped += int((~keep).sum())
+        pts = pts[keep]
+    return pts, dropped
+
+
+@njit(cache=True)
+def _local_distance(px, py, pu, qx, qy, qu, window):
+    """Distance of each query point q (at chord parameter qu) to the polyline p (vertex parameters pu),
+    looking only at segments whose parameter range lies within ``window`` of qu (keeps the comparison on
+    the right branch where a route passes near itself)."""
+    n = len(qx)
+    m = len(px) - 1
+    out = np.empty(n)
+    j0 = 0
+    for i in range(n):
+        while j0 < m - 1 and pu[j0 + 1] < qu[i] - window:
+            j0 += 1
+        best = 1e300
+        j = j0
+        while j < m and pu[j] <= qu[i] + window:
+            ax, ay = px[j], py[j]
+            dx, dy = px[j + 1] - ax, py[j + 1] - ay
+            l2 = dx * dx + dy * dy
+            t = ((qx[i] - ax) * dx + (qy[i] - ay) * dy) / l2 if l2 > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            d2 = (qx[i] - ax - t * dx) ** 2 + (qy[i] - ay - t * dy) ** 2
+            if d2 < best:
+                best = d2
+            j += 1
+        out[i] = math.sqrt(best)
+    return out
+
+
+def _difference_penalty(n: int, order: int, closed: bool):
+    from scipy import sparse
+
+    c = np.array([1.0])
+    for _ in range(order):
+        c = np.convolve(c, [1.0, -1.0])
+    m = n if closed else n - order
+    rows = np.repeat(np.arange(m), order + 1)
+    cols = (np.arange(m)[:, None] + np.arange(order + 1)[None, :]).ravel()
+    if closed:
+        cols = cols % n
+    d = sparse.csr_matrix((np.tile(c, m), (rows, cols)), shape=(m, n))
+    return (d.T @ d).tocsc()
+
+
+def hausdorff_local(raw: np.ndarray, smooth: np.ndarray, u_raw: np.ndarray, u_smooth: np.ndarray,
+                    closed: bool, window_m: float = 25.0) -> tuple[np.ndarray, np.ndarray]:
+    """(distance of every smooth point to the raw polyline, distance of every raw vertex to the smooth
+    polyline), both compared locally by chord parameter; ``raw`` includes the closing vertex if closed."""
+    sm = np.vstack([smooth, smooth[:1]]) if closed else smooth
+    us = np.concatenate([u_smooth, [u_raw[-1]]]) if closed else u_smooth
+    if closed:  # tile one period either side so the window wraps around the seam
+        L = u_raw[-1]
+        rawt = np.vstack([raw[:-1], raw[:-1], raw])
+        urt = np.concatenate([u_raw[:-1] - L, u_raw[:-1], u_raw + L])
+        smt = np.vstack([sm[:-1], sm[:-1], sm])
+        ust = np.concatenate([us[:-1] - L, us[:-1], us + L])
+    else:
+        rawt, urt, smt, ust = raw, u_raw, sm, us
+    d_path = _local_distance(rawt[:, 0], rawt[:, 1], urt, smooth[:, 0], smooth[:, 1], u_smooth, window_m)
+    qv = raw[:-1] if closed else raw
+    d_vert = _local_distance(smt[:, 0], smt[:, 1], ust, qv[:, 0], qv[:, 1], u_raw[: len(qv)], window_m)
+    return d_path, d_vert
+
+
+def polyline_curvature_estimate(xy: np.ndarray, half_window_m: float = 5.0, closed: bool = False) -> np.ndarray:
+    """Curvature of a polyline as the real road has it: the circle through the points ``half_window_m``
+    before and after each resampled point (1 m spacing). Unlike a 3-vertex (Menger) estimate it does not
+    blow up at short or kinked segments. Returns kappa [1/m] per resampled point."""
+    pts = dedupe_polyline(xy, 0.05)
+    if closed and np.hypot(*(pts[0] - pts[-1])) > 1e-6:
+        pts = np.vstack([pts, pts[:1]])
+    u = arc_length_of_points(pts)
+    ug = np.arange(0.0, u[-1], 1.0)
+    w = half_window_m
+    if closed:
+        ua, ub = (ug - w) % u[-1], (ug + w) % u[-1]
+    else:
+        ug = ug[(ug >= w) & (ug <= u[-1] - w)]
+        ua, ub = ug - w, ug + w
+    def at(q):
+        return np.c_[np.interp(q, u, pts[:, 0]), np.interp(q, u, pts[:, 1])]
+    a, b, c = at(ua), at(ug), at(ub)
+    ab, bc, ca = b - a, c - b, a - c
+    cross = ab[:, 0] * bc[:, 1] - ab[:, 1] * bc[:, 0]
+    den = np.hypot(*ab.T) * np.hypot(*bc.T) * np.hypot(*ca.T)
+    return 2.0 * cross / np.maximum(den, 1e-12)
+
+
 def build_path(
     xy: np.ndarray,
     *,
@@ -200,89 +329,143 @@ def build_path(
     tol_m: float = 0.05,
     min_dist_m: float = 0.1,
     closed: bool = False,
-    resample_m: float = 1.0,
+    resample_m: float = 0.5,
+    despike_deg: float = 150.0,
+    min_radius_m: float | None = None,
+    max_tol_m: float | None = None,
 ) -> ReferencePath:
-    """Smooth reference path through a polyline; see the module docstring.
+    """Smooth reference path through a polyline (SUMO lane centres); see the module docstring.
 
-    Parameters
-    ----------
-    xy : (n, 2) array
-        Polyline vertices [m].
-    ds_m : float
-        Output grid spacing [m].
-    tol_m : float
-        Largest allowed distance of the smooth path from the input polyline [m].
-    min_dist_m : float
-        Near-duplicate threshold [m].
-    closed : bool
-        Periodic spline for a closed circuit.
-    resample_m : float
-        The polyline is first resampled at this spacing [m] so the spline sees evenly spaced points.
+    Steps: drop near-duplicates (``min_dist_m``) and back-tracking spikes (``despike_deg``); resample the
+    polyline by chord length every ``resample_m``; smooth x(u), y(u) with a discrete smoothing spline
+    (penalised least squares on third differences, periodic when ``closed``) whose strength is the largest
+    that keeps the path within ``tol_m`` of the polyline *and* every polyline vertex within ``tol_m`` of
+    the path (a local Hausdorff distance), found by bisection. A polyline corner therefore becomes the
+    smoothest curve the tolerance allows, with no spikes. If ``min_radius_m`` is given and the tightest
+    radius is smaller, the tolerance is relaxed (x1.5 per try, up to ``max_tol_m``) and ``info`` says so.
+    The result is interpolated by a cubic spline and sampled on a uniform arc-length grid of ``ds_m``.
+
+    ``info``: smoothing_max_dev_m (largest deviation to the lane centre), tol_m (used), tol_requested_m,
+    min_radius_m (tightest radius of the smoothed path), max_abs_kappa_1pm, n_input_points, n_despiked,
+    smoothing_lambda.
     """
+    from scipy import sparse
+    from scipy.interpolate import CubicSpline
+    from scipy.sparse.linalg import splu
+
     pts = dedupe_polyline(xy, min_dist_m)
+    pts, n_spikes = despike_polyline(pts, despike_deg)
     if closed and np.hypot(*(pts[0] - pts[-1])) < max(min_dist_m, 1e-6):
         pts = pts[:-1]
-    if len(pts) < 4:
-        raise ValueError(f"path needs at least 4 distinct points, got {len(pts)}")
+    if len(pts) < (3 if closed else 2) or arc_length_of_points(pts)[-1] < 4 * ds_m:
+        raise ValueError(f"path needs at least {3 if closed else 2} distinct points and a length of "
+                         f"{4 * ds_m:g} m, got {len(pts)} points")
     ring = np.vstack([pts, pts[:1]]) if closed else pts
-    # keep every vertex (resampling along chords would pull a coarse arc inwards) and subdivide only
-    # long segments, so the spline cannot overshoot across a long straight
-    xs, ys, ws = [ring[0, 0]], [ring[0, 1]], [1.0]
-    for a, b in zip(ring[:-1], ring[1:]):
-        n_sub = max(int(math.ceil(np.hypot(*(b - a)) / (3.0 * resample_m))), 1)
-        for k in range(1, n_sub + 1):
-            xs.append(a[0] + (b[0] - a[0]) * k / n_sub)
-            ys.append(a[1] + (b[1] - a[1]) * k / n_sub)
-            ws.append(1.0 if k == n_sub else 0.2)  # chord points only guide, vertices anchor
-    xr, yr, wr = np.array(xs), np.array(ys), np.array(ws)
-    if closed:
-        xr, yr, wr = xr[:-1], yr[:-1], wr[:-1]
     u_raw = arc_length_of_points(ring)
-    u_rs = arc_length_of_points(np.c_[xr, yr])
+    L = u_raw[-1]
+    h = min(resample_m, max(2.0 * ds_m, 0.05))
+    if closed:
+        n = max(int(round(L / h)), 8)
+        u_g = np.arange(n) * (L / n)
+    else:
+        n = max(int(math.ceil(L / h)) + 1, 8)
+        u_g = np.linspace(0.0, L, n)
+    P = np.c_[np.interp(u_g, u_raw, ring[:, 0]), np.interp(u_g, u_raw, ring[:, 1])]
+    order = 3 if n > 8 else 2
+    DtD = _difference_penalty(n, order, closed)
+    eye = sparse.identity(n, format="csc")
+    hh = (L / n) if closed else (L / (n - 1))
+    scale = hh ** (2 * order)  # lambda is stated per metre^(2 order) so it does not depend on h
 
-    sigma = tol_m / 10.0  # start gentle: a large sigma lets the spline wander within tol and bends kappa
-    tck = None
-    dev = np.inf
-    for _ in range(12):
-        smooth = float(np.sum(wr * wr)) * sigma * sigma
-        tck, _u = interpolate.splprep([xr, yr], w=wr, u=u_rs if not closed else None, s=smooth, k=3,
-                                      per=1 if closed else 0, quiet=2)
-        uu = np.linspace(tck[0][0], tck[0][-1], max(4 * len(xr), 2000))
-        sx, sy = interpolate.splev(uu, tck)
-        dev = float(polyline_distance(np.asarray(sx), np.asarray(sy), xr, yr).max())
-        if dev <= tol_m:
+    def fit(log_lam):
+        lam = 10.0 ** log_lam / scale
+        S = splu((eye + lam * DtD).tocsc()).solve(P)
+        dp, dv = hausdorff_local(ring, S, u_raw, u_g, closed)
+        return S, max(float(dp.max()), float(dv.max()))
+
+    def radius(S):
+        z = S[:, 0] + 1j * S[:, 1]
+        if closed:
+            d1 = (np.roll(z, -1) - np.roll(z, 1)) / 2
+            d2 = np.roll(z, -1) - 2 * z + np.roll(z, 1)
+        else:
+            d1 = np.gradient(z)
+            d2 = np.gradient(d1)
+        k = (d1.real * d2.imag - d1.imag * d2.real) / np.maximum(np.abs(d1), 1e-12) ** 3
+        return 1.0 / max(float(np.abs(k).max()), 1e-12)
+
+    tol_req = tol_m
+    tol = tol_m
+    max_tol = max_tol_m if max_tol_m is not None else tol_m
+    while True:
+        lo, hi = -12.0, 14.0
+        S_best, dev_best = P.copy(), 0.0
+        S_lo, dev_lo = fit(lo)
+        if dev_lo <= tol:
+            S_best, dev_best = S_lo, dev_lo
+            for _ in range(26):
+                mid = 0.5 * (lo + hi)
+                S, dev = fit(mid)
+                if dev <= tol:
+                    lo, S_best, dev_best = mid, S, dev
+                else:
+                    hi = mid
+                if hi - lo < 0.05:
+                    break
+        if min_radius_m is None or radius(S_best) >= min_radius_m or tol * 1.5 > max_tol + 1e-12:
             break
-        sigma *= 0.5
-    # arc-length reparametrisation on a dense parameter grid
-    u0, u1 = tck[0][0], tck[0][-1]
-    uu = np.linspace(u0, u1, int(max(8 * (u_raw[-1] / ds_m), 4000)) + 1)
-    dx, dy = interpolate.splev(uu, tck, der=1)
-    speed = np.hypot(dx, dy)
+        tol *= 1.5
+    S = S_best
+    # interpolating cubic spline through the smoothed samples, parametrised by their chord length
+    if closed:
+        Sc = np.vstack([S, S[:1]])
+        t = arc_length_of_points(Sc)
+        cs = CubicSpline(t, Sc, bc_type="periodic")
+    else:
+        t = arc_length_of_points(S)
+        cs = CubicSpline(t, S, bc_type="not-a-knot")
+    uu = np.linspace(0.0, t[-1], int(max(4 * (t[-1] / ds_m), 4000)) + 1)
+    d1 = cs(uu, 1)
+    speed = np.hypot(d1[:, 0], d1[:, 1])
     s_dense = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(uu))])
     length = s_dense[-1]
     if closed:
-        n = int(round(length / ds_m))
-        ds_eff = length / n
-        s_grid = np.arange(n) * ds_eff
+        n_out = int(round(length / ds_m))
+        ds_eff = length / n_out
+        s_grid = np.arange(n_out) * ds_eff
     else:
-        n = int(math.floor(length / ds_m)) + 1
-        ds_eff = length / (n - 1)
-        s_grid = np.arange(n) * ds_eff
+        n_out = int(math.floor(length / ds_m)) + 1
+        ds_eff = length / (n_out - 1)
+        s_grid = np.arange(n_out) * ds_eff
     u_grid = np.interp(s_grid, s_dense, uu)
-    x, y = interpolate.splev(u_grid, tck)
-    d1x, d1y = interpolate.splev(u_grid, tck, der=1)
-    d2x, d2y = interpolate.splev(u_grid, tck, der=2)
-    psi = np.unwrap(np.arctan2(d1y, d1x))
-    kappa = (d1x * d2y - d1y * d2x) / np.power(d1x * d1x + d1y * d1y, 1.5)
+    pos, d1, d2 = cs(u_grid), cs(u_grid, 1), cs(u_grid, 2)
+    psi = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
+    kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.power(d1[:, 0] ** 2 + d1[:, 1] ** 2, 1.5)
     grid = np.zeros((N_PATH_COLS, len(s_grid)))
-    grid[PathCol.X_M] = x
-    grid[PathCol.Y_M] = y
+    grid[PathCol.X_M] = pos[:, 0]
+    grid[PathCol.Y_M] = pos[:, 1]
     grid[PathCol.PSI_RAD] = psi
     grid[PathCol.KAPPA_1PM] = kappa
-    grid[PathCol.DKAPPA_DS_1PM2] = np.gradient(kappa, ds_eff)
+    if closed:
+        grid[PathCol.DKAPPA_DS_1PM2] = (np.roll(kappa, -1) - np.roll(kappa, 1)) / (2 * ds_eff)
+    else:
+        grid[PathCol.DKAPPA_DS_1PM2] = np.gradient(kappa, ds_eff)
     grid[PathCol.MU] = 1.0
     grid[PathCol.HALF_WIDTH_M] = 1.75
-    info = {"smoothing_max_dev_m": dev, "tol_m": tol_m, "n_input_points": int(len(pts))}
+    # the reported deviation is measured on the final grid against the raw polyline
+    u_of_grid = np.interp(u_grid, t, np.concatenate([u_g, [L]]) if closed else u_g)
+    dp, dv = hausdorff_local(ring, grid[:2].T.copy(), u_raw, u_of_grid, closed)
+    kmax = float(np.abs(kappa).max())
+    info = {
+        "smoothing_max_dev_m": max(float(dp.max()), float(dv.max())),
+        "tol_m": tol,
+        "tol_requested_m": tol_req,
+        "tol_relaxed": bool(tol > tol_req + 1e-12),
+        "max_abs_kappa_1pm": kmax,
+        "min_radius_m": 1.0 / max(kmax, 1e-12),
+        "n_input_points": int(len(pts)),
+        "n_despiked": int(n_spikes),
+    }
     return ReferencePath(ds_eff, grid, closed, info)
 
 

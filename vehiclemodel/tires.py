@@ -12,7 +12,7 @@ from numba import njit
 LINEAR, LINEAR_MU, DUGOFF = 0, 1, 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def dugoff_force_n(alpha_rad, c_n_per_rad, fz_n, mu):
     """Dugoff, pure lateral slip (model.md 1.3):
 
@@ -30,7 +30,7 @@ def dugoff_force_n(alpha_rad, c_n_per_rad, fz_n, mu):
     return c_n_per_rad * t * f
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def tyre_force_n(model, alpha_rad, c_n_per_rad, fz_n, mu):
     """Dispatch on the tyre model code: LINEAR (C alpha), LINEAR_MU (mu C alpha), DUGOFF."""
     if model == DUGOFF:

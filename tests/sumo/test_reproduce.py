@@ -1,0 +1,70 @@
+"""``lateral-study reproduce --quick``: the paper's tests end to end (shortened runs, real SUMO)."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from sumo_bridge import reproduce as R
+from sumo_bridge.scenario import Scenario
+
+
+@pytest.fixture(scope="module")
+def quick_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    proc = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "reproduce", "--quick", "--quiet",
+                           "--workers", "2", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return out
+
+
+def _expected_rows(feas: pd.DataFrame) -> list[tuple]:
+    rows = []
+    for t in R.TESTS:
+        for variant in feas.set_index("test").loc[t.name, "variants"].split(";"):
+            for config in R.CONFIG_ORDER:
+                rows += [(t.name, variant, config, e.label) for e in t.entries]
+    return rows
+
+
+def test_table_shape_and_keys(quick_dir):
+    table = pd.read_csv(quick_dir / "table.csv", dtype={"test": str}, keep_default_na=False, na_values=["nan"])
+    feas = pd.read_csv(quick_dir / "feasibility.csv", dtype={"test": str})
+    assert tuple(table.columns) == R.TABLE_COLUMNS
+    got = list(table[["test", "variant", "config", "controller"]].itertuples(index=False, name=None))
+    assert got == _expected_rows(feas)
+    # infeasible tests run twice (as stated and feasible); mu = 0.1 and 0.4 are infeasible as stated
+    f = feas.set_index("test")
+    for name in ("1b", "2", "3"):
+        assert not f.loc[name, "feasible_as_stated"]
+        assert f.loc[name, "variants"] == "as-stated;feasible"
+        # the feasible variant caps the speed at sqrt(0.8 mu g / |kappa|)
+        assert f.loc[name, "max_v2_kappa_feasible_mps2"] <= 0.8 * f.loc[name, "mu_g_there_mps2"] + 1e-6
+    assert "wall_s" not in table.columns  # wall time lives in timing.csv (the table is deterministic)
+    assert (quick_dir / "timing.csv").exists()
+
+
+def test_every_run_completed_or_says_why(quick_dir):
+    table = pd.read_csv(quick_dir / "table.csv", dtype={"test": str}, keep_default_na=False, na_values=["nan"])
+    for _, r in table.iterrows():
+        done = str(r["completed"]).lower() == "true"
+        assert done or (r["failure_reason"] and r["failure_time_s"] == r["failure_time_s"]), r.to_dict()
+        assert not str(r["failure_reason"]).startswith("error:"), r["failure_reason"]
+        assert (quick_dir / "runs" / f"{r['run']}.csv").exists()
+    assert (quick_dir / "report.md").read_text().strip()
+    assert list((quick_dir / "figures").glob("lateral_*.png"))
+
+
+def test_friction_profile_is_in_the_lanes_and_the_plant():
+    from sumo_bridge.loop import prepare
+    from vehiclemodel.path import PathCol
+
+    su = prepare(Scenario(network="paper_track", traffic=0, mu_profile="paper-cos", duration_s=90.0))
+    fr = su.info["lane_friction"]
+    assert 0.8 - 1e-9 <= min(fr.values()) and max(fr.values()) <= 1.0 + 1e-9
+    mu = su.path.col(PathCol.MU)
+    lanes = [su.lane_ids[i] for i in su.lane_idx]
+    assert all(abs(m - fr[lid]) < 1e-12 for m, lid in zip(mu, lanes))  # the plant sees the lanes' values
+    with pytest.raises(Exception):
+        Scenario(mu_profile="paper-cos", mu=0.5)
