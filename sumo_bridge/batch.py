@@ -17,8 +17,9 @@ Faults. A run that diverges is a result (``completed = false``). A worker that d
 segfault in SUMO) loses only the run it was executing: the parent sees the process sentinel, starts a
 replacement worker and queues the run again; a second death records it with ``status = crashed``. A
 Python exception inside a run is also retried once (it is usually deterministic, but numba's cache can
-fail transiently while code is being recompiled), then recorded with ``status = error``. Ctrl-C:
-the workers ignore SIGINT, the parent stops them (SIGTERM) and keeps every finished run; ``--resume``
+fail transiently while code is being recompiled), then recorded with ``status = error``. Ctrl-C (or
+SIGTERM to the parent, e.g. SLURM's scancel): the workers ignore SIGINT, the parent stops them (SIGTERM)
+and keeps every finished run; ``--resume``
 then skips each run whose record and time series are present and consistent (same resolved scenario,
 ``status = ok``, the CSV header and row count match), and reruns the rest.
 """
@@ -31,6 +32,7 @@ import platform
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -465,6 +467,9 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
               "ts_path": str(out / "runs" / f"{r.run_id}.csv") if backend == "process" else None}
              for r in todo]
     interrupted = False
+    old_term = None
+    if threading.current_thread() is threading.main_thread():  # SIGTERM (kill, SLURM scancel) = Ctrl-C
+        old_term = signal.signal(signal.SIGTERM, _term_to_interrupt)
     try:
         if tasks:
             if backend == "process":
@@ -476,6 +481,8 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
         if bar is not None:
             bar.close()
         write_tables()
@@ -485,6 +492,10 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         write_manifest()
     return BatchOutcome(n_runs=study.n_runs, n_skipped=n_skipped, n_ran=len(ran), n_failed=n_failed(),
                         n_missing=study.n_runs - len(records), interrupted=interrupted, ran_ids=tuple(ran))
+
+
+def _term_to_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _note(bar, msg: str) -> None:

@@ -109,6 +109,8 @@ def cmd_run(a) -> int:
     sc = _scenario_from_args(a)
     out = _check_out_dir(a.out if a.out else REPO_RESULTS / "default_run")
     summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
+    for w in filter(None, summary.get("warnings", "").split("; ")):
+        print(f"warning: {w}", file=sys.stderr)
     status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
     print(f"{sc.controller} [{sc.config}] on {sc.network}: {status}")
     print(f"  max |e_y| = {summary['max_abs_e_y_m']:.4g} m, rms e_y = {summary['rms_e_y_m']:.4g} m, "

@@ -333,6 +333,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
         "collisions": collisions,
         "sumo_faults": "; ".join(faults),
         "n_control_steps": int(stats[St.N]),
+        "warnings": "; ".join(setup.info.get("warnings", [])),
         "wall_s": time.perf_counter() - wall0,
     }
     return rows, summary

@@ -27,7 +27,7 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
     "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
-    "n_control_steps", "wall_s",
+    "n_control_steps", "warnings", "wall_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
 variation per second, the chattering measure."""
