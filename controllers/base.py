@@ -44,6 +44,9 @@ class Obs(IntEnum):
     DELTA_RAD = 10  # actual road-wheel angle [rad]
     S_DOT_MPS = 11  # path-progress rate ds/dt [m/s]
     S_M = 12  # arc length along the path [m]
+    PREVIEW_X_M = 13  # path point at arc distance l_d ahead of the CG projection, vehicle frame (forward)
+    PREVIEW_Y_M = 14  # ... and its lateral coordinate (left positive); 0 unless the law asks (Nom.PREVIEW_*)
+    PREVIEW_DIST_M = 15  # the l_d used [m]
 
 
 N_OBS = len(Obs)
@@ -61,6 +64,8 @@ class Nom(IntEnum):
     LOOKAHEAD_M = 6  # L_s of y_L = e_y + L_s sin(e_psi)   (P6)
     DELTA_MAX_RAD = 7  # steering limit the law knows about (anti-windup)
     USE_BRACKET = 8  # 1.0: include the known term of (C1) in a_nom
+    PREVIEW_BASE_M = 9  # preview distance l_d = base + time * v_x (both 0: no preview computed)
+    PREVIEW_TIME_S = 10
 
 
 N_NOM = len(Nom)
@@ -148,6 +153,7 @@ class ControllerSpec:
     init_memory: Callable
     gains: dict
     in_paper: bool = True
+    preview: Callable | None = None  # gains -> (base_m, time_s) of the path preview the law needs
 
 
 class LateralController:

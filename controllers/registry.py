@@ -6,7 +6,7 @@ of :mod:`controllers.base`, an ``init_memory`` function and a ``SPEC``; then add
 
 from __future__ import annotations
 
-from . import smc_classic, smc_dob_fuzzy, smc_supertwisting
+from . import lqr, pure_pursuit, smc_classic, smc_dob_fuzzy, smc_supertwisting, stanley
 from .base import ControllerSpec
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -15,6 +15,10 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     smc_supertwisting.SPEC.name: smc_supertwisting.SPEC,
     smc_dob_fuzzy.SPEC_ASMC.name: smc_dob_fuzzy.SPEC_ASMC,
     smc_dob_fuzzy.SPEC_AFSMC.name: smc_dob_fuzzy.SPEC_AFSMC,
+    # baselines, not in the paper
+    stanley.SPEC.name: stanley.SPEC,
+    pure_pursuit.SPEC.name: pure_pursuit.SPEC,
+    lqr.SPEC.name: lqr.SPEC,
 }
 
 

@@ -135,13 +135,18 @@ def run_process_pool(tasks: list[dict], workers: int, on_result, on_crash, kill_
 
     def assign(s: _Slot) -> None:
         s.task = None
-        if pending:
-            t = pending.popleft()
-            try:
-                s.conn.send(t)
-                s.task = t
-            except (OSError, BrokenPipeError):  # died while idle: the sentinel shows it next
-                pending.appendleft(t)
+        if not pending:
+            return
+        t = pending.popleft()
+        try:
+            s.conn.send(t)
+        except (OSError, BrokenPipeError):  # the worker died while idle: replace it, nothing is lost
+            s.proc.join(1.0)
+            s.conn.close()
+            fresh = start()
+            s.proc, s.conn = fresh.proc, fresh.conn
+            s.conn.send(t)
+        s.task = t
 
     clean = False
     try:
@@ -405,7 +410,7 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     def write_manifest() -> None:
         write_json(manifest_path, {
             "study": study.name, "description": study.description, "spec_path": str(study.path),
-            "spec_sha256": study.text_sha256, "spec": study.doc, "n_runs": study.n_runs,
+            "spec_sha256": study.text_sha256, "spec": json.loads(json.dumps(study.doc, default=str)), "n_runs": study.n_runs,
             "runs": [{"run_id": r.run_id, **{k: param_value(r, k) for k in r.params}} for r in study.runs],
             "versions": versions(), "git": git_revision(), "sessions": sessions,
         })

@@ -88,8 +88,19 @@ def _scenario_from_args(a):
     return scenario_from_mapping(base, where="command line")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the CLI's error convention: one ``error:`` line, exit code 2 (no usage dump)."""
+
+    def error(self, message):
+        if "expected one argument" in message:
+            message += " (write a negative number as --option=-1)"
+        raise UserError(f"{self.prog}: {message}; see {self.prog} --help")
+
+
 def _check_out_dir(out: Path) -> Path:
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output folder {out} is an existing file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -273,7 +284,7 @@ def cmd_reproduce(a) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="lateral-study",
         description="Lateral path-following control studies (SMC family, AFSMC-DOB) on SUMO networks "
                     "with real traffic.",

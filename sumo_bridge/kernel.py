@@ -111,6 +111,22 @@ def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scratch):
     obs[12] = s
 
 
+@njit(cache=True, error_model="numpy")
+def fill_preview(obs, x, grid, ds, closed, base_m, time_s):
+    """Path point l_d = base + time v_x ahead (along the path from the CG projection), in the vehicle
+    frame: the geometric input of pure pursuit."""
+    ld = base_m + time_s * x[5]
+    xc, yc, psi = path_pose(grid, ds, closed, x[0], x[1], x[2])
+    xa, ya, _ = path_pose(grid, ds, closed, x[0] + ld, 0.0, 0.0)
+    dx = xa - xc
+    dy = ya - yc
+    c = math.cos(psi)
+    s = math.sin(psi)
+    obs[13] = c * dx + s * dy
+    obs[14] = -s * dx + c * dy
+    obs[15] = ld
+
+
 # Not cached: ``ctrl_step`` is a first-class function argument, whose type numba cannot key a disk cache
 # on (the index would grow by one entry per process, and pickling it can fail). Compiling it costs
 # about a second per controller per process; everything it calls is cached.
@@ -131,9 +147,12 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
     dmax = p[P.DELTA_MAX_RAD]
     ls = nom[Nom.LOOKAHEAD_M]
     ey_lim = lim[0]
+    want_preview = nom[9] > 0.0 or nom[10] > 0.0
     for k in range(n_ctrl):
         t = t0 + k * dt
         fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scr)
+        if want_preview:
+            fill_preview(obs, x, grid, ds, closed, nom[9], nom[10])
         cmd = ctrl_step(obs, nom, gains, mem, diag)
         stats[14] = cmd
         if not math.isfinite(cmd):

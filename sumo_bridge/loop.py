@@ -159,7 +159,10 @@ def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
 
     spec, gains = controller_gains(sc)
     rc = sc.run_config
-    vehicle = VehicleParams()
+    try:
+        vehicle = VehicleParams(**sc.vehicle_dict())
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"vehicle: {exc}") from None
     lane_ids: list[str] = []
     lane_idx = None
     net_file = None
@@ -190,9 +193,37 @@ def prepare(sc: Scenario, path: ReferencePath | None = None) -> RunSetup:
                         disturbance=sc.disturbance, d_amp_mps=sc.d_amp_mps, d_t0_s=sc.d_t0_s,
                         d_period_s=sc.d_period_s)
     nom = nominal_array(vehicle, sc.lookahead_m, rc.actuator.delta_max_rad, sc.use_bracket)
+    if spec.preview is not None:
+        nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
+    info = {"warnings": stability_warnings(sc, gains, vehicle, plant_vehicle)}
+    if info_lane_friction:
+        info["lane_friction"] = info_lane_friction
     return RunSetup(sc, path, net_file, route_edges, lane_ids, lane_idx, start_s, vehicle, plant, nom,
-                    spec, gains, gains_to_array(gains), demand, feasible,
-                    info={"lane_friction": info_lane_friction} if info_lane_friction else {})
+                    spec, gains, gains_to_array(gains), demand, feasible, info=info)
+
+
+def b1_of(v: VehicleParams, lookahead_m: float) -> float:
+    """b1 = C_f/m + L_s l_f C_f / I_z of (C1) [(m/s^2)/rad]."""
+    return v.cf_n_per_rad / v.mass_kg + lookahead_m * v.lf_m * v.cf_n_per_rad / v.yaw_inertia_kgm2
+
+
+def stability_warnings(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> list[str]:
+    """Errata E4: the reaching law's boundary layer is discrete-time stable only if
+    k1 alpha Ts (b/b_hat) < 2, with the plant's true b against the nominal b_hat."""
+    out = []
+    if hasattr(gains, "k1_mps2") and hasattr(gains, "alpha"):
+        ratio = b1_of(plant, sc.lookahead_m) / b1_of(nominal, sc.lookahead_m)
+        g = gains.k1_mps2 * gains.alpha * sc.resolved_dt_control_s * ratio
+        if g >= 2.0:
+            out.append(f"discrete stability bound violated: k1 alpha Ts b/b_hat = {g:.3g} >= 2 "
+                       f"(k1 = {gains.k1_mps2:g}, alpha = {gains.alpha:g}, Ts = {sc.resolved_dt_control_s:g} s, "
+                       f"b/b_hat = {ratio:.3f}); expect a chattering limit cycle (errata E4)")
+    return out
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
 
 
 class NullBackend:
@@ -228,10 +259,12 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     x[X.E_Y_M] = sc.e_y0_m
     x[X.VX_MPS] = path.at(setup.start_s_m, PathCol.VREF_MPS)
     obs = np.zeros(N_OBS)
-    from .kernel import fill_obs
+    from .kernel import fill_obs, fill_preview
 
     scratch = np.zeros(N_X)
     fill_obs(obs, x, 0.0, dt, setup.plant, grid, ds, closed, math.inf, scratch)
+    if setup.nom[Nom.PREVIEW_BASE_M] > 0 or setup.nom[Nom.PREVIEW_TIME_S] > 0:
+        fill_preview(obs, x, grid, ds, closed, setup.nom[Nom.PREVIEW_BASE_M], setup.nom[Nom.PREVIEW_TIME_S])
     mem = np.asarray(setup.spec.init_memory(setup.gains_arr, setup.nom, obs), dtype=np.float64)
     diag = np.full(N_DIAG, np.nan)
     stats = new_stats()
@@ -255,7 +288,15 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
         return record_row(rows[i], x, t, grid, ds, closed, ls, setup.plant, diag, stats, ctx_arr)
 
     pose0 = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
-    backend.start(setup, pose0)
+    try:
+        backend.start(setup, pose0)
+    except UserError:
+        backend.close()
+        raise
+    except Exception as exc:  # libsumo/TraCI refused the set-up (route, vehicle type, insertion)
+        backend.close()
+        raise UserError(f"SUMO could not set up the run on {setup.net_file}: "
+                        f"{_one_line(exc)}") from None
     ctx = {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan, "drift_m": math.nan,
            "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0, "fault": ""}
     record(0, 0.0, ctx)
@@ -283,7 +324,12 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
                 reason = FAILURE_REASONS[status]
                 break
             px, py, ppsi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
-            ctx = backend.step(t, (px, py, ppsi), x[X.VX_MPS], x[X.S_M])
+            try:
+                ctx = backend.step(t, (px, py, ppsi), x[X.VX_MPS], x[X.S_M])
+            except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
+                ctx = {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan,
+                       "drift_m": math.nan, "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0,
+                       "fault": f"SUMO error: {_one_line(exc)}", "fatal": True}
             v_cap = ctx["v_cap_mps"]
             record(i, t, ctx)
             i_last = i

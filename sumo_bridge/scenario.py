@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vehiclemodel.dynamics import DIST_KINDS
-from vehiclemodel.params import TYRE_MODELS, ActuatorParams
+from vehiclemodel.params import TYRE_MODELS, ActuatorParams, VehicleParams
 from vehiclemodel.profile import SPEED_PROFILES
 
 from .errors import UserError
@@ -52,6 +52,11 @@ CONFIGS: dict[str, RunConfig] = {
     ),
 }
 
+
+SEED_MAX = 2**31 - 1  # SUMO's --seed is a 32-bit integer
+SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whole milliseconds
+MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
+MIN_DT_CONTROL_S = 1e-6  # the paper's finest control period is 5 us
 
 MU_PROFILES = ("none", "paper-cos")
 """Friction profiles along the road, set per SUMO lane (loop.profile_lane_frictions)."""
@@ -89,6 +94,7 @@ class Scenario:
     use_bracket: bool = True  # include the known term of (C1) in the nominal model
     gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
     on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
+    vehicle: tuple = ()  # ((name, value), ...) overrides of VehicleParams (plant and nominal model alike)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -111,9 +117,16 @@ class Scenario:
     def gains_dict(self) -> dict[str, float]:
         return dict(self.gains)
 
+    def vehicle_dict(self) -> dict[str, float]:
+        return dict(self.vehicle)
+
     def asdict(self) -> dict:
         d = dataclasses.asdict(self)
         d["gains"] = dict(self.gains)
+        if self.vehicle:
+            d["vehicle"] = dict(self.vehicle)
+        else:  # omitted when unused, so the run ids of studies written before the field existed stay valid
+            del d["vehicle"]
         return d
 
 
@@ -150,10 +163,19 @@ def validate(sc: Scenario) -> None:
         raise UserError(f"on_sumo_fault must be 'stop' or 'continue', got {sc.on_sumo_fault!r}")
     if isinstance(sc.traffic, bool) or not isinstance(sc.traffic, int) or sc.traffic < 0:
         raise UserError(f"traffic must be an integer >= 0, got {sc.traffic!r}")
-    if isinstance(sc.seed, bool) or not isinstance(sc.seed, int) or sc.seed < 0:
-        raise UserError(f"seed must be an integer >= 0, got {sc.seed!r}")
+    if isinstance(sc.seed, bool) or not isinstance(sc.seed, int) or not 0 <= sc.seed <= SEED_MAX:
+        raise UserError(f"seed must be an integer in 0..{SEED_MAX}, got {sc.seed!r}")
     _finite("duration_s", sc.duration_s, positive=True)
     _finite("sumo_step_s", sc.sumo_step_s, positive=True)
+    ms = sc.sumo_step_s / SUMO_TIME_RES_S
+    if sc.sumo_step_s < SUMO_TIME_RES_S or abs(ms - round(ms)) > 1e-6 * ms:
+        raise UserError(f"sumo_step_s must be a positive multiple of SUMO's time resolution "
+                        f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
+    if sc.duration_s < sc.sumo_step_s:
+        raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
+    if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:
+        raise UserError(f"duration_s / sumo_step_s = {sc.duration_s / sc.sumo_step_s:.3g} SUMO steps; at most "
+                        f"{MAX_SUMO_STEPS:,} are allowed in one run (one time-series row each)")
     if sc.mu is not None:
         _finite("mu", sc.mu, positive=True, hi=2.0)
     if sc.mu_profile not in MU_PROFILES:
@@ -170,13 +192,18 @@ def validate(sc: Scenario) -> None:
     if sc.max_e_y_m is not None:
         _finite("max_e_y_m", sc.max_e_y_m, positive=True)
     if sc.dt_control_s is not None:
-        _finite("dt_control_s", sc.dt_control_s, positive=True)
+        _finite("dt_control_s", sc.dt_control_s, lo=MIN_DT_CONTROL_S)
     dt = sc.resolved_dt_control_s
     ratio = sc.sumo_step_s / dt
     if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
         raise UserError(f"the control step {dt:g} s must divide the SUMO step {sc.sumo_step_s:g} s")
     for k, v in sc.gains:
         _finite(f"gain {k}", v)
+    known = [f.name for f in dataclasses.fields(VehicleParams)]
+    for k, v in sc.vehicle:
+        if k not in known:
+            raise UserError(f"unknown vehicle parameter {k!r}; known: {', '.join(known)}")
+        _finite(f"vehicle {k}", v, positive=True)
 
 
 SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
@@ -184,15 +211,15 @@ SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
 
 def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
     """Build a Scenario from a TOML-like mapping; unknown keys and wrong types are UserErrors."""
+    if not isinstance(d, dict):
+        raise UserError(f"{where}: the scenario must be a table of key = value, got {type(d).__name__}")
     unknown = sorted(set(d) - set(SCENARIO_FIELDS))
     if unknown:
         raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
     kw = dict(d)
-    if "gains" in kw:
-        g = kw["gains"]
-        if not isinstance(g, dict):
-            raise UserError(f"{where}: gains must be a table of name = number")
-        kw["gains"] = tuple(sorted((str(k), float(v)) for k, v in g.items()))
+    for table in ("gains", "vehicle"):
+        if table in kw:
+            kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
                  "mu", "dt_control_s", "max_e_y_m"):
@@ -206,14 +233,49 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
         raise UserError(f"{where}: {exc}") from None
 
 
-def load_scenario_toml(path: Path) -> Scenario:
+def _number_table(g, table: str, where: str) -> tuple:
+    """A ``name = number`` table (or the ``((name, value), ...)`` tuple of a Scenario) as a sorted tuple."""
+    items = g.items() if isinstance(g, dict) else g
     try:
-        doc = tomllib.loads(Path(path).read_text())
+        items = [(k, v) for k, v in items]
+    except (TypeError, ValueError):
+        raise UserError(f"{where}: {table} must be a table of name = number, got {g!r}") from None
+    for k, v in items:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise UserError(f"{where}: {table}.{k} must be a number, got {v!r}")
+    return tuple(sorted((str(k), float(v)) for k, v in items))
+
+
+def load_scenario_toml(path: Path) -> Scenario:
+    """A scenario TOML: keys at the top level or in ``[scenario]``; vehicle overrides in ``[vehicle]``
+    (or ``[scenario.vehicle]``)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
     except FileNotFoundError:
         raise UserError(f"scenario file {path} does not exist") from None
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except IsADirectoryError:
+        raise UserError(f"scenario file {path} is a folder, not a TOML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"scenario file {path} cannot be read: {exc}") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise UserError(f"scenario file {path} is not valid TOML: {exc}") from None
-    return scenario_from_mapping(doc.get("scenario", doc), where=str(path))
+    if not doc:
+        raise UserError(f"scenario file {path} is empty; expected a [scenario] table of key = value")
+    mapping = doc.get("scenario", doc)
+    if not isinstance(mapping, dict):
+        raise UserError(f"{path}: scenario must be a table of key = value, got {mapping!r}")
+    if mapping is not doc:
+        extra = sorted(set(doc) - {"scenario", "vehicle"})
+        if extra:
+            raise UserError(f"{path}: unknown top-level table(s) {extra}; expected [scenario] and [vehicle]")
+        if "vehicle" in doc:
+            if "vehicle" in mapping:
+                raise UserError(f"{path}: give the vehicle table once ([vehicle] or [scenario.vehicle])")
+            mapping = {**mapping, "vehicle": doc["vehicle"]}
+    return scenario_from_mapping(mapping, where=str(path))
 
 
 field  # re-exported for type checkers

@@ -25,8 +25,8 @@ from sumo_bridge.study import load_study, run_id_of
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "networks" / "studies" / "traffic_density.toml"
-# legitimately empty for a completed run: no reason, no failure time, no SUMO fault
-MAY_BE_EMPTY = {"failure_reason", "failure_time_s", "sumo_faults"}
+# legitimately empty for a completed run: no failure time (text metrics such as failure_reason are "")
+MAY_BE_EMPTY = {"failure_time_s"}
 
 SPEC = """\
 [study]
@@ -69,9 +69,10 @@ def test_reference_batch_outputs(reference, spec):
     df = pd.read_csv(reference / "runs.csv")
     assert list(df.run_id) == [r.run_id for r in study.runs]  # one row per run, in spec order
     assert (df.status == "ok").all() and df.completed.all()
+    summ = json.loads((reference / "runs" / f"{df.run_id[0]}.json").read_text())["summary"]
     for m in RUNS_METRICS:
         assert m in df.columns
-        if m not in MAY_BE_EMPTY:
+        if m not in MAY_BE_EMPTY and not isinstance(summ[m], str):  # text fields are "" when nothing happened
             assert df[m].notna().all(), m
     assert "wall_s" not in df.columns  # wall-clock lives in timing.csv
     assert {"controller", "traffic", "seed", "mu"} <= set(df.columns)

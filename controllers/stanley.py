@@ -1,0 +1,61 @@
+"""Stanley controller (Hoffmann, Tomlin, Montemerlo, Thrun, ACC 2007; as in PythonRobotics
+``stanley_controller.py`` and MATLAB's ``lateralControllerStanley``). Not in the paper: a baseline.
+
+    e_fa  = e_y + l_f sin(e_psi)                     front-axle cross-track error, left positive [m]
+    delta = -e_psi - atan(k e_fa / (k_soft + v_x)) + delta_ff                            [rad]
+    delta_ff = atan(L kappa)   (kinematic curvature feed-forward; 0 with ``feedforward = 0``)
+
+The speed-dependent gain is k / (k_soft + v_x): the cross-track term's authority falls with speed, the
+softening constant keeps it finite at standstill. e_fa is the first-order (in curvature) front-axle
+offset; the exact projection differs by O(l_f^2 kappa), below 1 mm at l_f = 1.2 m and kappa <= 0.05.
+Diagnostics: ``Diag.SIGMA`` holds e_fa [m] (no sliding variable here).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .base import ControllerSpec, Diag, Nom, Obs
+
+
+@dataclass(frozen=True, slots=True)
+class StanleyGains:
+    """Defaults: k = 2.5 (MATLAB lateralControllerStanley PositionGainForward), k_soft = 1 m/s
+    (Hoffmann et al. 2007 use a softening constant of this order)."""
+
+    k: float = 2.5  # cross-track gain [1/s]... as k e / v: [m/s / m]
+    k_soft_mps: float = 1.0  # softening constant [m/s]
+    feedforward: float = 1.0  # 1: add atan(L kappa)
+
+
+@njit(cache=True, error_model="numpy")
+def stanley_step(obs, nom, gains, mem, diag):
+    epsi = obs[Obs.E_PSI_RAD]
+    e_fa = obs[Obs.E_Y_M] + nom[Nom.LF_M] * math.sin(epsi)
+    v = max(obs[Obs.VX_MPS], 0.0)
+    delta = -epsi - math.atan(gains[0] * e_fa / (gains[1] + v))
+    if gains[2] > 0.5:
+        delta += math.atan((nom[Nom.LF_M] + nom[Nom.LR_M]) * obs[Obs.KAPPA_1PM])
+    diag[Diag.SIGMA] = e_fa
+    diag[Diag.D_HAT] = np.nan
+    diag[Diag.THETA_NORM] = np.nan
+    diag[Diag.AUX] = np.nan
+    return delta
+
+
+def stanley_init(gains_arr, nom, obs0):
+    return np.zeros(0)
+
+
+SPEC = ControllerSpec(
+    name="stanley",
+    summary="Stanley (front-axle cross-track + heading error, softening constant) [baseline]",
+    step=stanley_step,
+    init_memory=stanley_init,
+    gains={"paper": StanleyGains(), "realistic": StanleyGains()},
+    in_paper=False,
+)
