@@ -135,7 +135,7 @@ def lqr_step(obs, nom, gains, mem, diag):
 
 SPEC = ControllerSpec(
     name="lqr",
-    summary="discrete LQR on (e_y, e_y_dot, e_psi, e_psi_dot), speed-scheduled, curvature feed-forward [baseline]",
+    summary="discrete LQR on (e_y, e_y_dot, e_psi, e_psi_dot), speed-scheduled, curvature feed-forward",
     step=lqr_step,
     init_memory=lqr_init,
     gains={"paper": LQRGains(), "realistic": LQRGains()},

@@ -52,7 +52,7 @@ def pure_pursuit_init(gains_arr, nom, obs0):
 
 SPEC = ControllerSpec(
     name="pure-pursuit",
-    summary="pure pursuit on the reference path, speed-scheduled look-ahead [baseline]",
+    summary="pure pursuit on the reference path, speed-scheduled look-ahead",
     step=pure_pursuit_step,
     init_memory=pure_pursuit_init,
     gains={"paper": PurePursuitGains(), "realistic": PurePursuitGains()},

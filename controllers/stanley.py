@@ -53,7 +53,7 @@ def stanley_init(gains_arr, nom, obs0):
 
 SPEC = ControllerSpec(
     name="stanley",
-    summary="Stanley (front-axle cross-track + heading error, softening constant) [baseline]",
+    summary="Stanley (front-axle cross-track + heading error, softening constant)",
     step=stanley_step,
     init_memory=stanley_init,
     gains={"paper": StanleyGains(), "realistic": StanleyGains()},

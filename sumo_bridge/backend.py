@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .ego import bumper_to_cog, from_sumo_angle_deg, push_ego
+from .ego import bumper_to_cog, push_ego
 from .session import sumo_command
 
 EGO = "ego"
@@ -78,7 +78,13 @@ class SumoBackend:
     def step(self, t_s, pose, vx_mps, s_m):
         api = self.api
         x, y, psi = pose
-        push_ego(api, EGO, x, y, psi, vx_mps, self.d_bumper, "")
+        try:
+            push_ego(api, EGO, x, y, psi, vx_mps, self.d_bumper, "")
+        except Exception as exc:  # the ego is gone (removed, arrived) or SUMO refused the pose
+            return {"sumo_time_s": api.simulation.getTime() - self.t0, "collisions": 0, "sumo_x_m": math.nan,
+                    "sumo_y_m": math.nan, "drift_m": math.nan, "v_cap_mps": math.inf, "gap_m": math.nan,
+                    "fault": f"ego could not be moved: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}",
+                    "fatal": True}
         api.simulationStep()
         fault = ""
         fatal = False

@@ -7,7 +7,6 @@ Every user error is one line on stderr (``error: ...``) and exit code 2; a diver
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -341,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "as-stated and feasible variants, paper and realistic configurations, "
                                     "one SUMO per worker process; traffic 0, seed 0.")
     rp.add_argument("--out", type=Path, help="output folder (default results/paper_reproduction)")
-    rp.add_argument("--quick", action="store_true", help="shortened runs (5 s) of every test, for CI")
+    rp.add_argument("--quick", action="store_true", help="shortened runs (3 s) of every test, for CI")
     rp.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
     rp.add_argument("--runs-every", type=int, default=1, dest="runs_every",
                     help="keep every N-th SUMO step in runs/<name>.csv (default 1: all)")

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from controllers.base import Nom
-from vehiclemodel.dynamics import N_X, P, disturbance_mps, plant_rhs, rk4_step
+from vehiclemodel.dynamics import N_X, P, disturbance_mps, rk4_step, speed_rate
 from vehiclemodel.path import interp_index, path_interp, path_pose
 
 
@@ -100,13 +100,8 @@ def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scratch):
     obs[8] = x[3]
     obs[9] = x[4]
     obs[10] = x[6]
-    s_dot = (x[5] * math.cos(x[2]) - x[3] * math.sin(x[2])) / (1.0 - kap * x[1])
-    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
-    if vref <= v_cap:
-        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - x[5])
-    else:
-        ax = p[P.KV_1PS] * (v_cap - x[5])
-    obs[7] = min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    s_dot = (x[5] * math.cos(x[2]) - x[3] * math.sin(x[2])) / (1.0 - kap * x[1])  # (P3)
+    obs[7] = speed_rate(x[5], s_dot, v_cap, p, grid, i, j, f)
     obs[11] = s_dot
     obs[12] = s
 

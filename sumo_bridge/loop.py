@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from controllers import registry
-from controllers.base import N_DIAG, N_NOM, N_OBS, Diag, Nom, gains_to_array, replace_gains
-from vehiclemodel.dynamics import N_X, X, disturbance_mps, plant_array
+from controllers.base import N_DIAG, N_NOM, N_OBS, Nom, gains_to_array, replace_gains
+from vehiclemodel.dynamics import N_X, X, plant_array
 from vehiclemodel.params import VehicleParams
 from vehiclemodel.path import PathCol, ReferencePath, path_pose
 from vehiclemodel.profile import max_lateral_demand, speed_profile
@@ -307,6 +307,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     n_drift = 0
     collisions = 0
     faults: list[str] = []
+    seen_faults: set[str] = set()
     v_cap = math.inf
     failure_time = math.nan
     reason = ""
@@ -318,7 +319,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
             t = (i - 1) * sc.sumo_step_s + k_done * dt
             if code != 0:
                 status = Status(code)
-                pose = record(i, t, ctx)
+                record(i, t, ctx)
                 i_last = i
                 failure_time = t
                 reason = FAILURE_REASONS[status]
@@ -342,7 +343,10 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
                         faults.append(f"SUMO pose drifted {d:.3g} m from the model's at t = {t:.2f} s")
             collisions += ctx["collisions"]
             if ctx["fault"]:
-                faults.append(f"{ctx['fault']} at t = {t:.2f} s")
+                # a lasting overlap reports a collision on every step: keep the first of each kind
+                if ctx["fault"] not in seen_faults:
+                    seen_faults.add(ctx["fault"])
+                    faults.append(f"{ctx['fault']} at t = {t:.2f} s")
                 if ctx.get("fatal") or sc.on_sumo_fault == "stop":
                     failure_time = t
                     reason = ctx["fault"]

@@ -41,6 +41,39 @@ def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: bool = Fa
     return cmd + list(extra or [])
 
 
+class _Capture:
+    def __init__(self):
+        self.file = None
+
+    def read(self) -> str:
+        if self.file is None:
+            return ""
+        self.file.seek(0)
+        return self.file.read().decode(errors="replace")
+
+
+@contextmanager
+def _captured_stderr():
+    """Capture file descriptor 2 (SUMO's C++ error messages) while starting SUMO, so a failure is one
+    clear line of ours instead of SUMO's own multi-line output."""
+    import os
+    import tempfile
+
+    cap = _Capture()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no usable fd 2: nothing to capture
+        yield cap
+        return
+    cap.file = tempfile.TemporaryFile()
+    try:
+        os.dup2(cap.file.fileno(), 2)
+        yield cap
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 @contextmanager
 def sumo_session(cmd: list[str], backend: str = "libsumo"):
     """Context manager yielding the started SUMO API module (``libsumo`` or ``traci``); always closes."""
@@ -50,10 +83,14 @@ def sumo_session(cmd: list[str], backend: str = "libsumo"):
         import traci as api
     else:
         raise UserError(f"unknown SUMO backend {backend!r}; expected 'libsumo' or 'traci'")
+    err_text = ""
     try:
-        api.start(cmd)
+        with _captured_stderr() as cap:
+            api.start(cmd)
     except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError types
-        raise UserError(f"SUMO failed to start on {cmd[2]}: {str(exc).strip() or type(exc).__name__}") from None
+        err_text = cap.read()
+        detail = (err_text.strip().splitlines() or [str(exc).strip() or type(exc).__name__])[0]
+        raise UserError(f"SUMO failed to start on {cmd[2]}: {detail}") from None
     try:
         yield api
     finally:

@@ -159,6 +159,9 @@ def load_study(path: Path) -> Study:
     if unknown:
         raise UserError(f"{f}: unknown top-level key(s) {unknown}; allowed tables: "
                         "[study], [scenario], [sweep], [[runs]]")
+    if not any(k in doc for k in ("scenario", "sweep", "runs")):
+        raise UserError(f"{f}: the spec is empty (it defines no runs); expected a [scenario] table and a [sweep] table "
+                        "and/or [[runs]]")
     meta = doc.get("study", {})
     if not isinstance(meta, dict):
         raise UserError(f"{f}: [study] must be a table with keys {', '.join(STUDY_KEYS)}")

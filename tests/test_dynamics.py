@@ -72,7 +72,7 @@ def test_linear_steady_state_cornering_dr_dt_zero():
     """At the linear steady-state cornering point of a circle, dr/dt ~ 0 and dv_y/dt ~ 0."""
     veh = VehicleParams()
     R, v = 200.0, 20.0
-    m, iz, lf, lr, cf, cr = veh.mass_kg, veh.yaw_inertia_kgm2, veh.lf_m, veh.lr_m, veh.cf_n_per_rad, veh.cr_n_per_rad
+    m, lf, lr, cf, cr = veh.mass_kg, veh.lf_m, veh.lr_m, veh.cf_n_per_rad, veh.cr_n_per_rad
     L = lf + lr
     r = v / R
     # steady state: Fyf + Fyr = m v r, lf Fyf = lr Fyr

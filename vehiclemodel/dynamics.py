@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams
-from .path import interp_index, path_interp
+from .path import interp_index
 from .tires import tyre_force_n
 
 
@@ -182,6 +182,19 @@ def actuator_rate(delta_cmd, delta, p):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def speed_rate(vx, s_dot, v_cap, p, grid, i, j, f):
+    """d v_x/dt: track v_target = min(v_ref(s), v_cap) with the profile's feed-forward d v_ref/ds s_dot
+    (only while the profile is the target) plus a proportional term, clipped to the accel/decel limits.
+    (i, j, f) is the path interpolation at s."""
+    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
+    if vref <= v_cap:
+        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - vx)
+    else:
+        ax = p[P.KV_1PS] * (v_cap - vx)
+    return min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
     """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
     s = x[0]
@@ -205,12 +218,7 @@ def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
     dx[0] = s_dot
     dx[1] = vx * se + vy * ce + disturbance_mps(t, p)  # (P4)
     dx[2] = r - rho * s_dot  # (P5)
-    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
-    if vref <= v_cap:
-        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - vx)
-    else:
-        ax = p[P.KV_1PS] * (v_cap - vx)
-    dx[5] = min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    dx[5] = speed_rate(vx, s_dot, v_cap, p, grid, i, j, f)
     dx[6] = actuator_rate(delta_cmd, delta, p)
 
 

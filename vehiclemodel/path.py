@@ -1,12 +1,22 @@
 """Reference path: a smooth curve sampled on a uniform arc-length grid, and projection onto it.
 
-The path is built from a polyline (for instance SUMO lane centres joined along a route):
+The path is built from a polyline (for instance SUMO lane centres joined along a route), see
+:func:`build_path`:
 
-1. drop points closer than ``min_dist_m`` to their predecessor (SUMO shapes repeat junction points);
-2. fit a parametric smoothing spline x(u), y(u) (cubic, ``scipy.interpolate.splprep``), u = chord length;
-   the smoothing factor is reduced until the spline stays within ``tol_m`` of every input point;
-3. re-sample on a uniform arc-length grid of spacing ``ds_m``, giving x(s), y(s), heading psi(s) and
-   curvature kappa(s) = (x'y'' - y'x'') / (x'^2 + y'^2)^(3/2)  [1/m, left turn positive].
+1. drop points closer than ``min_dist_m`` to their predecessor (SUMO shapes repeat junction points) and
+   back-tracking spikes;
+2. a first smooth curve: penalised least squares on third differences of the polyline resampled every
+   0.5 m, the strength the largest (bisection) that keeps it within ``tol_m`` of the polyline;
+3. the *corridor smoother*: starting from that curve, the curve of least curvature roughness
+   (integral of (d kappa/ds)^2, plus a little kappa^2 and a weak pull to the lane centre) such that every
+   point of it lies within ``tol_m`` of the polyline and every polyline vertex within ``tol_m`` of it.
+   It is a convex quadratic programme in the lateral offset to the current curve (interior point,
+   banded), re-linearised a few times. Unlike a least-squares fit it does not follow the polyline's
+   vertices: an OSM corner made of 8 m chords becomes one smooth curve (deviating from the chords by
+   their sagitta, which the tolerance allows) instead of a curvature staircase with a step per vertex;
+4. an interpolating cubic spline through that curve, re-sampled on a uniform arc-length grid of spacing
+   ``ds_m``, giving x(s), y(s), heading psi(s) and curvature
+   kappa(s) = (x'y'' - y'x'') / (x'^2 + y'^2)^(3/2)  [1/m, left turn positive].
 
 Everything in here is pure numpy/scipy (and numba for the hot-path interpolation): no SUMO.
 """
@@ -322,6 +332,236 @@ def polyline_curvature_estimate(xy: np.ndarray, half_window_m: float = 5.0, clos
     return 2.0 * cross / np.maximum(den, 1e-12)
 
 
+@njit(cache=True)
+def _local_foot(px, py, pu, qx, qy, qu, window):
+    """Nearest point of the polyline p to each query point q, among the segments whose parameter range
+    lies within ``window`` of qu (as :func:`_local_distance`). Returns (segment index, fraction along
+    it in [0, 1], signed distance: > 0 when q is left of p's direction)."""
+    n = len(qx)
+    m = len(px) - 1
+    seg = np.empty(n, np.int64)
+    frac = np.empty(n)
+    sdist = np.empty(n)
+    j0 = 0
+    for i in range(n):
+        while j0 < m - 1 and pu[j0 + 1] < qu[i] - window:
+            j0 += 1
+        best = 1e300
+        bj = j0
+        bt = 0.0
+        bsign = 1.0
+        j = j0
+        while j < m and pu[j] <= qu[i] + window:
+            ax, ay = px[j], py[j]
+            dx, dy = px[j + 1] - ax, py[j + 1] - ay
+            l2 = dx * dx + dy * dy
+            t = ((qx[i] - ax) * dx + (qy[i] - ay) * dy) / l2 if l2 > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            ex, ey = qx[i] - ax - t * dx, qy[i] - ay - t * dy
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best = d2
+                bj = j
+                bt = t
+                bsign = 1.0 if dx * ey - dy * ex >= 0 else -1.0
+            j += 1
+        seg[i] = bj
+        frac[i] = bt
+        sdist[i] = bsign * math.sqrt(best)
+    return seg, frac, sdist
+
+
+def _tile_period(pts: np.ndarray, u: np.ndarray, L: float, closed: bool):
+    """A closed polyline (``pts`` ends with its first point) tiled one period either side, so a local
+    search by parameter wraps around the seam; open polylines are returned as they are."""
+    if not closed:
+        return pts, u
+    return np.vstack([pts[:-1], pts[:-1], pts]), np.concatenate([u[:-1] - L, u[:-1], u + L])
+
+
+def _difference_matrix(n: int, order: int, closed: bool):
+    from scipy import sparse
+
+    c = np.array([1.0])
+    for _ in range(order):
+        c = np.convolve(c, [1.0, -1.0])
+    m = n if closed else n - order
+    rows = np.repeat(np.arange(m), order + 1)
+    cols = (np.arange(m)[:, None] + np.arange(order + 1)[None, :]).ravel()
+    if closed:
+        cols = cols % n
+    return sparse.csr_matrix((np.tile(c, m), (rows, cols)), shape=(m, n))
+
+
+def _interval_qp(P, g, A, lo, hi, max_iter: int = 80, rtol: float = 1e-9):
+    """min 1/2 q'Pq + g'q  s.t.  lo <= A q <= hi  (P symmetric positive definite, all sparse and banded).
+
+    Primal-dual interior point with Mehrotra's predictor-corrector; each step factorises P + A'WA, which
+    keeps P's band. Returns (q, iterations) or (q, -1) when it did not converge."""
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
+    A = A.tocsr()
+    At = A.T.tocsr()
+    m = A.shape[0]
+    q = np.zeros(P.shape[0])
+    width = np.maximum(hi - lo, 1e-12)
+    su = np.maximum(hi, 1e-2 * width + 1e-12)  # slacks of the upper (hi - Aq) and lower (Aq - lo) bounds
+    sl = np.maximum(-lo, 1e-2 * width + 1e-12)
+    zs = max(float(np.abs(g).max()), 1.0)
+    zu = np.full(m, zs)
+    zl = np.full(m, zs)
+    ref = 1.0 + max(float(np.abs(g).max()), float(np.abs(hi).max()), float(np.abs(lo).max()))
+
+    def step_to_boundary(v, dv):
+        neg = dv < 0
+        return min(1.0, float(np.min(-v[neg] / dv[neg]))) if neg.any() else 1.0
+
+    for it in range(max_iter):
+        r = A @ q
+        rd = P @ q + g + At @ (zu - zl)
+        rpu = r + su - hi
+        rpl = -r + sl + lo
+        mu = (su @ zu + sl @ zl) / (2 * m)
+        if (max(float(np.abs(rd).max()) / (zs + 1.0), float(np.abs(rpu).max()), float(np.abs(rpl).max()))
+                < rtol * ref and mu < 1e-2 * rtol * ref):
+            return q, it
+        wu, wl = zu / su, zl / sl
+        lu = splu((P + At @ sparse.diags(wu + wl) @ A).tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+
+        def direction(rcu, rcl):
+            dq = lu.solve(-rd - At @ (wu * rpu - rcu / su) + At @ (wl * rpl - rcl / sl))
+            adq = A @ dq
+            dzu = wu * (adq + rpu) - rcu / su
+            dzl = wl * (-adq + rpl) - rcl / sl
+            return dq, dzu, dzl, -(rcu + su * dzu) / zu, -(rcl + sl * dzl) / zl
+
+        dq, dzu, dzl, dsu, dsl = direction(su * zu, sl * zl)  # predictor (affine scaling)
+        a = min(step_to_boundary(su, dsu), step_to_boundary(sl, dsl),
+                step_to_boundary(zu, dzu), step_to_boundary(zl, dzl))
+        mu_aff = ((su + a * dsu) @ (zu + a * dzu) + (sl + a * dsl) @ (zl + a * dzl)) / (2 * m)
+        sigma = (mu_aff / mu) ** 3
+        dq, dzu, dzl, dsu, dsl = direction(su * zu + dsu * dzu - sigma * mu, sl * zl + dsl * dzl - sigma * mu)
+        a = 0.99 * min(step_to_boundary(su, dsu), step_to_boundary(sl, dsl),
+                       step_to_boundary(zu, dzu), step_to_boundary(zl, dzl))
+        q = q + a * dq
+        su, sl, zu, zl = su + a * dsu, sl + a * dsl, zu + a * dzu, zl + a * dzl
+    return q, -1
+
+
+def _uniform_resample(S: np.ndarray, u_S: np.ndarray, closed: bool, h: float, L_raw: float):
+    """Re-sample the curve through S (interpolating cubic spline by chord length) every ~h of arc.
+
+    Returns points R, unit tangents T, discrete curvature kappa (turning angle / spacing, the quantity the
+    second-difference model of :func:`corridor_smooth` linearises), the polyline parameter of each point
+    and the spacing."""
+    from scipy.interpolate import CubicSpline
+
+    if closed:
+        Sc = np.vstack([S, S[:1]])
+        t = arc_length_of_points(Sc)
+        cs = CubicSpline(t, Sc, bc_type="periodic")
+        uc = np.concatenate([u_S, [L_raw]])
+        m = max(int(round(t[-1] / h)), 8)
+        tt = np.arange(m) * (t[-1] / m)
+    else:
+        t = arc_length_of_points(S)
+        cs = CubicSpline(t, S, bc_type="not-a-knot")
+        uc = u_S
+        m = max(int(math.ceil(t[-1] / h)) + 1, 8)
+        tt = np.linspace(0.0, t[-1], m)
+    R = cs(tt)
+    if closed:
+        a, b = R - np.roll(R, 1, axis=0), np.roll(R, -1, axis=0) - R
+    else:
+        d = np.diff(R, axis=0)
+        a, b = np.vstack([d[:1], d]), np.vstack([d, d[-1:]])
+    la, lb = np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1])
+    turn = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    kappa = turn / (0.5 * (la + lb))
+    T = a / la[:, None] + b / lb[:, None]
+    T /= np.hypot(T[:, 0], T[:, 1])[:, None]
+    return R, T, kappa, np.interp(tt, t, uc), float(tt[1] - tt[0])
+
+
+# corridor smoother weights: J = int kappa'^2 ds + ALPHA int kappa^2 ds + BETA int e^2 ds (e: offset to the
+# lane centre). ALPHA^-1/2 = 10 m and BETA^-1/6 = 20 m are length scales: the kappa^2 term rounds the
+# curvature peak of a corner the corridor leaves free (so the path is no tighter than it must be), the
+# centring term keeps long straights on the centre; both are too weak to react to the 5-15 m structure
+# of polyline vertices, which only the corridor constraints see.
+CORRIDOR_ALPHA_PM2 = 1e-2
+CORRIDOR_CENTRING_M = 20.0
+
+
+def corridor_smooth(ring: np.ndarray, u_raw: np.ndarray, S0: np.ndarray, u_S0: np.ndarray, closed: bool,
+                    tol_m: float, h_m: float = 0.5, iterations: int = 4, window_m: float = 25.0):
+    """Least-roughness curve within ``tol_m`` of the polyline ``ring`` (both ways), from a first curve S0.
+
+    Each iteration re-samples the current curve every ``h_m`` (points R_i, left normals n_i, discrete
+    curvature k_i) and solves for lateral offsets q_i (new points R_i + q_i n_i) the convex QP
+
+        min  sum_i (Delta kappa_i)^2 / h + ALPHA h sum_i kappa_i^2 + BETA h sum_i (e_i + q_i)^2
+        kappa_i = k_i + (q_{i-1} - 2 q_i + q_{i+1}) / h^2 + k_i^2 q_i      (linearised curvature)
+        |e_i + q_i| <= tol                 (e_i: signed distance of R_i to the polyline)
+        |q(s_j) - o_j| <= tol              (o_j: offset of polyline vertex j at its foot s_j, q interpolated)
+
+    ``ring``/``u_raw``: polyline (closing vertex included when closed) and its chord parameter; u_S0: the
+    parameter of each point of S0 (for the local, branch-safe distance search). Returns (S, u_S) on ~h_m
+    spacing, or None if an iteration's QP did not converge.
+    """
+    from scipy import sparse
+
+    L = float(u_raw[-1])
+    rt, urt = _tile_period(ring, u_raw, L, closed)
+    verts = ring[:-1] if closed else ring
+    uv = u_raw[: len(verts)]
+    nv = len(verts)
+    S, u_S = S0, u_S0
+    q_scale = max(tol_m, 1e-6)
+    for it in range(iterations):
+        R, T, kr, uR, h = _uniform_resample(S, u_S, closed, h_m, L)
+        n = len(R)
+        nrm = np.c_[-T[:, 1], T[:, 0]]
+        _, _, e = _local_foot(rt[:, 0], rt[:, 1], urt, R[:, 0], R[:, 1], uR, window_m)
+        Rc = np.vstack([R, R[:1]]) if closed else R
+        uRc = np.concatenate([uR, [L]]) if closed else uR
+        Rt, uRt = _tile_period(Rc, uRc, L, closed)
+        seg, frac, o = _local_foot(Rt[:, 0], Rt[:, 1], uRt, verts[:, 0], verts[:, 1], uv, window_m)
+        if closed:
+            i0 = (seg - n) % n
+            i1 = (i0 + 1) % n
+        else:
+            i0 = np.minimum(seg, n - 2)
+            frac = np.where(seg > n - 2, 1.0, frac)
+            i1 = i0 + 1
+        V = sparse.csr_matrix((np.r_[1.0 - frac, frac], (np.r_[np.arange(nv), np.arange(nv)], np.r_[i0, i1])),
+                              shape=(nv, n))
+        A = sparse.vstack([sparse.identity(n, format="csr"), V]).tocsr()
+        lo = np.r_[-tol_m - e, o - tol_m]
+        hi = np.r_[tol_m - e, o + tol_m]
+        D2 = _difference_matrix(n, 2, closed) / h ** 2
+        if closed:
+            M = (D2 + sparse.diags(kr ** 2)).tocsr()
+            k0 = kr
+        else:  # curvature at the interior points only
+            M = (D2 + sparse.diags(kr[1:-1] ** 2, 1, shape=(n - 2, n))).tocsr()
+            k0 = kr[1:-1]
+        D1 = _difference_matrix(M.shape[0], 1, closed)
+        DM = (D1 @ M).tocsr()
+        beta = CORRIDOR_CENTRING_M ** -6.0
+        P = (DM.T @ DM) / h + CORRIDOR_ALPHA_PM2 * h * (M.T @ M) + beta * h * sparse.identity(n)
+        g = DM.T @ (D1 @ k0) / h + CORRIDOR_ALPHA_PM2 * h * (M.T @ k0) + beta * h * e
+        q, nit = _interval_qp(P.tocsc(), np.asarray(g, float).ravel(), A, lo, hi)
+        if nit < 0:
+            return None
+        S = R + q[:, None] * nrm
+        u_S = uR
+        if it >= 1 and float(np.abs(q).max()) < 0.01 * q_scale:
+            break
+    return S, u_S
+
+
 def build_path(
     xy: np.ndarray,
     *,
@@ -337,17 +577,23 @@ def build_path(
     """Smooth reference path through a polyline (SUMO lane centres); see the module docstring.
 
     Steps: drop near-duplicates (``min_dist_m``) and back-tracking spikes (``despike_deg``); resample the
-    polyline by chord length every ``resample_m``; smooth x(u), y(u) with a discrete smoothing spline
+    polyline by chord length every ``resample_m``; a first smooth curve by a discrete smoothing spline
     (penalised least squares on third differences, periodic when ``closed``) whose strength is the largest
     that keeps the path within ``tol_m`` of the polyline *and* every polyline vertex within ``tol_m`` of
-    the path (a local Hausdorff distance), found by bisection. A polyline corner therefore becomes the
-    smoothest curve the tolerance allows, with no spikes. If ``min_radius_m`` is given and the tightest
-    radius is smaller, the tolerance is relaxed (x1.5 per try, up to ``max_tol_m``) and ``info`` says so.
-    The result is interpolated by a cubic spline and sampled on a uniform arc-length grid of ``ds_m``.
+    the path (a local Hausdorff distance), found by bisection; then :func:`corridor_smooth`, the curve of
+    least curvature roughness within the same tolerance (both ways), so a polyline corner becomes one
+    smooth curve with no per-vertex curvature steps and no spikes. The result is interpolated by a cubic
+    spline and sampled on a uniform arc-length grid of ``ds_m``; its deviation is measured on that grid
+    and, should it exceed ``tol_m`` (linearisation, spline between samples), the corridor is narrowed and
+    the smoothing repeated (the first curve is kept if that fails). If ``min_radius_m`` is given and the
+    tightest radius is smaller, the tolerance is relaxed (x1.5 per try, up to ``max_tol_m``) and ``info``
+    says so.
 
-    ``info``: smoothing_max_dev_m (largest deviation to the lane centre), tol_m (used), tol_requested_m,
-    min_radius_m (tightest radius of the smoothed path), max_abs_kappa_1pm, n_input_points, n_despiked,
-    smoothing_lambda.
+    ``info``: smoothing_max_dev_m (largest deviation to the lane centre, both ways), tol_m (used),
+    tol_requested_m, tol_relaxed, smoother ("corridor", or "least-squares" if the corridor smoother was
+    not used), max_abs_kappa_1pm, min_radius_m (tightest radius of the smoothed path),
+    max_abs_dkappa_ds_1pm2, kappa_tv_per_km (total variation of kappa per km of path: the roughness),
+    n_input_points, n_despiked, smoothing_lambda (log10, of the first curve).
     """
     from scipy import sparse
     from scipy.interpolate import CubicSpline
@@ -383,65 +629,85 @@ def build_path(
         dp, dv = hausdorff_local(ring, S, u_raw, u_g, closed)
         return S, max(float(dp.max()), float(dv.max()))
 
-    def radius(S):
-        z = S[:, 0] + 1j * S[:, 1]
+    def first_curve(tol):
+        lo, hi = -12.0, 14.0
+        S_best, log_lam = P.copy(), -math.inf
+        S_lo, dev_lo = fit(lo)
+        if dev_lo <= tol:
+            S_best, log_lam = S_lo, lo
+            for _ in range(26):
+                mid = 0.5 * (lo + hi)
+                S, dev = fit(mid)
+                if dev <= tol:
+                    lo, S_best, log_lam = mid, S, mid
+                else:
+                    hi = mid
+                if hi - lo < 0.05:
+                    break
+        return S_best, log_lam
+
+    def to_grid(S, u_S):
+        """Cubic spline through S re-sampled every ~ds_m of arc; deviation measured on that grid."""
         if closed:
-            d1 = (np.roll(z, -1) - np.roll(z, 1)) / 2
-            d2 = np.roll(z, -1) - 2 * z + np.roll(z, 1)
+            Sc = np.vstack([S, S[:1]])
+            t = arc_length_of_points(Sc)
+            cs = CubicSpline(t, Sc, bc_type="periodic")
         else:
-            d1 = np.gradient(z)
-            d2 = np.gradient(d1)
-        k = (d1.real * d2.imag - d1.imag * d2.real) / np.maximum(np.abs(d1), 1e-12) ** 3
-        return 1.0 / max(float(np.abs(k).max()), 1e-12)
+            t = arc_length_of_points(S)
+            cs = CubicSpline(t, S, bc_type="not-a-knot")
+        uu = np.linspace(0.0, t[-1], int(max(4 * (t[-1] / ds_m), 4000)) + 1)
+        d1 = cs(uu, 1)
+        speed = np.hypot(d1[:, 0], d1[:, 1])
+        s_dense = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(uu))])
+        length = s_dense[-1]
+        if closed:
+            n_out = int(round(length / ds_m))
+            ds_eff = length / n_out
+        else:
+            n_out = int(math.floor(length / ds_m)) + 1
+            ds_eff = length / (n_out - 1)
+        s_grid = np.arange(n_out) * ds_eff
+        u_grid = np.interp(s_grid, s_dense, uu)
+        pos, d1, d2 = cs(u_grid), cs(u_grid, 1), cs(u_grid, 2)
+        kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.power(d1[:, 0] ** 2 + d1[:, 1] ** 2, 1.5)
+        u_of_grid = np.interp(u_grid, t, np.concatenate([u_S, [L]]) if closed else u_S)
+        dp, dv = hausdorff_local(ring, pos, u_raw, u_of_grid, closed)
+        return dict(pos=pos, d1=d1, kappa=kappa, ds=ds_eff, dev=max(float(dp.max()), float(dv.max())))
+
+    def smooth(tol):
+        S1, log_lam = first_curve(tol)
+        out = None
+        tol_c = tol * 0.98
+        for _ in range(4):  # narrow the corridor until the final grid is within tol
+            res = corridor_smooth(ring, u_raw, S1, u_g, closed, tol_c, h_m=h)
+            if res is None:
+                break
+            out = to_grid(*res)
+            if out["dev"] <= tol:
+                out["smoother"] = "corridor"
+                break
+            tol_c -= 1.5 * (out["dev"] - tol) + 0.02 * tol
+            out = None
+            if tol_c <= 0.25 * tol:
+                break
+        if out is None:
+            out = to_grid(S1, u_g)
+            out["smoother"] = "least-squares"
+        out["log_lam"] = log_lam
+        return out
 
     tol_req = tol_m
     tol = tol_m
     max_tol = max_tol_m if max_tol_m is not None else tol_m
     while True:
-        lo, hi = -12.0, 14.0
-        S_best, dev_best = P.copy(), 0.0
-        S_lo, dev_lo = fit(lo)
-        if dev_lo <= tol:
-            S_best, dev_best = S_lo, dev_lo
-            for _ in range(26):
-                mid = 0.5 * (lo + hi)
-                S, dev = fit(mid)
-                if dev <= tol:
-                    lo, S_best, dev_best = mid, S, dev
-                else:
-                    hi = mid
-                if hi - lo < 0.05:
-                    break
-        if min_radius_m is None or radius(S_best) >= min_radius_m or tol * 1.5 > max_tol + 1e-12:
+        out = smooth(tol)
+        kmax = float(np.abs(out["kappa"]).max())
+        if min_radius_m is None or 1.0 / max(kmax, 1e-12) >= min_radius_m or tol * 1.5 > max_tol + 1e-12:
             break
         tol *= 1.5
-    S = S_best
-    # interpolating cubic spline through the smoothed samples, parametrised by their chord length
-    if closed:
-        Sc = np.vstack([S, S[:1]])
-        t = arc_length_of_points(Sc)
-        cs = CubicSpline(t, Sc, bc_type="periodic")
-    else:
-        t = arc_length_of_points(S)
-        cs = CubicSpline(t, S, bc_type="not-a-knot")
-    uu = np.linspace(0.0, t[-1], int(max(4 * (t[-1] / ds_m), 4000)) + 1)
-    d1 = cs(uu, 1)
-    speed = np.hypot(d1[:, 0], d1[:, 1])
-    s_dense = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(uu))])
-    length = s_dense[-1]
-    if closed:
-        n_out = int(round(length / ds_m))
-        ds_eff = length / n_out
-        s_grid = np.arange(n_out) * ds_eff
-    else:
-        n_out = int(math.floor(length / ds_m)) + 1
-        ds_eff = length / (n_out - 1)
-        s_grid = np.arange(n_out) * ds_eff
-    u_grid = np.interp(s_grid, s_dense, uu)
-    pos, d1, d2 = cs(u_grid), cs(u_grid, 1), cs(u_grid, 2)
+    pos, d1, kappa, ds_eff = out["pos"], out["d1"], out["kappa"], out["ds"]
     psi = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
-    kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.power(d1[:, 0] ** 2 + d1[:, 1] ** 2, 1.5)
-    grid = np.zeros((N_PATH_COLS, len(s_grid)))
+    grid = np.zeros((N_PATH_COLS, len(kappa)))
     grid[PathCol.X_M] = pos[:, 0]
     grid[PathCol.Y_M] = pos[:, 1]
     grid[PathCol.PSI_RAD] = psi
@@ -452,19 +718,22 @@ def build_path(
         grid[PathCol.DKAPPA_DS_1PM2] = np.gradient(kappa, ds_eff)
     grid[PathCol.MU] = 1.0
     grid[PathCol.HALF_WIDTH_M] = 1.75
-    # the reported deviation is measured on the final grid against the raw polyline
-    u_of_grid = np.interp(u_grid, t, np.concatenate([u_g, [L]]) if closed else u_g)
-    dp, dv = hausdorff_local(ring, grid[:2].T.copy(), u_raw, u_of_grid, closed)
     kmax = float(np.abs(kappa).max())
+    dk = np.diff(np.concatenate([kappa, kappa[:1]]) if closed else kappa)
+    length = len(kappa) * ds_eff if closed else (len(kappa) - 1) * ds_eff
     info = {
-        "smoothing_max_dev_m": max(float(dp.max()), float(dv.max())),
+        "smoothing_max_dev_m": out["dev"],
         "tol_m": tol,
         "tol_requested_m": tol_req,
         "tol_relaxed": bool(tol > tol_req + 1e-12),
+        "smoother": out["smoother"],
         "max_abs_kappa_1pm": kmax,
         "min_radius_m": 1.0 / max(kmax, 1e-12),
+        "max_abs_dkappa_ds_1pm2": float(np.abs(grid[PathCol.DKAPPA_DS_1PM2]).max()),
+        "kappa_tv_per_km": float(np.abs(dk).sum() / max(length, 1e-9) * 1000.0),
         "n_input_points": int(len(pts)),
         "n_despiked": int(n_spikes),
+        "smoothing_lambda": out["log_lam"],
     }
     return ReferencePath(ds_eff, grid, closed, info)
 

@@ -87,6 +87,33 @@ def test_spreewaldring_path_within_tolerance_and_no_curvature_spikes(ring):
     assert 2400.0 < path.length_m < 2700.0
 
 
+def test_spreewaldring_curvature_has_no_vertex_scale_oscillation(ring):
+    """The smoothed curvature varies on the scale of the corners, not of the OSM vertices (~8-10 m apart on
+    the corners): no staircase with a step per vertex, no d kappa/ds spikes (issue 6, kappa staircase)."""
+    e, net = ring
+    _, path, _ = N.route_path(e, net, N.resolve_route(e, "auto", net))
+    assert path.info["smoother"] == "corridor"
+    assert path.info["smoothing_max_dev_m"] <= e.path_tol_m + 1e-9
+    k = path.col(PathCol.KAPPA_1PM)
+    k_real = 1.0 / path.info["real_min_radius_m"]  # tightest real corner, 10 m chords
+    assert np.abs(k).max() <= k_real
+    # the polyline holds no curvature information below its vertex spacing (~10 m): reaching even the
+    # tightest real curvature from a straight in less than one spacing would be an artefact
+    # (measured 0.008 1/m^2; the vertex-following smoother had 0.027)
+    dk = path.col(PathCol.DKAPPA_DS_1PM2)
+    assert np.abs(dk).max() < k_real / 10.0
+    # total variation of kappa: one rise and fall per corner. Averaging kappa over 20 m (two vertex
+    # spacings) removes vertex-scale oscillation but keeps corner-scale variation, so the two total
+    # variations agree for a smooth path (measured ratio 1.2, 0.57 vs 0.48 1/m per km) and differ by the
+    # staircase for a vertex-following one (ratio 3.4, 2.46 vs 0.72 1/m per km)
+    w = int(round(20.0 / path.ds_m))
+    k_bar = np.convolve(np.r_[k[-w:], k, k[:w]], np.ones(w) / w, mode="same")[w:-w]
+    tv = lambda a: float(np.abs(np.diff(np.r_[a, a[:1]])).sum()) / path.length_m * 1000.0  # noqa: E731
+    assert tv(k) == pytest.approx(path.info["kappa_tv_per_km"], rel=1e-6)
+    assert tv(k) < 1.5 * tv(k_bar) and tv(k) < 0.8
+    assert np.abs(k - k_bar).max() < 0.03  # the old staircase: 0.07 1/m
+
+
 def test_auto_route_is_connected_and_drivable_in_sumo(ring, tmp_path):
     e, net = ring
     rs = N.resolve_route(e, "auto", net)

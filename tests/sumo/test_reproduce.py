@@ -22,7 +22,10 @@ def quick_dir(tmp_path_factory):
 def _expected_rows(feas: pd.DataFrame) -> list[tuple]:
     rows = []
     for t in R.TESTS:
-        for variant in feas.set_index("test").loc[t.name, "variants"].split(";"):
+        variants = feas.set_index("test").loc[t.name, "variants"].split(";")
+        if t.name == "1":
+            variants.append(f"kappa-{R.KAPPA_CHECK:g}")  # the errata's curvature-scaled check (offline)
+        for variant in variants:
             for config in R.CONFIG_ORDER:
                 rows += [(t.name, variant, config, e.label) for e in t.entries]
     return rows
