@@ -165,7 +165,8 @@ def run(name, config="paper", gains=None, *, dt=1e-3, t_end=10.0, vx=20.0, rho=0
 
 # --------------------------------------------------------------------------------------- registry/gains
 def test_registry_has_the_five_laws():
-    assert sorted(registry.CONTROLLERS) == sorted(NAMES)
+    paper = sorted(n for n, sp in registry.CONTROLLERS.items() if sp.in_paper)
+    assert paper == sorted(NAMES)  # the baselines (stanley, pure-pursuit, lqr) are marked not in the paper
     for name in NAMES:
         spec = registry.get(name)
         assert spec.name == name
