@@ -49,8 +49,22 @@ def clip(z, lo, hi):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def sgnpow(z, q):
-    """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (model.md 3.4)."""
-    return sign(z) * abs(z) ** q
+    """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (model.md 3.4).
+
+    Integer q up to 32 is computed by repeated squaring (exact to rounding, and far cheaper than pow on
+    the 10-microsecond hot path); other q use pow."""
+    a = abs(z)
+    n = int(q)
+    if n == q and 0 <= n <= 32:
+        out = 1.0
+        base = a
+        while n > 0:
+            if n & 1:
+                out *= base
+            base *= base
+            n >>= 1
+        return sign(z) * out
+    return sign(z) * a ** q
 
 
 @njit(cache=True, error_model="numpy")

@@ -56,7 +56,7 @@ class St(IntEnum):
     SUM_EPSI2 = 10
     LAST_D = 11
     N_SAT = 12
-    MAX_BETA = 13
+    MAX_BETA = 13  # max |v_y| / v_x (= tan of the largest |side-slip|)
     LAST_CMD = 14  # last unclipped steering command [rad]
 
 
@@ -143,6 +143,7 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
     ls = nom[Nom.LOOKAHEAD_M]
     ey_lim = lim[0]
     want_preview = nom[9] > 0.0 or nom[10] > 0.0
+    tan_beta_max = math.tan(lim[1])
     for k in range(n_ctrl):
         t = t0 + k * dt
         fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scr)
@@ -191,9 +192,10 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
         lim_ey = ey_lim if ey_lim > 0.0 else path_interp(grid, ds, closed, x[0], 8)
         if abs(x[1]) > lim_ey:
             return 2, k + 1
-        beta = math.atan2(x[3], max(x[5], 0.1))
-        stats[13] = max(stats[13], abs(beta))
-        if abs(beta) > lim[1]:
+        # |beta| = atan(|v_y| / v_x) is monotone in the ratio: track the ratio, compare with tan(limit)
+        ratio = abs(x[3]) / max(x[5], 0.1)
+        stats[13] = max(stats[13], ratio)
+        if ratio > tan_beta_max:
             return 3, k + 1
         if (not closed) and lim[2] > 0.0 and x[0] >= lim[2]:
             return 4, k + 1

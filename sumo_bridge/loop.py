@@ -276,16 +276,20 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     rows = np.full((n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
     ls = sc.lookahead_m
 
-    ctx_arr = np.full(6, np.nan)
+    nan_ctx = np.full(6, np.nan)
 
-    def record(i, t, ctx):
-        ctx_arr[0] = ctx["sumo_time_s"]
-        ctx_arr[1] = ctx["v_cap_mps"]
-        ctx_arr[2] = ctx["sumo_x_m"]
-        ctx_arr[3] = ctx["sumo_y_m"]
-        ctx_arr[4] = ctx["drift_m"]
-        ctx_arr[5] = ctx["gap_m"]
-        return record_row(rows[i], x, t, grid, ds, closed, ls, setup.plant, diag, stats, ctx_arr)
+    def record_state(i, t):
+        """Row i from the model state; the SUMO columns are filled by ``record_sumo`` once SUMO stepped."""
+        return record_row(rows[i], x, t, grid, ds, closed, ls, setup.plant, diag, stats, nan_ctx)
+
+    def record_sumo(i, ctx):
+        r = rows[i]
+        r[COL["sumo_time_s"]] = ctx["sumo_time_s"]
+        r[COL["v_cap_mps"]] = ctx["v_cap_mps"] if math.isfinite(ctx["v_cap_mps"]) else math.nan
+        r[COL["sumo_x_m"]] = ctx["sumo_x_m"]
+        r[COL["sumo_y_m"]] = ctx["sumo_y_m"]
+        r[COL["sumo_drift_m"]] = ctx["drift_m"]
+        r[COL["gap_front_m"]] = ctx["gap_m"]
 
     pose0 = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
     try:
@@ -299,7 +303,8 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
                         f"{_one_line(exc)}") from None
     ctx = {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan, "drift_m": math.nan,
            "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0, "fault": ""}
-    record(0, 0.0, ctx)
+    record_state(0, 0.0)
+    record_sumo(0, ctx)
     status = Status.OK
     t = 0.0
     i_last = 0
@@ -308,32 +313,39 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     collisions = 0
     faults: list[str] = []
     seen_faults: set[str] = set()
-    v_cap = math.inf
     failure_time = math.nan
     reason = ""
+
+    def segment(i, v_cap):
+        """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s)."""
+        return advance(x, (i - 1) * sc.sumo_step_s, n_ctrl, n_sub, dt, v_cap, setup.plant, grid, ds, closed,
+                       setup.spec.step, setup.nom, setup.gains_arr, mem, diag, obs, stats, lim, work)
+
+    # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
+    # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
     try:
+        v_cap = math.inf
         for i in range(1, n_steps + 1):
-            t = (i - 1) * sc.sumo_step_s
-            code, k_done = advance(x, t, n_ctrl, n_sub, dt, v_cap, setup.plant, grid, ds, closed,
-                                   setup.spec.step, setup.nom, setup.gains_arr, mem, diag, obs, stats, lim, work)
+            code, k_done = segment(i, v_cap)
             t = (i - 1) * sc.sumo_step_s + k_done * dt
             if code != 0:
                 status = Status(code)
-                record(i, t, ctx)
+                record_state(i, t)
+                record_sumo(i, ctx)
                 i_last = i
                 failure_time = t
                 reason = FAILURE_REASONS[status]
                 break
-            px, py, ppsi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
+            px, py, ppsi = record_state(i, t)
+            i_last = i
             try:
                 ctx = backend.step(t, (px, py, ppsi), x[X.VX_MPS], x[X.S_M])
             except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
                 ctx = {"sumo_time_s": math.nan, "sumo_x_m": math.nan, "sumo_y_m": math.nan,
                        "drift_m": math.nan, "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0,
                        "fault": f"SUMO error: {_one_line(exc)}", "fatal": True}
+            record_sumo(i, ctx)
             v_cap = ctx["v_cap_mps"]
-            record(i, t, ctx)
-            i_last = i
             d = ctx["drift_m"]
             if d == d:
                 max_drift = max(max_drift, d)
@@ -375,7 +387,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
         "tv_delta_radps": stats[St.TV_D] / max(t_end, 1e-9),
         "saturated_fraction": stats[St.N_SAT] / n,
         "max_abs_ay_mps2": stats[St.MAX_AY],
-        "max_abs_beta_rad": stats[St.MAX_BETA],
+        "max_abs_beta_rad": math.atan(stats[St.MAX_BETA]),
         "max_lateral_demand_mps2": setup.max_lateral_demand_mps2,
         "feasible": setup.feasible,
         "max_sumo_drift_m": max_drift if backend.name != "null" else math.nan,

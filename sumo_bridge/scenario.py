@@ -187,7 +187,8 @@ def validate(sc: Scenario) -> None:
         _finite(name, getattr(sc, name))
     if sc.path_tol_m is not None:
         _finite("path_tol_m", sc.path_tol_m, positive=True)
-    for name in ("d_period_s", "lookahead_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2"):
+    _finite("beta_max_rad", sc.beta_max_rad, positive=True, hi=1.5)
+    for name in ("d_period_s", "lookahead_m", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name), positive=True)
     if sc.max_e_y_m is not None:
         _finite("max_e_y_m", sc.max_e_y_m, positive=True)

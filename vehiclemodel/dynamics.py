@@ -195,54 +195,68 @@ def speed_rate(vx, s_dot, v_cap, p, grid, i, j, f):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
-    """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
-    s = x[0]
-    ey = x[1]
-    epsi = x[2]
-    vy = x[3]
-    r = x[4]
-    vx = x[5]
-    delta = x[6]
+def rhs_scalars(s, ey, epsi, vy, r, vx, delta, t, delta_cmd, v_cap, p, grid, ds, closed):
+    """dx/dt of the plant as a 7-tuple of scalars (the state as scalars too): the form the hot loop
+    uses, so LLVM keeps the RK4 stages in registers. Equations (P1)-(P5), see the module docstring."""
     i, j, f = interp_index(ds, grid.shape[1], closed, s)
     rho = grid[3, i] + f * (grid[3, j] - grid[3, i])
     mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else grid[5, i] + f * (grid[5, j] - grid[5, i])
-    fyf, fyr = lateral_forces(x, p, mu)
+    # v >= v_floor > 0, so atan(y/v) equals atan2(y, v) and is cheaper on the hot path
+    iv = 1.0 / max(vx, p[P.V_FLOOR_MPS])
+    alpha_f = delta - math.atan((vy + p[P.LF_M] * r) * iv)
+    alpha_r = -math.atan((vy - p[P.LR_M] * r) * iv)
+    model = int(p[P.TYRE])
+    fyf = tyre_force_n(model, alpha_f, p[P.CF_N_PER_RAD], p[P.FZF_N], mu)
+    fyr = tyre_force_n(model, alpha_r, p[P.CR_N_PER_RAD], p[P.FZR_N], mu)
     cd = math.cos(delta)
     m = p[P.MASS_KG]
-    dx[3] = (fyf * cd + fyr) / m - vx * r  # (P1)
-    dx[4] = (p[P.LF_M] * fyf * cd - p[P.LR_M] * fyr) / p[P.IZ_KGM2]  # (P2)
+    dvy = (fyf * cd + fyr) / m - vx * r  # (P1)
+    dr = (p[P.LF_M] * fyf * cd - p[P.LR_M] * fyr) / p[P.IZ_KGM2]  # (P2)
     ce = math.cos(epsi)
     se = math.sin(epsi)
     s_dot = (vx * ce - vy * se) / (1.0 - rho * ey)  # (P3)
-    dx[0] = s_dot
-    dx[1] = vx * se + vy * ce + disturbance_mps(t, p)  # (P4)
-    dx[2] = r - rho * s_dot  # (P5)
-    dx[5] = speed_rate(vx, s_dot, v_cap, p, grid, i, j, f)
-    dx[6] = actuator_rate(delta_cmd, delta, p)
+    dey = vx * se + vy * ce + disturbance_mps(t, p)  # (P4)
+    depsi = r - rho * s_dot  # (P5)
+    dvx = speed_rate(vx, s_dot, v_cap, p, grid, i, j, f)
+    ddelta = actuator_rate(delta_cmd, delta, p)
+    return s_dot, dey, depsi, dvy, dr, dvx, ddelta
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
+    """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
+    d = rhs_scalars(x[0], x[1], x[2], x[3], x[4], x[5], x[6], t, delta_cmd, v_cap, p, grid, ds, closed)
+    for k in range(7):
+        dx[k] = d[k]
 
 
 @njit(cache=True, error_model="numpy")
 def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt, have_k1=False):
-    """One classical RK4 step of :func:`plant_rhs`, in place on x, with the command held (ZOH).
+    """One classical RK4 step of the plant, in place on x, with the command held (zero-order hold).
 
-    ``k1..k4, xt`` are caller-provided scratch arrays of length N_X. With ``have_k1`` the caller has
-    already evaluated k1 = f(x) (the kernel reuses the evaluation it made for the observation).
+    The stages are scalar tuples (registers, no memory traffic); ``k1`` receives f(x) at the start of
+    the step (the kernel reads the lateral acceleration from it). ``k2..k4, xt`` and ``have_k1`` are
+    kept for the call signature and unused.
     """
-    n = x.shape[0]
-    if not have_k1:
-        plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, k1)
-    for i in range(n):
-        xt[i] = x[i] + 0.5 * h * k1[i]
-    plant_rhs(xt, t + 0.5 * h, delta_cmd, v_cap, p, grid, ds, closed, k2)
-    for i in range(n):
-        xt[i] = x[i] + 0.5 * h * k2[i]
-    plant_rhs(xt, t + 0.5 * h, delta_cmd, v_cap, p, grid, ds, closed, k3)
-    for i in range(n):
-        xt[i] = x[i] + h * k3[i]
-    plant_rhs(xt, t + h, delta_cmd, v_cap, p, grid, ds, closed, k4)
-    for i in range(n):
-        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    s, ey, ep, vy, r, vx, dl = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
+    a = rhs_scalars(s, ey, ep, vy, r, vx, dl, t, delta_cmd, v_cap, p, grid, ds, closed)
+    hh = 0.5 * h
+    b = rhs_scalars(s + hh * a[0], ey + hh * a[1], ep + hh * a[2], vy + hh * a[3], r + hh * a[4],
+                    vx + hh * a[5], dl + hh * a[6], t + hh, delta_cmd, v_cap, p, grid, ds, closed)
+    c = rhs_scalars(s + hh * b[0], ey + hh * b[1], ep + hh * b[2], vy + hh * b[3], r + hh * b[4],
+                    vx + hh * b[5], dl + hh * b[6], t + hh, delta_cmd, v_cap, p, grid, ds, closed)
+    e = rhs_scalars(s + h * c[0], ey + h * c[1], ep + h * c[2], vy + h * c[3], r + h * c[4],
+                    vx + h * c[5], dl + h * c[6], t + h, delta_cmd, v_cap, p, grid, ds, closed)
+    w = h / 6.0
+    for k in range(7):
+        k1[k] = a[k]
+    x[0] = s + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + e[0])
+    x[1] = ey + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + e[1])
+    x[2] = ep + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + e[2])
+    x[3] = vy + w * (a[3] + 2.0 * b[3] + 2.0 * c[3] + e[3])
+    x[4] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
+    x[5] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
+    x[6] = dl + w * (a[6] + 2.0 * b[6] + 2.0 * c[6] + e[6])
 
 
 def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.ndarray, path) -> np.ndarray:
