@@ -69,6 +69,31 @@ class SumoBackend:
         push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, 6), self.d_bumper, "")
         api.simulationStep()
         self.t0 = api.simulation.getTime()
+        # the ego's SUMO route is kept to a horizon ahead of it: moveToXY's route-bound map matching
+        # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
+        self.edges = edges
+        self.edge_len = [api.lane.getLength(f"{e}_0") for e in edges]
+        self.route_pos = -1
+        self._trim_route()
+
+    ROUTE_HORIZON_M = 500.0
+
+    def _trim_route(self) -> None:
+        """setRoute(ego, the route from its current edge to ROUTE_HORIZON_M ahead) when it changed edge."""
+        api = self.api
+        cur = api.vehicle.getRoadID(EGO)
+        if not cur or cur.startswith(":") or (0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur):
+            return
+        try:
+            i = self.edges.index(cur, max(self.route_pos, 0))
+        except ValueError:
+            return
+        j, length = i + 1, self.edge_len[i]
+        while j < len(self.edges) and length < self.ROUTE_HORIZON_M:
+            length += self.edge_len[j]
+            j += 1
+        api.vehicle.setRoute(EGO, self.edges[i:j])
+        self.route_pos = i
 
     def _add_traffic(self, setup, edges) -> None:
         add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m)
@@ -95,6 +120,7 @@ class SumoBackend:
             out.update(sumo_x_m=math.nan, sumo_y_m=math.nan, drift_m=math.nan, v_cap_mps=math.inf,
                        gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
             return out
+        self._trim_route()
         if EGO in api.simulation.getStartingTeleportIDList():
             fault, fatal = "ego teleported by SUMO", True
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
