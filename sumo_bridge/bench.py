@@ -65,9 +65,8 @@ def cosim_run_s(sc, backend: str) -> tuple[float, dict]:
     from .runner import make_backend
 
     setup = prepare(sc)
-    t0 = time.perf_counter()
     _rows, summ = run_episode(setup, make_backend(backend))
-    return time.perf_counter() - t0, summ
+    return summ["wall_loop_s"], summ  # the stepping loop, as for the floor: SUMO start-up excluded
 
 
 def kernel_steps_per_s(sc, n_periods: int) -> float:
@@ -133,6 +132,16 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     res["3_cosim_traci_s"] = t3
     res["3_over_2"] = t3 / t2
     progress(f"(3) co-simulated, realistic, TraCI:             {t3:8.3f} s  ratio (3)/(2) = {t3 / t2:.2f}")
+
+    # the same ratio without traffic: how much of libsumo's advantage our own per-step work keeps when
+    # SUMO's stepping of the traffic does not dominate both
+    empty = replace(base, traffic=0)
+    t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], max(1, reps - 1))
+    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], max(1, reps - 1))
+    res["3_no_traffic_libsumo_s"] = t2e
+    res["3_no_traffic_traci_s"] = t3e
+    res["3_no_traffic_ratio"] = t3e / t2e
+    progress(f"(3) the same without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s,       ratio {t3e / t2e:.2f}")
 
     paper = replace(base, config="paper", traffic=0, controller="asmc-dob")
     t4 = _median_time(lambda: cosim_run_s(paper, "libsumo")[0], reps)

@@ -305,6 +305,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
            "v_cap_mps": math.inf, "gap_m": math.nan, "collisions": 0, "fault": ""}
     record_state(0, 0.0)
     record_sumo(0, ctx)
+    loop0 = time.perf_counter()  # SUMO is up: from here on it is the per-step cost
     status = Status.OK
     t = 0.0
     i_last = 0
@@ -397,6 +398,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
         "n_control_steps": int(stats[St.N]),
         "warnings": "; ".join(setup.info.get("warnings", [])),
         "wall_s": time.perf_counter() - wall0,
+        "wall_loop_s": time.perf_counter() - loop0,
     }
     return rows, summary
 

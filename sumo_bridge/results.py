@@ -27,7 +27,7 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
     "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
-    "n_control_steps", "warnings", "wall_s",
+    "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
 variation per second, the chattering measure."""
@@ -43,7 +43,7 @@ RUNS_CONTEXT_COLUMNS: tuple[str, ...] = (
 )
 """Scenario columns every ``runs.csv`` carries (after the spec's own swept parameters)."""
 
-RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m != "wall_s")
+RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m not in ("wall_s", "wall_loop_s"))
 """The summary metrics of ``runs.csv``: all but wall-clock time, so the table is deterministic."""
 
 TIMING_COLUMNS: tuple[str, ...] = ("run_id", "status", "attempts", "wall_s", "worker")

@@ -5,6 +5,8 @@ libsumo allows one simulation per process, so a process holds at most one :class
 
 from __future__ import annotations
 
+import contextlib
+import io
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -85,7 +87,7 @@ def sumo_session(cmd: list[str], backend: str = "libsumo"):
         raise UserError(f"unknown SUMO backend {backend!r}; expected 'libsumo' or 'traci'")
     err_text = ""
     try:
-        with _captured_stderr() as cap:
+        with _captured_stderr() as cap, contextlib.redirect_stdout(io.StringIO()):  # TraCI's "Retrying"
             api.start(cmd)
     except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError types
         err_text = cap.read()
