@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers import registry as _registry
+
 from .results import atomic_write_text, csv_text
 
 L2_DOB_PAIR = 0.02
@@ -88,12 +90,17 @@ _DOB_PAIR = (
     Entry(f"afsmc-dob/DOB-FS l2={L2_DOB_PAIR:g}", "afsmc-dob", (("l2", L2_DOB_PAIR), ("observer", 1.0))),
 )
 
+# every registered law that is not in the paper (stanley, pure-pursuit, lqr) joins test 1 as extra rows,
+# marked in_paper = false in the table
+BASELINES = tuple(Entry(n, n) for n, spec in _registry.CONTROLLERS.items() if not spec.in_paper)
+
 TESTS: tuple[TestSpec, ...] = (
     TestSpec(
         "1", 'test 1 "low": +15 % (SMC +13 %), mu in [0.8, 1] along the road, d = 0',
         dict(uncertainty=0.15, mu_profile="paper-cos", disturbance="none"),
         (Entry("smc", "smc", uncertainty=0.13), Entry("smc-sat", "smc-sat", uncertainty=0.13),
-         Entry("st-smc", "st-smc"), Entry("asmc-dob", "asmc-dob"), Entry("afsmc-dob", "afsmc-dob")),
+         Entry("st-smc", "st-smc"), Entry("asmc-dob", "asmc-dob"), Entry("afsmc-dob", "afsmc-dob"))
+        + BASELINES,
         "SMC sign: chattering, stops at 21 s; SMC sat: grows with speed to ~1.4 m; ST peak ~2e-3 m in the "
         "sharp turn; DOB controllers smaller",
     ),
@@ -121,7 +128,7 @@ TESTS: tuple[TestSpec, ...] = (
 CONFIG_ORDER = ("paper", "realistic")
 
 TABLE_COLUMNS: tuple[str, ...] = (
-    "test", "variant", "config", "controller",
+    "test", "variant", "config", "controller", "in_paper",
     "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
     "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps", "saturated_fraction",
     "completed", "failure_time_s", "failure_reason", "t_end_s",
@@ -294,7 +301,7 @@ def run_job(args) -> tuple[int, dict, dict]:
 def _run_job_once(job, out_dir, runs_every) -> tuple[int, dict, dict]:
     t0 = time.perf_counter()
     row: dict = {"test": job.test, "variant": job.variant, "config": job.config, "controller": job.label,
-                 "run": job.name, "duration_s": job.scenario["duration_s"],
+                 "in_paper": _registry.CONTROLLERS[job.scenario["controller"]].in_paper, "run": job.name, "duration_s": job.scenario["duration_s"],
                  "uncertainty": job.scenario.get("uncertainty", 0.0)}
     try:
         from .loop import COL
@@ -760,6 +767,28 @@ def errata_comparison(t: _T) -> list[list]:
     return rows
 
 
+def baseline_rows(t: _T):
+    """(columns, rows) of test 1 max |e_y| / max |y_L| for every controller, baselines included."""
+    d = t.df[t.df.test == "1"]
+    if "in_paper" not in d.columns or (d.in_paper.astype(str).str.lower() == "true").all():
+        return None
+    cols = [(v, c) for v in t.variants("1") for c in CONFIG_ORDER]
+    rows = []
+    for ctrl in dict.fromkeys(d.controller):
+        r0 = d[d.controller == ctrl].iloc[0]
+        cells = [ctrl, "yes" if str(r0.in_paper).lower() == "true" else "no"]
+        for v, c in cols:
+            r = t.row("1", v, c, ctrl)
+            if r is None:
+                cells.append("-")
+            elif not r.completed:
+                cells.append(f"left at {r.failure_time_s:.1f} s" if math.isfinite(r.failure_time_s) else "failed")
+            else:
+                cells.append(f"{_g(r.max_abs_e_y_m, '')} / {_g(r.max_abs_y_l_m, '')}")
+        rows.append(cells)
+    return cols, rows
+
+
 def write_report(out: Path, figs: list[Path], notes: str | None = None) -> Path:
     """report.md from table.csv and feasibility.csv (and timing.csv for the cost section)."""
     import pandas as pd
@@ -816,6 +845,13 @@ def write_report(out: Path, figs: list[Path], notes: str | None = None) -> Path:
     L.append(_md_table(["controller", "variant", "config", "errata [m]", "ours [m]", "ours/errata",
                         "off by > 3x"], errata_comparison(t)))
     L.append(ERRATA_NOTE)
+    base = baseline_rows(t)
+    if base:
+        L.append("\n## Industry baselines beside the SMC family (not in the paper)\n")
+        L.append("Test 1 conditions (plant +15 %, mu profile [0.8, 1]), nominal parameters only, gains from "
+                 "their sourced defaults (`controllers/stanley.py`, `pure_pursuit.py`, `lqr.py`). max |e_y| "
+                 "and max |y_L| over the run [m]; \"left\" = left the road.\n")
+        L.append(_md_table(["controller", "in paper"] + [f"{v} / {c}" for v, c in base[0]], base[1]))
     if notes:
         L.append("\n" + notes.strip() + "\n")
     L.append("\n## Every run\n")
