@@ -113,3 +113,11 @@ def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
     assert "Traceback" not in r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], r.stderr
+
+
+def test_traci_backend_gives_the_same_time_series_as_libsumo(arc_net, tmp_path):
+    sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", duration_s=4.0, traffic=5, seed=2, e_y0_m=0.2)
+    a = run_to_dir(sc, tmp_path / "libsumo", backend="libsumo", plot=False)
+    b = run_to_dir(sc, tmp_path / "traci", backend="traci", plot=False)
+    assert a["completed"] and b["completed"]
+    assert (tmp_path / "libsumo" / "timeseries.csv").read_bytes() == (tmp_path / "traci" / "timeseries.csv").read_bytes()
