@@ -516,8 +516,6 @@ def _per_config(t, test, ctrl, col, variants=None, unit="m"):
 def claims(t: _T) -> list[dict]:
     """Each claim of the paper with our numbers and a verdict computed from the table."""
     C = []
-    fe = "feasible" if "feasible" in t.variants("1") else "as-stated"
-
     # 1. conventional SMC with sign
     tv = {c: [t.v("1", v, cfg, c, "tv_delta_radps") for v in t.variants("1") for cfg in CONFIG_ORDER]
           for c in ("smc", "smc-sat", "st-smc")}

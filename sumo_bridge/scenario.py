@@ -247,22 +247,29 @@ def _number_table(g, table: str, where: str) -> tuple:
     return tuple(sorted((str(k), float(v)) for k, v in items))
 
 
-def load_scenario_toml(path: Path) -> Scenario:
-    """A scenario TOML: keys at the top level or in ``[scenario]``; vehicle overrides in ``[vehicle]``
-    (or ``[scenario.vehicle]``)."""
+def read_toml(path: Path, what: str) -> tuple[dict, str]:
+    """(document, text) of a TOML file; a missing, unreadable or malformed file is one UserError line
+    naming ``what`` (e.g. "scenario file", "study spec") and the path."""
     path = Path(path)
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise UserError(f"scenario file {path} does not exist") from None
+        raise UserError(f"{what} {path} does not exist") from None
     except IsADirectoryError:
-        raise UserError(f"scenario file {path} is a folder, not a TOML file") from None
+        raise UserError(f"{what} {path} is a folder, not a TOML file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"scenario file {path} cannot be read: {exc}") from None
+        raise UserError(f"{what} {path} cannot be read: {exc}") from None
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"scenario file {path} is not valid TOML: {exc}") from None
+        raise UserError(f"{what} {path} is not valid TOML: {exc}") from None
+
+
+def load_scenario_toml(path: Path) -> Scenario:
+    """A scenario TOML: keys at the top level or in ``[scenario]``; vehicle overrides in ``[vehicle]``
+    (or ``[scenario.vehicle]``)."""
+    path = Path(path)
+    doc, _text = read_toml(path, "scenario file")
     if not doc:
         raise UserError(f"scenario file {path} is empty; expected a [scenario] table of key = value")
     mapping = doc.get("scenario", doc)

@@ -30,17 +30,11 @@ import hashlib
 import itertools
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import UserError
 from .scenario import SCENARIO_FIELDS, Scenario, scenario_from_mapping
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs")
 STUDY_KEYS = ("name", "description")
@@ -136,18 +130,9 @@ def _check_keys(where: str, table: dict) -> None:
 
 
 def _read(path: Path) -> tuple[dict, str]:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(f"study spec {path} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"study spec {path} cannot be read: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"study spec {path} is not valid TOML: {exc}") from None
-    return doc, text
+    from .scenario import read_toml
+
+    return read_toml(path, "study spec")
 
 
 def load_study(path: Path) -> Study:

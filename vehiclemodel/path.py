@@ -29,7 +29,6 @@ from enum import IntEnum
 
 import numpy as np
 from numba import njit
-from scipy import interpolate
 
 
 class PathCol(IntEnum):
@@ -274,17 +273,8 @@ def _local_distance(px, py, pu, qx, qy, qu, window):
 
 
 def _difference_penalty(n: int, order: int, closed: bool):
-    from scipy import sparse
-
-    c = np.array([1.0])
-    for _ in range(order):
-        c = np.convolve(c, [1.0, -1.0])
-    m = n if closed else n - order
-    rows = np.repeat(np.arange(m), order + 1)
-    cols = (np.arange(m)[:, None] + np.arange(order + 1)[None, :]).ravel()
-    if closed:
-        cols = cols % n
-    d = sparse.csr_matrix((np.tile(c, m), (rows, cols)), shape=(m, n))
+    """D' D of the order-th difference matrix (sparse, CSC)."""
+    d = _difference_matrix(n, order, closed)
     return (d.T @ d).tocsc()
 
 
