@@ -81,11 +81,11 @@ def new_stats() -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scratch):
+def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap):
     """Observation (controllers.base.Obs layout) from the plant state: full-state measurement.
 
     s_dot (P3) and a_x are computed directly (no tyre forces needed), so the observation costs a
-    fraction of a right-hand-side evaluation. ``scratch`` is unused (kept for the call signature).
+    fraction of a right-hand-side evaluation.
     """
     s = x[0]
     i, j, f = interp_index(ds, grid.shape[1], closed, s)
@@ -130,14 +130,10 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
             ctrl_step, nom, gains, mem, diag, obs, stats, lim, work):
     """Run ``n_ctrl`` control periods from time ``t0``. Returns (status, periods_done).
 
-    ``work`` is a (6, N_X) scratch array. ``x``, ``mem``, ``diag``, ``stats`` are updated in place.
+    ``work`` is a length-N_X scratch array (the RHS at the start of each RK4 step, for a_y).
+    ``x``, ``mem``, ``diag``, ``stats`` are updated in place.
     """
-    k1 = work[0]
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    xt = work[4]
-    scr = work[5]
+    k1 = work
     h = dt / n_sub
     dmax = p[P.DELTA_MAX_RAD]
     ls = nom[Nom.LOOKAHEAD_M]
@@ -146,7 +142,7 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
     tan_beta_max = math.tan(lim[1])
     for k in range(n_ctrl):
         t = t0 + k * dt
-        fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap, scr)
+        fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap)
         if want_preview:
             fill_preview(obs, x, grid, ds, closed, nom[9], nom[10])
         cmd = ctrl_step(obs, nom, gains, mem, diag)
@@ -183,7 +179,7 @@ def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
         stats[8] = max(stats[8], abs(d))
         stats[10] += x[2] * x[2]
         for j in range(n_sub):
-            rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt)
+            rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, k1)
             if j == 0:  # k1 = f(x) at the start of the period: lateral acceleration a_y = v_y_dot + v_x r
                 stats[9] = max(stats[9], abs(k1[3] + vx0 * r0))
         for i in range(N_X):

@@ -261,8 +261,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     obs = np.zeros(N_OBS)
     from .kernel import fill_obs, fill_preview
 
-    scratch = np.zeros(N_X)
-    fill_obs(obs, x, 0.0, dt, setup.plant, grid, ds, closed, math.inf, scratch)
+    fill_obs(obs, x, 0.0, dt, setup.plant, grid, ds, closed, math.inf)
     if setup.nom[Nom.PREVIEW_BASE_M] > 0 or setup.nom[Nom.PREVIEW_TIME_S] > 0:
         fill_preview(obs, x, grid, ds, closed, setup.nom[Nom.PREVIEW_BASE_M], setup.nom[Nom.PREVIEW_TIME_S])
     mem = np.asarray(setup.spec.init_memory(setup.gains_arr, setup.nom, obs), dtype=np.float64)
@@ -272,7 +271,7 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     lim[0] = sc.max_e_y_m or 0.0
     lim[1] = sc.beta_max_rad
     lim[2] = (path.length_m - 1.0) if not closed else 0.0
-    work = np.zeros((6, N_X))
+    work = np.zeros(N_X)
     rows = np.full((n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
     ls = sc.lookahead_m
 

@@ -21,7 +21,7 @@ def _rk4(x0, t_end, h, delta_cmd, p, path):
     w = [np.zeros(N_X) for _ in range(5)]
     t = 0.0
     for _ in range(int(round(t_end / h))):
-        rk4_step(x, t, h, delta_cmd, 1e9, p, path.grid, path.ds_m, path.closed, *w)
+        rk4_step(x, t, h, delta_cmd, 1e9, p, path.grid, path.ds_m, path.closed, w[0])
         t += h
     return x
 

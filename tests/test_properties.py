@@ -170,7 +170,7 @@ def test_zero_steer_straight_line_motion_stays_straight(ey0, epsi0, v, h, tyre, 
     k = [np.zeros(N_X) for _ in range(5)]
     n = 200
     for i in range(n):
-        rk4_step(x, i * h, h, 0.0, math.inf, p, path.grid, path.ds_m, path.closed, *k)
+        rk4_step(x, i * h, h, 0.0, math.inf, p, path.grid, path.ds_m, path.closed, k[0])
     T = n * h
     assert x[X.VY_MPS] == 0.0 and x[X.R_RADPS] == 0.0 and x[X.DELTA_RAD] == 0.0
     assert x[X.E_PSI_RAD] == epsi0

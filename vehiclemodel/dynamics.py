@@ -231,12 +231,11 @@ def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1, k2, k3, k4, xt, have_k1=False):
+def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     """One classical RK4 step of the plant, in place on x, with the command held (zero-order hold).
 
-    The stages are scalar tuples (registers, no memory traffic); ``k1`` receives f(x) at the start of
-    the step (the kernel reads the lateral acceleration from it). ``k2..k4, xt`` and ``have_k1`` are
-    kept for the call signature and unused.
+    The stages are scalar tuples (registers, no memory traffic); ``k1`` (length N_X) receives f(x) at the
+    start of the step (the kernel reads the lateral acceleration from it).
     """
     s, ey, ep, vy, r, vx, dl = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
     a = rhs_scalars(s, ey, ep, vy, r, vx, dl, t, delta_cmd, v_cap, p, grid, ds, closed)
