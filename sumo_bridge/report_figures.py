@@ -56,6 +56,16 @@ def _failed_note(row: dict) -> str:
     return f" (failed {row.get('failure_time_s', float('nan')):.1f} s)"
 
 
+def _save(fig, out, kind, title, test, variant, config) -> Path:
+    """Title, lay out, write ``figures/<kind>_<test>_<variant>_<config>.png`` and close the figure."""
+    fig.suptitle(f"{title} - " + _title(test, variant, config))
+    fig.tight_layout()
+    p = out / "figures" / f"{kind}_{test}_{variant}_{config}.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    return p
+
+
 def fig_lateral(out, runs, test, variant, config) -> Path:
     s0, s1 = _turn_window_s()
     fig, ax = plt.subplots(3, 1, figsize=(10, 9))
@@ -74,12 +84,7 @@ def fig_lateral(out, runs, test, variant, config) -> Path:
     for a in ax:
         a.grid(alpha=0.3)
     ax[0].legend(loc="best", fontsize=8)
-    fig.suptitle("Lateral error - " + _title(test, variant, config))
-    fig.tight_layout()
-    p = out / "figures" / f"lateral_{test}_{variant}_{config}.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    return _save(fig, out, "lateral", "Lateral error", test, variant, config)
 
 
 def fig_steering(out, runs, test, variant, config) -> Path:
@@ -98,12 +103,7 @@ def fig_steering(out, runs, test, variant, config) -> Path:
     ax[0].legend(loc="best", fontsize=8)
     for a in ax:
         a.grid(alpha=0.3)
-    fig.suptitle("Steering - " + _title(test, variant, config))
-    fig.tight_layout()
-    p = out / "figures" / f"steering_{test}_{variant}_{config}.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    return _save(fig, out, "steering", "Steering", test, variant, config)
 
 
 def fig_map(out, runs, road, test, variant, config) -> Path:
@@ -132,12 +132,7 @@ def fig_map(out, runs, road, test, variant, config) -> Path:
         a.set_ylabel("y [m]")
         a.grid(alpha=0.3)
     ax[0].legend(loc="best", fontsize=7)
-    fig.suptitle("Driven path (CG) - " + _title(test, variant, config))
-    fig.tight_layout()
-    p = out / "figures" / f"map_{test}_{variant}_{config}.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    return _save(fig, out, "map", "Driven path (CG)", test, variant, config)
 
 
 def fig_disturbance(out, runs, test, variant, config) -> Path:
@@ -158,12 +153,7 @@ def fig_disturbance(out, runs, test, variant, config) -> Path:
     ax[0].legend(loc="best", fontsize=8)
     for a in ax:
         a.grid(alpha=0.3)
-    fig.suptitle("Mismatched disturbance and its estimates - " + _title(test, variant, config))
-    fig.tight_layout()
-    p = out / "figures" / f"disturbance_{test}_{variant}_{config}.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    return _save(fig, out, "disturbance", "Mismatched disturbance and its estimates", test, variant, config)
 
 
 def make_figures(out: Path) -> list[Path]:

@@ -244,32 +244,11 @@ def despike_polyline(xy: np.ndarray, max_turn_deg: float = 150.0) -> tuple[np.nd
     return pts, dropped
 
 
-@njit(cache=True)
 def _local_distance(px, py, pu, qx, qy, qu, window):
     """Distance of each query point q (at chord parameter qu) to the polyline p (vertex parameters pu),
     looking only at segments whose parameter range lies within ``window`` of qu (keeps the comparison on
-    the right branch where a route passes near itself)."""
-    n = len(qx)
-    m = len(px) - 1
-    out = np.empty(n)
-    j0 = 0
-    for i in range(n):
-        while j0 < m - 1 and pu[j0 + 1] < qu[i] - window:
-            j0 += 1
-        best = 1e300
-        j = j0
-        while j < m and pu[j] <= qu[i] + window:
-            ax, ay = px[j], py[j]
-            dx, dy = px[j + 1] - ax, py[j + 1] - ay
-            l2 = dx * dx + dy * dy
-            t = ((qx[i] - ax) * dx + (qy[i] - ay) * dy) / l2 if l2 > 0 else 0.0
-            t = min(max(t, 0.0), 1.0)
-            d2 = (qx[i] - ax - t * dx) ** 2 + (qy[i] - ay - t * dy) ** 2
-            if d2 < best:
-                best = d2
-            j += 1
-        out[i] = math.sqrt(best)
-    return out
+    the right branch where a route passes near itself): |signed distance| of :func:`_local_foot`."""
+    return np.abs(_local_foot(px, py, pu, qx, qy, qu, window)[2])
 
 
 def _difference_penalty(n: int, order: int, closed: bool):
