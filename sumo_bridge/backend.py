@@ -25,19 +25,28 @@ class SumoBackend:
 
     name = "sumo"
 
-    def __init__(self, api_name: str = "libsumo", gui: bool = False, leader_range_m: float = 200.0):
+    def __init__(self, api_name: str = "libsumo", gui: bool = False, leader_range_m: float = 200.0,
+                 subscriptions: bool | None = None):
         self.api_name = api_name
         self.gui = gui
         self.leader_range_m = leader_range_m
+        # TraCI only: subscriptions deliver the per-step reads with the step's reply, saving 5 socket round
+        # trips a step (about 0.4 ms with 50 vehicles). Through libsumo they gain nothing measurable, and
+        # its simulationStep raises once a subscribed ego is gone, so libsumo always reads directly.
+        if subscriptions and api_name != "traci":
+            raise ValueError("subscriptions are used with the TraCI backend only")
+        self.subscriptions = (api_name == "traci") if subscriptions is None else bool(subscriptions)
         self.api = None
         self._session = None
+        self._decel: dict[str, float] = {}
 
     # ------------------------------------------------------------------ set-up
     def start(self, setup, pose0) -> None:
         from .session import sumo_session
 
         sc = setup.scenario
-        cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui)
+        cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui,
+                           lateral_resolution_m=sc.sumo_lateral_resolution_m)
         self._session = sumo_session(cmd, self.api_name)
         api = self.api = self._session.__enter__()
         self.setup = setup
@@ -69,19 +78,26 @@ class SumoBackend:
         push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, 6), self.d_bumper, "")
         api.simulationStep()
         self.t0 = api.simulation.getTime()
+        if self.subscriptions:
+            import traci.constants as tc
+
+            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID])
+            api.vehicle.subscribeLeader(EGO, self.leader_range_m)
+            api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
+                                      tc.VAR_COLLIDING_VEHICLES_NUMBER])
+            self._tc = tc
         # the ego's SUMO route is kept to a horizon ahead of it: moveToXY's route-bound map matching
         # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
         self.edges = edges
         self.edge_len = [api.lane.getLength(f"{e}_0") for e in edges]
         self.route_pos = -1
-        self._trim_route()
+        self._trim_route(api.vehicle.getRoadID(EGO))
 
     ROUTE_HORIZON_M = 500.0
 
-    def _trim_route(self) -> None:
-        """setRoute(ego, the route from its current edge to ROUTE_HORIZON_M ahead) when it changed edge."""
+    def _trim_route(self, cur: str) -> None:
+        """setRoute(ego, the route from its edge ``cur`` to ROUTE_HORIZON_M ahead) when it changed edge."""
         api = self.api
-        cur = api.vehicle.getRoadID(EGO)
         if not cur or cur.startswith(":") or (0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur):
             return
         try:
@@ -113,27 +129,29 @@ class SumoBackend:
         api.simulationStep()
         fault = ""
         fatal = False
-        out = {"sumo_time_s": api.simulation.getTime() - self.t0, "collisions": 0}
-        try:
-            bx, by = api.vehicle.getPosition(EGO)
-        except Exception:
+        got = self._read_after_step()
+        out = {"sumo_time_s": got[0] - self.t0, "collisions": 0}
+        if got[1] is None:
             out.update(sumo_x_m=math.nan, sumo_y_m=math.nan, drift_m=math.nan, v_cap_mps=math.inf,
                        gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
             return out
-        self._trim_route()
-        if EGO in api.simulation.getStartingTeleportIDList():
+        _t, (bx, by), road, teleported, lead, n_colliding = got
+        self._trim_route(road)
+        if EGO in teleported:
             fault, fatal = "ego teleported by SUMO", True
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
         out["sumo_x_m"], out["sumo_y_m"] = sx, sy
         out["drift_m"] = math.hypot(sx - x, sy - y)
         v_cap = math.inf
         gap = math.nan
-        lead = api.vehicle.getLeader(EGO, self.leader_range_m)
         if lead and lead[0]:
             lid, gap = lead
             try:
+                decel = self._decel.get(lid)
+                if decel is None:  # a vehicle type's decel does not change during a run
+                    decel = self._decel[lid] = api.vehicle.getDecel(lid)
                 v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
-                                                      api.vehicle.getDecel(lid), lid)
+                                                      decel, lid)
             except Exception:
                 v_follow = math.inf
             # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
@@ -142,7 +160,7 @@ class SumoBackend:
                 v_cap = v_follow
         out["v_cap_mps"] = v_cap
         out["gap_m"] = gap
-        if api.simulation.getCollidingVehiclesNumber() > 0:
+        if n_colliding > 0:
             n = 0
             for c in api.simulation.getCollisions():
                 if EGO in (c.collider, c.victim):
@@ -154,6 +172,27 @@ class SumoBackend:
         out["fatal"] = fatal
         return out
 
+    def _read_after_step(self):
+        """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
+        teleport, (leader id, gap) or None, number of colliding vehicles)."""
+        api = self.api
+        if self.subscriptions:
+            tc = self._tc
+            sim = api.simulation.getSubscriptionResults()
+            t = sim[tc.VAR_TIME]
+            ego = api.vehicle.getSubscriptionResults(EGO)  # empty once the ego is gone
+            if not ego or tc.VAR_POSITION not in ego:
+                return t, None, "", (), None, 0
+            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
+                    ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER])
+        t = api.simulation.getTime()
+        try:
+            pos = api.vehicle.getPosition(EGO)
+        except Exception:
+            return t, None, "", (), None, 0
+        return (t, pos, api.vehicle.getRoadID(EGO), api.simulation.getStartingTeleportIDList(),
+                api.vehicle.getLeader(EGO, self.leader_range_m), api.simulation.getCollidingVehiclesNumber())
+
     def close(self) -> None:
         if self._session is not None:
             try:
@@ -162,34 +201,76 @@ class SumoBackend:
                 self._session = None
 
 
+EGO_CLEARANCE_M = 25.0
+"""No background vehicle starts closer than this to the ego, along the route, on any lane."""
+
+
+def traffic_lanes(net_lengths, lanes, s_ego: float) -> list[list[tuple[float, float]]]:
+    """For each lane index k, the route intervals [s0, s1] where background vehicles may start on lane
+    k: the edges that have that lane, 1 m clear of each edge's ends, EGO_CLEARANCE_M clear of the ego,
+    the route's last 20 m left out."""
+    cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
+    end = cum[-1] - 20.0
+    out: list[list[tuple[float, float]]] = [[] for _ in range(max(lanes))]
+    for j, (length, nl) in enumerate(zip(net_lengths, lanes)):
+        a, b = cum[j] + 1.0, min(cum[j] + length - 1.0, end)
+        pieces = [(a, min(b, s_ego - EGO_CLEARANCE_M)), (max(a, s_ego + EGO_CLEARANCE_M), b)]
+        for k in range(nl):
+            out[k].extend((p, q) for p, q in pieces if q > p)
+    return out
+
+
+def place_traffic(n: int, seed: int, net_lengths, lanes, s_ego: float, space_m: float):
+    """Seeded start points of ``n`` background vehicles: [(s along the route [m], lane index)].
+
+    Each lane index gets its share (one at a time to the lane with the most room per vehicle); its usable
+    length is cut into equal slots, and each vehicle starts at a random point of its slot that leaves at
+    least ``space_m`` to the next one, so every vehicle can be inserted at once. Raises UserError when
+    ``n`` does not fit."""
+    from .errors import UserError
+
+    ivs = traffic_lanes(net_lengths, lanes, s_ego)
+    usable = [sum(q - p for p, q in iv) for iv in ivs]
+    cap = sum(int(u // space_m) for u in usable)
+    if n > cap:
+        raise UserError(f"traffic {n} does not fit on the route: at most {cap} vehicles "
+                        f"({space_m:.1f} m each on {sum(usable):.0f} m of lanes)")
+    per = [0] * len(ivs)
+    for _ in range(n):
+        k = max(range(len(ivs)), key=lambda i: (usable[i] / (per[i] + 1), -i))
+        per[k] += 1
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, (iv, m) in enumerate(zip(ivs, per)):
+        if m == 0:
+            continue
+        slot = usable[k] / m
+        bounds = np.cumsum([q - p for p, q in iv])
+        for i in range(m):
+            u = i * slot + float(rng.uniform(0.0, slot - space_m))
+            r = int(np.searchsorted(bounds, u, side="right"))
+            r = min(r, len(iv) - 1)
+            before = bounds[r - 1] if r > 0 else 0.0
+            out.append((iv[r][0] + (u - before), k))
+    return out
+
+
 def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:
-    """``n`` background vehicles at seeded uniform positions along the route (random lane, desired
-    speed), each on the rest of the route from its edge, 25 m clear of the ego. Vehicles that cannot be
-    inserted at once wait, as SUMO does with any blocked insertion."""
+    """``n`` background vehicles spread along the route (:func:`place_traffic`), each on the rest of the
+    route from its edge. They are added front to back with departSpeed "max" (the highest speed that is
+    safe behind the vehicle ahead, at most the desired speed), so all ``n`` are on the road from the first
+    step; at high density they start slower and accelerate."""
     if n <= 0:
         return
     net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
     lanes = [api.edge.getLaneNumber(e) for e in edges]
+    space = api.vehicletype.getLength(BG_TYPE) + api.vehicletype.getMinGap(BG_TYPE) + 1.0
     cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
-    total = cum[-1]
-    rng = np.random.default_rng(seed)
-    lo, hi = 0.0, total - 20.0
-    placed = 0
-    tries = 0
-    while placed < n and tries < 50 * n:
-        tries += 1
-        s = float(rng.uniform(lo, hi))
-        if abs(s - s_ego) < 25.0:
-            continue
-        j = int(np.searchsorted(cum, s, side="right") - 1)
-        j = min(max(j, 0), len(edges) - 1)
-        pos = s - cum[j]
-        if pos < 1.0 or pos > net_lengths[j] - 1.0:
-            continue
-        lane = int(rng.integers(0, lanes[j]))
-        vid = f"bg{placed:03d}"
+    starts = sorted(place_traffic(n, seed, net_lengths, lanes, s_ego, space), key=lambda p: (-p[0], p[1]))
+    for i, (s, lane) in enumerate(starts):
+        j = min(int(np.searchsorted(cum, s, side="right") - 1), len(edges) - 1)
+        vid = f"bg{i:03d}"
         rid = f"r_{vid}"
         api.route.add(rid, edges[j:])
-        api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{pos:.2f}",
-                        departLane=str(lane), departSpeed="desired")
-        placed += 1
+        api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{s - cum[j]:.2f}",
+                        departLane=str(lane), departSpeed="max")

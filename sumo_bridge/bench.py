@@ -5,7 +5,8 @@ Six figures, each a median over repeats, measured side by side in one process:
 1. the floor: SUMO alone stepping the paper track with the same traffic, the ego driven by SUMO;
 2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same
    traffic, through libsumo; its ratio to (1);
-3. the same run through TraCI (socket); its ratio to (2);
+3. the same run through TraCI (socket, with subscriptions); its ratio to (2); beside it the same
+   without subscriptions, with SUMO's sublane model off (figures 1-3 again), and without traffic;
 4. a ``paper``-configuration run (10 microseconds, 100 000 control steps per simulated second) without
    traffic, as control steps per second and real-time factor;
 5. the plant + controller kernel alone (no SUMO) in control steps per second, against the same kernel
@@ -34,14 +35,17 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(fn() for _ in range(repeats))
 
 
-def floor_run_s(sc, setup) -> float:
-    """SUMO alone: the same network, command line and traffic; the ego is a plain SUMO vehicle."""
+def floor_run_s(sc, setup, counts: list | None = None) -> float:
+    """SUMO alone: the same network, command line and traffic; the ego is a plain SUMO vehicle.
+
+    ``counts`` (optional) receives the number of vehicles in the network every 100 steps: the traffic
+    thins out as background vehicles reach the end of the open route."""
     import libsumo as api
 
     from .backend import BG_TYPE, EGO, EGO_TYPE, ROUTE, add_traffic
     from .session import sumo_command
 
-    api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed))
+    api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, lateral_resolution_m=sc.sumo_lateral_resolution_m))
     try:
         edges = list(setup.route_edges)
         api.route.add(ROUTE, edges)
@@ -53,19 +57,21 @@ def floor_run_s(sc, setup) -> float:
         api.simulationStep()
         n = int(round(sc.duration_s / sc.sumo_step_s))
         t0 = time.perf_counter()
-        for _ in range(n):
+        for k in range(n):
             api.simulationStep()
+            if counts is not None and k % 100 == 0:
+                counts.append(api.vehicle.getIDCount())
         return time.perf_counter() - t0
     finally:
         api.close()
 
 
-def cosim_run_s(sc, backend: str) -> tuple[float, dict]:
+def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:
+    from .backend import SumoBackend
     from .loop import prepare, run_episode
-    from .runner import make_backend
 
     setup = prepare(sc)
-    _rows, summ = run_episode(setup, make_backend(backend))
+    _rows, summ = run_episode(setup, SumoBackend(api_name=backend, subscriptions=subscriptions))
     return summ["wall_loop_s"], summ  # the stepping loop, as for the floor: SUMO start-up excluded
 
 
@@ -118,30 +124,50 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     cosim_run_s(replace(base, config="paper", traffic=0, duration_s=0.05, controller="asmc-dob"), "libsumo")
     setup = prepare(base)
 
-    t1 = _median_time(lambda: floor_run_s(base, setup), reps)
+    counts: list = []
+    t1 = _median_time(lambda: floor_run_s(base, setup, counts), reps)
+    mean_n = statistics.fmean(counts)
     res["1_floor_s"] = t1
     res["1_floor_us_per_step"] = t1 / n_sumo * 1e6
-    progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:            {t1:8.3f} s  ({t1 / n_sumo * 1e6:.0f} us/step)")
+    res["1_mean_vehicles"] = mean_n
+    progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:            {t1:8.3f} s  ({t1 / n_sumo * 1e6:.0f} us/step;"
+             f" {mean_n:.1f} vehicles on average: the route is open, traffic leaves at its end)")
 
     t2 = _median_time(lambda: cosim_run_s(base, "libsumo")[0], reps)
     res["2_cosim_libsumo_s"] = t2
     res["2_over_1"] = t2 / t1
     progress(f"(2) co-simulated, realistic, libsumo:           {t2:8.3f} s  ratio (2)/(1) = {t2 / t1:.2f}")
 
-    t3 = _median_time(lambda: cosim_run_s(base, "traci")[0], max(1, reps - 1))
+    r3 = max(1, reps - 1)
+    t3 = _median_time(lambda: cosim_run_s(base, "traci")[0], r3)
     res["3_cosim_traci_s"] = t3
     res["3_over_2"] = t3 / t2
     progress(f"(3) co-simulated, realistic, TraCI:             {t3:8.3f} s  ratio (3)/(2) = {t3 / t2:.2f}")
+    # what a TraCI client without subscriptions pays (one socket round trip per read)
+    t3p = _median_time(lambda: cosim_run_s(base, "traci", subscriptions=False)[0], 1)
+    res["3_traci_plain_calls_s"] = t3p
+    res["3_plain_calls_over_2"] = t3p / t2
+    progress(f"(3) the same, TraCI without subscriptions:      {t3p:8.3f} s  ratio {t3p / t2:.2f}")
 
-    # the same ratio without traffic: how much of libsumo's advantage our own per-step work keeps when
-    # SUMO's stepping of the traffic does not dominate both
+    # The same three with SUMO's sublane model off: SUMO's own step is then 2.5-3x cheaper, so the ratios
+    # show how much of libsumo's advantage our per-step work keeps when SUMO does not dominate both.
+    flat = replace(base, sumo_lateral_resolution_m=0.0)
+    f1 = _median_time(lambda: floor_run_s(flat, setup), r3)
+    f2 = _median_time(lambda: cosim_run_s(flat, "libsumo")[0], r3)
+    f3 = _median_time(lambda: cosim_run_s(flat, "traci")[0], r3)
+    res["3_no_sublane"] = {"1_floor_s": f1, "2_cosim_libsumo_s": f2, "3_cosim_traci_s": f3,
+                           "2_over_1": f2 / f1, "3_over_2": f3 / f2}
+    progress(f"(3) sublane model off: (1) {f1:.3f} s, (2) {f2:.3f} s, (3) {f3:.3f} s; "
+             f"(2)/(1) = {f2 / f1:.2f}, (3)/(2) = {f3 / f2:.2f}")
+
+    # the same ratio without traffic: SUMO's stepping of the traffic does not dominate either run
     empty = replace(base, traffic=0)
-    t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], max(1, reps - 1))
-    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], max(1, reps - 1))
+    t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], r3)
+    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], 1)
     res["3_no_traffic_libsumo_s"] = t2e
     res["3_no_traffic_traci_s"] = t3e
     res["3_no_traffic_ratio"] = t3e / t2e
-    progress(f"(3) the same without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s,       ratio {t3e / t2e:.2f}")
+    progress(f"(3) without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s,                ratio {t3e / t2e:.2f}")
 
     paper = replace(base, config="paper", traffic=0, controller="asmc-dob")
     t4 = _median_time(lambda: cosim_run_s(paper, "libsumo")[0], reps)

@@ -64,6 +64,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--lookahead", type=float, dest="lookahead_m", help="look-ahead L_s [m] (default 5)")
     g.add_argument("--dt-control", type=float, dest="dt_control_s", help="control period [s] (default: config's)")
     g.add_argument("--sumo-step", type=float, dest="sumo_step_s", help="SUMO step length [s] (default 0.01)")
+    g.add_argument("--sumo-lateral-resolution", type=float, dest="sumo_lateral_resolution_m", metavar="M",
+                   help="SUMO sublane resolution [m] (default 0.8; 0 = sublane model off: SUMO steps 2.5-3x "
+                        "faster, but neighbours no longer see a partial lane intrusion)")
     g.add_argument("--e-y0", type=float, dest="e_y0_m", help="initial lateral offset [m]")
     g.add_argument("--gain", action="append", type=_parse_gain, default=[], metavar="NAME=VALUE",
                    help="override a controller gain (repeatable), e.g. --gain k1=15")
@@ -74,7 +77,8 @@ def _scenario_from_args(a):
 
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
-              "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m"):
+              "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
+              "sumo_lateral_resolution_m"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v

@@ -1,10 +1,10 @@
 """The compiled hot path: plant + controller + observer between two SUMO steps.
 
-:func:`advance` runs ``n_ctrl`` control periods of ``dt_s``; in each it builds the observation, calls the
-controller's compiled law (passed in as a first-class numba function, so a new law needs no change
-here), applies the steering command and integrates the plant with ``n_sub`` RK4 sub-steps. It updates
-running statistics at the control rate (so maxima and RMS are honest at 10 microseconds, not sampled at
-SUMO's rate) and stops at the first failure, returning its code. It allocates nothing.
+:func:`make_advance` builds the kernel for one controller law; the kernel runs ``n_ctrl`` control
+periods of ``dt_s``. In each it builds the observation, calls the law (a closure constant, so a new law
+needs no change here), applies the steering command and integrates the plant with ``n_sub`` RK4
+sub-steps. It updates running statistics at the control rate (so maxima and RMS are honest at 10
+microseconds, not sampled at SUMO's rate) and stops at the first failure, returning its code. It allocates nothing.
 
 Pure numerics: this module imports neither SUMO nor any package that does.
 """
@@ -122,80 +122,99 @@ def fill_preview(obs, x, grid, ds, closed, base_m, time_s):
     obs[15] = ld
 
 
-# Not cached: ``ctrl_step`` is a first-class function argument, whose type numba cannot key a disk cache
-# on (the index would grow by one entry per process, and pickling it can fail). Compiling it costs
-# about a second per controller per process; everything it calls is cached.
-@njit(cache=False, error_model="numpy")
-def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
-            ctrl_step, nom, gains, mem, diag, obs, stats, lim, work):
-    """Run ``n_ctrl`` control periods from time ``t0``. Returns (status, periods_done).
+def make_advance(ctrl_step):
+    """The kernel specialised to one controller law (a numba dispatcher), memoised per law.
 
-    ``work`` is a length-N_X scratch array (the RHS at the start of each RK4 step, for a_y).
-    ``x``, ``mem``, ``diag``, ``stats`` are updated in place.
+    The law is a closure constant of the compiled kernel, not an argument: passing a numba function as
+    an argument makes the dispatcher re-derive its type on every call (about 25 us per SUMO step,
+    measured with cProfile), which is a tenth of our whole per-step cost at 1 kHz.
+    Not disk-cached: numba keys a closure's cache entry on the pickled closure variables, and a
+    dispatcher pickles with a per-process id, so every process would add an entry. Compiling costs
+    about a second per controller per process; everything the kernel calls is cached.
     """
-    k1 = work
-    h = dt / n_sub
-    dmax = p[P.DELTA_MAX_RAD]
-    ls = nom[Nom.LOOKAHEAD_M]
-    ey_lim = lim[0]
-    want_preview = nom[9] > 0.0 or nom[10] > 0.0
-    tan_beta_max = math.tan(lim[1])
-    for k in range(n_ctrl):
-        t = t0 + k * dt
-        fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap)
-        if want_preview:
-            fill_preview(obs, x, grid, ds, closed, nom[9], nom[10])
-        cmd = ctrl_step(obs, nom, gains, mem, diag)
-        stats[14] = cmd
-        if not math.isfinite(cmd):
-            return 5, k
-        if cmd > dmax:
-            cmd_c = dmax
-            stats[12] += 1.0
-        elif cmd < -dmax:
-            cmd_c = -dmax
-            stats[12] += 1.0
-        else:
-            cmd_c = cmd
-        if p[P.ACT_RATE] < 0.5:
-            x[6] = cmd_c
-        vx0 = x[5]
-        r0 = x[4]
-        # statistics at the control rate (the state seen by the controller at this period)
-        ey = x[1]
-        yl = ey + ls * math.sin(x[2])
-        d = x[6]
-        stats[0] += 1.0
-        stats[1] += ey * ey
-        stats[2] = max(stats[2], abs(ey))
-        stats[3] += yl * yl
-        stats[4] = max(stats[4], abs(yl))
-        stats[5] += d * d
-        if stats[11] == stats[11]:  # not NaN: a previous period exists
-            dd = d - stats[11]
-            stats[6] += (dd / dt) ** 2
-            stats[7] += abs(dd)
-        stats[11] = d
-        stats[8] = max(stats[8], abs(d))
-        stats[10] += x[2] * x[2]
-        for j in range(n_sub):
-            rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, k1)
-            if j == 0:  # k1 = f(x) at the start of the period: lateral acceleration a_y = v_y_dot + v_x r
-                stats[9] = max(stats[9], abs(k1[3] + vx0 * r0))
-        for i in range(N_X):
-            if not math.isfinite(x[i]):
-                return 1, k + 1
-        lim_ey = ey_lim if ey_lim > 0.0 else path_interp(grid, ds, closed, x[0], 8)
-        if abs(x[1]) > lim_ey:
-            return 2, k + 1
-        # |beta| = atan(|v_y| / v_x) is monotone in the ratio: track the ratio, compare with tan(limit)
-        ratio = abs(x[3]) / max(x[5], 0.1)
-        stats[13] = max(stats[13], ratio)
-        if ratio > tan_beta_max:
-            return 3, k + 1
-        if (not closed) and lim[2] > 0.0 and x[0] >= lim[2]:
-            return 4, k + 1
-    return 0, n_ctrl
+    fn = _ADVANCE.get(ctrl_step)
+    if fn is None:
+        fn = _ADVANCE[ctrl_step] = _build_advance(ctrl_step)
+    return fn
+
+
+_ADVANCE: dict = {}
+
+
+def _build_advance(ctrl_step):
+    @njit(cache=False, error_model="numpy")
+    def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
+                nom, gains, mem, diag, obs, stats, lim, work):
+        """Run ``n_ctrl`` control periods from time ``t0``. Returns (status, periods_done).
+
+        ``work`` is a length-N_X scratch array (the RHS at the start of each RK4 step, for a_y).
+        ``x``, ``mem``, ``diag``, ``stats`` are updated in place.
+        """
+        k1 = work
+        h = dt / n_sub
+        dmax = p[P.DELTA_MAX_RAD]
+        ls = nom[Nom.LOOKAHEAD_M]
+        ey_lim = lim[0]
+        want_preview = nom[9] > 0.0 or nom[10] > 0.0
+        tan_beta_max = math.tan(lim[1])
+        for k in range(n_ctrl):
+            t = t0 + k * dt
+            fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap)
+            if want_preview:
+                fill_preview(obs, x, grid, ds, closed, nom[9], nom[10])
+            cmd = ctrl_step(obs, nom, gains, mem, diag)
+            stats[14] = cmd
+            if not math.isfinite(cmd):
+                return 5, k
+            if cmd > dmax:
+                cmd_c = dmax
+                stats[12] += 1.0
+            elif cmd < -dmax:
+                cmd_c = -dmax
+                stats[12] += 1.0
+            else:
+                cmd_c = cmd
+            if p[P.ACT_RATE] < 0.5:
+                x[6] = cmd_c
+            vx0 = x[5]
+            r0 = x[4]
+            # statistics at the control rate (the state seen by the controller at this period)
+            ey = x[1]
+            yl = ey + ls * math.sin(x[2])
+            d = x[6]
+            stats[0] += 1.0
+            stats[1] += ey * ey
+            stats[2] = max(stats[2], abs(ey))
+            stats[3] += yl * yl
+            stats[4] = max(stats[4], abs(yl))
+            stats[5] += d * d
+            if stats[11] == stats[11]:  # not NaN: a previous period exists
+                dd = d - stats[11]
+                stats[6] += (dd / dt) ** 2
+                stats[7] += abs(dd)
+            stats[11] = d
+            stats[8] = max(stats[8], abs(d))
+            stats[10] += x[2] * x[2]
+            for j in range(n_sub):
+                rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, k1)
+                if j == 0:  # k1 = f(x) at the start of the period: lateral acceleration a_y = v_y_dot + v_x r
+                    stats[9] = max(stats[9], abs(k1[3] + vx0 * r0))
+            for i in range(N_X):
+                if not math.isfinite(x[i]):
+                    return 1, k + 1
+            lim_ey = ey_lim if ey_lim > 0.0 else path_interp(grid, ds, closed, x[0], 8)
+            if abs(x[1]) > lim_ey:
+                return 2, k + 1
+            # |beta| = atan(|v_y| / v_x) is monotone in the ratio: track the ratio, compare with tan(limit)
+            ratio = abs(x[3]) / max(x[5], 0.1)
+            stats[13] = max(stats[13], ratio)
+            if ratio > tan_beta_max:
+                return 3, k + 1
+            if (not closed) and lim[2] > 0.0 and x[0] >= lim[2]:
+                return 4, k + 1
+        return 0, n_ctrl
+
+    return advance
 
 
 @njit(cache=True, error_model="numpy")

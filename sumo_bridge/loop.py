@@ -27,7 +27,7 @@ from vehiclemodel.path import PathCol, ReferencePath, path_pose
 from vehiclemodel.profile import max_lateral_demand, speed_profile
 
 from .errors import UserError
-from .kernel import FAILURE_REASONS, N_LIM, St, Status, advance, new_stats, record_row
+from .kernel import FAILURE_REASONS, N_LIM, St, Status, make_advance, new_stats, record_row
 from .results import TIMESERIES_COLUMNS
 from .scenario import Scenario
 
@@ -316,10 +316,12 @@ def run_episode(setup: RunSetup, backend=None, progress=None) -> tuple[np.ndarra
     failure_time = math.nan
     reason = ""
 
+    advance = make_advance(setup.spec.step)
+
     def segment(i, v_cap):
         """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s)."""
         return advance(x, (i - 1) * sc.sumo_step_s, n_ctrl, n_sub, dt, v_cap, setup.plant, grid, ds, closed,
-                       setup.spec.step, setup.nom, setup.gains_arr, mem, diag, obs, stats, lim, work)
+                       setup.nom, setup.gains_arr, mem, diag, obs, stats, lim, work)
 
     # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
     # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.

@@ -85,6 +85,10 @@ class Scenario:
     lookahead_m: float = 5.0  # L_s of y_L (model.md 1.2)
     dt_control_s: float | None = None  # None = the configuration's
     sumo_step_s: float = 0.01
+    # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
+    # (a partial intrusion into the next lane, lateral collisions); off, SUMO steps 2.5-3x faster
+    # (lateral-study bench) but neighbours ignore the ego until its centre changes lane.
+    sumo_lateral_resolution_m: float = 0.8
     e_y0_m: float = 0.0  # initial lateral offset
     max_e_y_m: float | None = None  # "left the road" bound; None = half the lane width
     beta_max_rad: float = 0.5  # "spin" bound on |side-slip|
@@ -171,6 +175,7 @@ def validate(sc: Scenario) -> None:
     if sc.sumo_step_s < SUMO_TIME_RES_S or abs(ms - round(ms)) > 1e-6 * ms:
         raise UserError(f"sumo_step_s must be a positive multiple of SUMO's time resolution "
                         f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
+    _finite("sumo_lateral_resolution_m", sc.sumo_lateral_resolution_m, nonneg=True)
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:

@@ -23,13 +23,16 @@ def sumo_binary(gui: bool = False) -> str:
 
 
 def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: bool = False,
-                 extra: list[str] | None = None) -> list[str]:
-    """The SUMO command line: sublane model on, collisions warned and checked at junctions, no jam
-    teleports (sumo-coupling.md 3.1), seeded."""
+                 extra: list[str] | None = None, lateral_resolution_m: float = 0.8) -> list[str]:
+    """The SUMO command line: sublane model on (unless ``lateral_resolution_m`` is 0), collisions warned
+    and checked at junctions, no jam teleports (sumo-coupling.md 3.1), seeded."""
     cmd = [
         sumo_binary(gui), "-n", str(net_file),
         "--step-length", repr(float(step_length_s)),
-        "--lateral-resolution", "0.8",
+    ]
+    if lateral_resolution_m > 0:
+        cmd += ["--lateral-resolution", repr(float(lateral_resolution_m))]
+    cmd += [
         "--collision.action", "warn",
         "--collision.check-junctions", "true",
         "--time-to-teleport", "-1",

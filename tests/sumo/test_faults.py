@@ -141,8 +141,10 @@ def test_ego_gone_before_the_pose_write_is_a_recorded_fault(net, tmp_path, monke
     assert df.t_s.iloc[-1] == pytest.approx(saved["failure_time_s"])
 
 
-def test_ego_removed_by_sumo_ends_the_run_with_reason_and_time(net, tmp_path, monkeypatch):
-    _use_backend(monkeypatch, RemovesEgo)
+@pytest.mark.parametrize("api_name,subscriptions", [("libsumo", False), ("traci", True), ("traci", False)])
+def test_ego_removed_by_sumo_ends_the_run_with_reason_and_time(net, tmp_path, monkeypatch, api_name, subscriptions):
+    """Both ways of reading the step (direct calls, subscriptions) see the ego gone."""
+    _use_backend(monkeypatch, RemovesEgo, api_name=api_name, subscriptions=subscriptions)
     summ = run_to_dir(_sc(net, on_sumo_fault="continue"), tmp_path, plot=False)
     saved, df = _saved(tmp_path)
     assert saved["completed"] is False and summ["completed"] is False
@@ -313,7 +315,7 @@ def test_libsumo_on_a_garbled_network_dies_quickly_rather_than_hangs(net, tmp_pa
 
 # ---------------------------------------------------------------------------------------- determinism
 def test_paper_track_with_traffic_is_byte_identical_across_runs(tmp_path):
-    sc = Scenario(network="paper_track", duration_s=10.0, traffic=10, seed=5)
+    sc = Scenario(network="paper_track", duration_s=10.0, traffic=40, seed=5)
     run_to_dir(sc, tmp_path / "a", plot=False)
     run_to_dir(sc, tmp_path / "b", plot=False)
     a = (tmp_path / "a" / "timeseries.csv").read_bytes()

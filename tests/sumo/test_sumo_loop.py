@@ -115,9 +115,43 @@ def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
     assert len(lines) == 1 and needle in lines[0], r.stderr
 
 
-def test_traci_backend_gives_the_same_time_series_as_libsumo(arc_net, tmp_path):
+@pytest.mark.parametrize("api_name,subscriptions", [("traci", True), ("traci", False)])
+def test_traci_and_subscriptions_give_the_same_time_series_as_libsumo(arc_net, tmp_path, monkeypatch,
+                                                                      api_name, subscriptions):
+    """libsumo (direct reads) against TraCI with and without subscriptions: byte-identical time series,
+    leader gap included."""
+    from sumo_bridge import runner
+    from sumo_bridge.backend import SumoBackend
+
     sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", duration_s=4.0, traffic=5, seed=2, e_y0_m=0.2)
-    a = run_to_dir(sc, tmp_path / "libsumo", backend="libsumo", plot=False)
-    b = run_to_dir(sc, tmp_path / "traci", backend="traci", plot=False)
+    a = run_to_dir(sc, tmp_path / "ref", backend="libsumo", plot=False)
+    monkeypatch.setattr(runner, "make_backend",
+                        lambda name, gui=False: SumoBackend(api_name=api_name, subscriptions=subscriptions))
+    b = run_to_dir(sc, tmp_path / "other", backend=api_name, plot=False)
     assert a["completed"] and b["completed"]
-    assert (tmp_path / "libsumo" / "timeseries.csv").read_bytes() == (tmp_path / "traci" / "timeseries.csv").read_bytes()
+    ref = pd.read_csv(tmp_path / "ref" / "timeseries.csv")
+    assert ref.gap_front_m.notna().sum() > 10  # a leader was in range: the leader read is compared too
+    assert (tmp_path / "ref" / "timeseries.csv").read_bytes() == (tmp_path / "other" / "timeseries.csv").read_bytes()
+
+
+@pytest.mark.parametrize("n", [30, 250])
+def test_all_requested_traffic_is_on_the_road_at_the_first_step(straight, n):
+    """``traffic = n`` means n vehicles in SUMO from the start, also dense (250 on 2 x 1.5 km), none
+    left waiting for insertion, none overlapping."""
+    from sumo_bridge.backend import EGO, SumoBackend
+    from sumo_bridge.loop import prepare
+
+    setup = prepare(Scenario(network=str(straight), route="e0,e1,e2", traffic=n, seed=4, duration_s=1.0))
+    b = SumoBackend()
+    try:
+        b.start(setup, setup.path.pose(setup.start_s_m, 0.0, 0.0))
+        api = b.api
+        assert api.vehicle.getIDCount() == n + 1
+        assert len(api.simulation.getPendingVehicles()) == 0
+        assert api.simulation.getCollidingVehiclesNumber() == 0
+        for vid in api.vehicle.getIDList():
+            if vid != EGO:
+                lead = api.vehicle.getLeader(vid, 50.0)
+                assert lead is None or not lead[0] or lead[1] >= 0.0, (vid, lead)
+    finally:
+        b.close()
