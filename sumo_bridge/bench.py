@@ -6,12 +6,14 @@ Six figures, each a median over repeats, measured side by side in one process:
 2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same
    traffic, through libsumo; its ratio to (1);
 3. the same run through TraCI (socket, with subscriptions); its ratio to (2); beside it the same
-   without subscriptions, with SUMO's sublane model off (figures 1-3 again), and without traffic;
+   without subscriptions, and both backends without traffic;
 4. a ``paper``-configuration run (10 microseconds, 100 000 control steps per simulated second) without
    traffic, as control steps per second and real-time factor;
 5. the plant + controller kernel alone (no SUMO) in control steps per second, against the same kernel
    interpreted by Python (numba disabled, in a subprocess);
 6. the cost per SUMO step against the traffic count, for (1) and (2).
+
+``--sumo-lateral-resolution 0`` runs all of it with SUMO's sublane model off.
 
 Compilation is excluded: every configuration is run once before it is timed.
 """
@@ -105,18 +107,23 @@ def plain_python_steps_per_s(sc_kwargs: dict, n_periods: int) -> float:
     return float(r.stdout.strip().splitlines()[-1])
 
 
-def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print) -> dict:
+def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
+              lateral_resolution_m: float = 0.8) -> dict:
     from .loop import prepare
     from .scenario import Scenario
 
     reps = repeats or (1 if quick else 3)
     dur = 5.0 if quick else 90.0
     levels = (0, 50) if quick else (0, 50, 200, 500)
-    level_dur = 2.0 if quick else 10.0
+    level_dur = 2.0 if quick else 4.0
     base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=dur,
-                    traffic=traffic, seed=0)
+                    traffic=traffic, seed=0, sumo_lateral_resolution_m=lateral_resolution_m)
     res: dict = {"quick": quick, "repeats": reps, "duration_s": dur, "traffic": traffic,
+                 "sumo_lateral_resolution_m": lateral_resolution_m,
                  "controller": base.controller, "cpu_count": os.cpu_count()}
+    if lateral_resolution_m != 0.8:
+        progress(f"SUMO sublane resolution {lateral_resolution_m:g} m" if lateral_resolution_m > 0
+                 else "SUMO sublane model off")
     n_sumo = int(round(dur / base.sumo_step_s))
 
     progress("warming up (numba compile, SUMO start) ...")
@@ -148,17 +155,14 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     res["3_traci_plain_calls_s"] = t3p
     res["3_plain_calls_over_2"] = t3p / t2
     progress(f"(3) the same, TraCI without subscriptions:      {t3p:8.3f} s  ratio {t3p / t2:.2f}")
-
-    # The same three with SUMO's sublane model off: SUMO's own step is then 2.5-3x cheaper, so the ratios
-    # show how much of libsumo's advantage our per-step work keeps when SUMO does not dominate both.
-    flat = replace(base, sumo_lateral_resolution_m=0.0)
-    f1 = _median_time(lambda: floor_run_s(flat, setup), r3)
-    f2 = _median_time(lambda: cosim_run_s(flat, "libsumo")[0], r3)
-    f3 = _median_time(lambda: cosim_run_s(flat, "traci")[0], r3)
-    res["3_no_sublane"] = {"1_floor_s": f1, "2_cosim_libsumo_s": f2, "3_cosim_traci_s": f3,
-                           "2_over_1": f2 / f1, "3_over_2": f3 / f2}
-    progress(f"(3) sublane model off: (1) {f1:.3f} s, (2) {f2:.3f} s, (3) {f3:.3f} s; "
-             f"(2)/(1) = {f2 / f1:.2f}, (3)/(2) = {f3 / f2:.2f}")
+    # where the time goes, per SUMO step: our work on top of SUMO's (2)-(1), TraCI's socket cost (3)-(2)
+    ours = (t2 - t1) / n_sumo * 1e6
+    sock = (t3 - t2) / n_sumo * 1e6
+    sock_plain = (t3p - t2) / n_sumo * 1e6
+    res["3_per_step_us"] = {"sumo": t1 / n_sumo * 1e6, "ours_over_sumo": ours, "traci_over_libsumo": sock,
+                            "traci_plain_over_libsumo": sock_plain}
+    progress(f"    per SUMO step: SUMO {t1 / n_sumo * 1e6:.0f} us, our work on top {ours:.0f} us, TraCI on top "
+             f"{sock:.0f} us ({sock_plain:.0f} us without subscriptions)")
 
     # the same ratio without traffic: SUMO's stepping of the traffic does not dominate either run
     empty = replace(base, traffic=0)
@@ -206,7 +210,8 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
 
 def main_bench(a) -> int:
     t0 = time.perf_counter()
-    res = run_bench(quick=a.quick, repeats=a.repeats, traffic=a.traffic)
+    res = run_bench(quick=a.quick, repeats=a.repeats, traffic=a.traffic,
+                    lateral_resolution_m=a.sumo_lateral_resolution_m)
     res["bench_wall_s"] = time.perf_counter() - t0
     print(f"bench wall time {res['bench_wall_s']:.1f} s")
     if a.json:

@@ -310,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, help="repeats per figure (default 3, quick 1); medians are reported")
     b.add_argument("--traffic", type=int, default=50, help="traffic vehicles for figures 1-3 (default 50)")
     b.add_argument("--json", help="also write the figures to this JSON file")
+    b.add_argument("--sumo-lateral-resolution", type=float, default=0.8, dest="sumo_lateral_resolution_m",
+                   metavar="M", help="SUMO sublane resolution [m] for every figure (default 0.8; 0 = sublane "
+                                     "model off)")
     b.set_defaults(func=lambda a: __import__("sumo_bridge.bench", fromlist=["main_bench"]).main_bench(a))
     n = sub.add_parser("networks", help="list the network catalogue, show a route's geometry, or rebuild the paper track")
     n.add_argument("net_cmd", choices=["list", "show", "build"])
