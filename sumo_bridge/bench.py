@@ -115,7 +115,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     reps = repeats or (1 if quick else 3)
     dur = 5.0 if quick else 90.0
     levels = (0, 50) if quick else (0, 50, 200, 500)
-    level_dur = 2.0 if quick else 4.0
+    level_dur = 2.0  # 200 SUMO steps: enough for a stable per-step cost, and 500 vehicles cost 15 ms a step
     base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=dur,
                     traffic=traffic, seed=0, sumo_lateral_resolution_m=lateral_resolution_m)
     res: dict = {"quick": quick, "repeats": reps, "duration_s": dur, "traffic": traffic,
@@ -159,10 +159,14 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     ours = (t2 - t1) / n_sumo * 1e6
     sock = (t3 - t2) / n_sumo * 1e6
     sock_plain = (t3p - t2) / n_sumo * 1e6
-    res["3_per_step_us"] = {"sumo": t1 / n_sumo * 1e6, "ours_over_sumo": ours, "traci_over_libsumo": sock,
-                            "traci_plain_over_libsumo": sock_plain}
-    progress(f"    per SUMO step: SUMO {t1 / n_sumo * 1e6:.0f} us, our work on top {ours:.0f} us, TraCI on top "
-             f"{sock:.0f} us ({sock_plain:.0f} us without subscriptions)")
+    # our loop alone: the same configuration offline (kernel + Python loop, no SUMO)
+    per_sumo = round(base.sumo_step_s / base.resolved_dt_control_s)
+    kern = statistics.median(per_sumo / kernel_steps_per_s(base, 2_000 if quick else 20_000) * 1e6
+                             for _ in range(reps))
+    res["3_per_step_us"] = {"sumo": t1 / n_sumo * 1e6, "ours_over_sumo": ours, "loop_without_sumo": kern,
+                            "traci_over_libsumo": sock, "traci_plain_over_libsumo": sock_plain}
+    progress(f"    per SUMO step: SUMO alone {t1 / n_sumo * 1e6:.0f} us; (2)-(1) {ours:.0f} us; our loop without SUMO "
+             f"{kern:.0f} us; (3)-(2), TraCI's cost, {sock:.0f} us ({sock_plain:.0f} us without subscriptions)")
 
     # the same ratio without traffic: SUMO's stepping of the traffic does not dominate either run
     empty = replace(base, traffic=0)
