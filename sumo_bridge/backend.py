@@ -70,6 +70,7 @@ class SumoBackend:
         # the lane and edge of every path grid point, for moveToXY's edge hint
         self.edge_of = [lid.rsplit("_", 1)[0] for lid in setup.lane_ids]
         self._add_traffic(setup, edges)
+        self.refill = TrafficRefill(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
                         departLane="0")
         api.vehicle.setSpeedMode(EGO, 0)
@@ -84,7 +85,7 @@ class SumoBackend:
             api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID])
             api.vehicle.subscribeLeader(EGO, self.leader_range_m)
             api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
-                                      tc.VAR_COLLIDING_VEHICLES_NUMBER])
+                                      tc.VAR_COLLIDING_VEHICLES_NUMBER, tc.VAR_ARRIVED_VEHICLES_IDS])
             self._tc = tc
         # the ego's SUMO route is kept to a horizon ahead of it: moveToXY's route-bound map matching
         # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
@@ -136,6 +137,8 @@ class SumoBackend:
                        gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
             return out
         _t, (bx, by), road, teleported, lead, n_colliding = got
+        if self.refill is not None:
+            self.refill(self._arrived())
         self._trim_route(road)
         if EGO in teleported:
             fault, fatal = "ego teleported by SUMO", True
@@ -171,6 +174,11 @@ class SumoBackend:
         out["fault"] = fault
         out["fatal"] = fatal
         return out
+
+    def _arrived(self):
+        if self.subscriptions:
+            return self.api.simulation.getSubscriptionResults()[self._tc.VAR_ARRIVED_VEHICLES_IDS]
+        return self.api.simulation.getArrivedIDList()
 
     def _read_after_step(self):
         """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
@@ -253,6 +261,29 @@ def place_traffic(n: int, seed: int, net_lengths, lanes, s_ego: float, space_m: 
             before = bounds[r - 1] if r > 0 else 0.0
             out.append((iv[r][0] + (u - before), k))
     return out
+
+
+class TrafficRefill:
+    """Keeps the background count on an open route: each background vehicle that arrives at its route's
+    end is replaced by a new one entering at the route's start (seeded random lane, departSpeed "max";
+    it waits, as SUMO does with any insertion, while the entry is occupied)."""
+
+    ROUTE = "r_refill"
+
+    def __init__(self, api, seed: int, edges):
+        self.api = api
+        self.rng = np.random.default_rng([int(seed), 0x7EF111])  # its own stream: placement is unchanged
+        self.lanes = api.edge.getLaneNumber(edges[0])
+        api.route.add(self.ROUTE, list(edges))
+        self.n = 0
+
+    def __call__(self, arrived) -> None:
+        for vid in arrived:
+            if vid.startswith("bg"):
+                lane = int(self.rng.integers(0, self.lanes))
+                self.api.vehicle.add(f"bgr{self.n:05d}", self.ROUTE, typeID=BG_TYPE, depart="now",
+                                     departPos="base", departLane=str(lane), departSpeed="max")
+                self.n += 1
 
 
 def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:

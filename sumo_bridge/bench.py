@@ -5,8 +5,8 @@ Six figures, each a median over repeats, measured side by side in one process:
 1. the floor: SUMO alone stepping the paper track with the same traffic, the ego driven by SUMO;
 2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same
    traffic, through libsumo; its ratio to (1);
-3. the same run through TraCI (socket, with subscriptions); its ratio to (2); beside it the same
-   without subscriptions, and both backends without traffic;
+3. the same run through TraCI (socket, with subscriptions); its ratio to (2); beside it both backends
+   without traffic, TraCI also without subscriptions;
 4. a ``paper``-configuration run (10 microseconds, 100 000 control steps per simulated second) without
    traffic, as control steps per second and real-time factor;
 5. the plant + controller kernel alone (no SUMO) in control steps per second, against the same kernel
@@ -40,11 +40,11 @@ def _median_time(fn, repeats: int) -> float:
 def floor_run_s(sc, setup, counts: list | None = None) -> float:
     """SUMO alone: the same network, command line and traffic; the ego is a plain SUMO vehicle.
 
-    ``counts`` (optional) receives the number of vehicles in the network every 100 steps: the traffic
-    thins out as background vehicles reach the end of the open route."""
+    ``counts`` (optional) receives the number of vehicles in the network every 100 steps (the ego
+    included; refilled vehicles wait while the route's entry is occupied)."""
     import libsumo as api
 
-    from .backend import BG_TYPE, EGO, EGO_TYPE, ROUTE, add_traffic
+    from .backend import BG_TYPE, EGO, EGO_TYPE, ROUTE, TrafficRefill, add_traffic
     from .session import sumo_command
 
     api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, lateral_resolution_m=sc.sumo_lateral_resolution_m))
@@ -56,11 +56,14 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
         add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
                         departSpeed="desired")
+        refill = TrafficRefill(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
         api.simulationStep()
         n = int(round(sc.duration_s / sc.sumo_step_s))
         t0 = time.perf_counter()
         for k in range(n):
             api.simulationStep()
+            if refill is not None:
+                refill(api.simulation.getArrivedIDList())
             if counts is not None and k % 100 == 0:
                 counts.append(api.vehicle.getIDCount())
         return time.perf_counter() - t0
@@ -68,11 +71,23 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
         api.close()
 
 
+_SETUPS: dict = {}
+
+
+def _prepared(sc):
+    """prepare(sc), once per scenario: a run reads its set-up and never writes it (0.5 s saved a run)."""
+    from .loop import prepare
+
+    if sc not in _SETUPS:
+        _SETUPS[sc] = prepare(sc)
+    return _SETUPS[sc]
+
+
 def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:
     from .backend import SumoBackend
-    from .loop import prepare, run_episode
+    from .loop import run_episode
 
-    setup = prepare(sc)
+    setup = _prepared(sc)
     _rows, summ = run_episode(setup, SumoBackend(api_name=backend, subscriptions=subscriptions))
     return summ["wall_loop_s"], summ  # the stepping loop, as for the floor: SUMO start-up excluded
 
@@ -109,13 +124,12 @@ def plain_python_steps_per_s(sc_kwargs: dict, n_periods: int) -> float:
 
 def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
               lateral_resolution_m: float = 0.8) -> dict:
-    from .loop import prepare
     from .scenario import Scenario
 
     reps = repeats or (1 if quick else 3)
     dur = 5.0 if quick else 90.0
     levels = (0, 50) if quick else (0, 50, 200, 500)
-    level_dur = 2.0  # 200 SUMO steps: enough for a stable per-step cost, and 500 vehicles cost 15 ms a step
+    level_dur = 1.0 if quick else 1.5  # 150 SUMO steps: a stable per-step cost; 500 vehicles cost 14 ms a step
     base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=dur,
                     traffic=traffic, seed=0, sumo_lateral_resolution_m=lateral_resolution_m)
     res: dict = {"quick": quick, "repeats": reps, "duration_s": dur, "traffic": traffic,
@@ -129,7 +143,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     progress("warming up (numba compile, SUMO start) ...")
     cosim_run_s(replace(base, duration_s=0.5), "libsumo")
     cosim_run_s(replace(base, config="paper", traffic=0, duration_s=0.05, controller="asmc-dob"), "libsumo")
-    setup = prepare(base)
+    setup = _prepared(base)
 
     counts: list = []
     t1 = _median_time(lambda: floor_run_s(base, setup, counts), reps)
@@ -138,7 +152,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     res["1_floor_us_per_step"] = t1 / n_sumo * 1e6
     res["1_mean_vehicles"] = mean_n
     progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:            {t1:8.3f} s  ({t1 / n_sumo * 1e6:.0f} us/step;"
-             f" {mean_n:.1f} vehicles on average: the route is open, traffic leaves at its end)")
+             f" {mean_n:.1f} vehicles on average)")
 
     t2 = _median_time(lambda: cosim_run_s(base, "libsumo")[0], reps)
     res["2_cosim_libsumo_s"] = t2
@@ -150,32 +164,31 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     res["3_cosim_traci_s"] = t3
     res["3_over_2"] = t3 / t2
     progress(f"(3) co-simulated, realistic, TraCI:             {t3:8.3f} s  ratio (3)/(2) = {t3 / t2:.2f}")
-    # what a TraCI client without subscriptions pays (one socket round trip per read)
-    t3p = _median_time(lambda: cosim_run_s(base, "traci", subscriptions=False)[0], 1)
-    res["3_traci_plain_calls_s"] = t3p
-    res["3_plain_calls_over_2"] = t3p / t2
-    progress(f"(3) the same, TraCI without subscriptions:      {t3p:8.3f} s  ratio {t3p / t2:.2f}")
     # where the time goes, per SUMO step: our work on top of SUMO's (2)-(1), TraCI's socket cost (3)-(2)
     ours = (t2 - t1) / n_sumo * 1e6
     sock = (t3 - t2) / n_sumo * 1e6
-    sock_plain = (t3p - t2) / n_sumo * 1e6
     # our loop alone: the same configuration offline (kernel + Python loop, no SUMO)
     per_sumo = round(base.sumo_step_s / base.resolved_dt_control_s)
     kern = statistics.median(per_sumo / kernel_steps_per_s(base, 2_000 if quick else 20_000) * 1e6
                              for _ in range(reps))
     res["3_per_step_us"] = {"sumo": t1 / n_sumo * 1e6, "ours_over_sumo": ours, "loop_without_sumo": kern,
-                            "traci_over_libsumo": sock, "traci_plain_over_libsumo": sock_plain}
+                            "traci_over_libsumo": sock}
     progress(f"    per SUMO step: SUMO alone {t1 / n_sumo * 1e6:.0f} us; (2)-(1) {ours:.0f} us; our loop without SUMO "
-             f"{kern:.0f} us; (3)-(2), TraCI's cost, {sock:.0f} us ({sock_plain:.0f} us without subscriptions)")
+             f"{kern:.0f} us; (3)-(2), TraCI's cost, {sock:.0f} us")
 
-    # the same ratio without traffic: SUMO's stepping of the traffic does not dominate either run
+    # without traffic SUMO's stepping does not dominate either run: the ratio shows TraCI's own cost,
+    # with subscriptions and as a client without them pays it (one socket round trip per read)
     empty = replace(base, traffic=0)
     t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], r3)
-    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], 1)
+    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], r3)
+    t3p = _median_time(lambda: cosim_run_s(empty, "traci", subscriptions=False)[0], 1)
     res["3_no_traffic_libsumo_s"] = t2e
     res["3_no_traffic_traci_s"] = t3e
     res["3_no_traffic_ratio"] = t3e / t2e
-    progress(f"(3) without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s,                ratio {t3e / t2e:.2f}")
+    res["3_no_traffic_traci_plain_calls_s"] = t3p
+    res["3_no_traffic_plain_calls_ratio"] = t3p / t2e
+    progress(f"(3) without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s (ratio {t3e / t2e:.2f}), TraCI without "
+             f"subscriptions {t3p:.3f} s (ratio {t3p / t2e:.2f})")
 
     paper = replace(base, config="paper", traffic=0, controller="asmc-dob")
     t4 = _median_time(lambda: cosim_run_s(paper, "libsumo")[0], reps)
@@ -201,7 +214,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     for n in levels:
         sc = replace(base, traffic=n, duration_s=level_dur)
         ns = int(round(level_dur / sc.sumo_step_s))
-        st = prepare(sc)
+        st = _prepared(sc)
         f = statistics.median(floor_run_s(sc, st) for _ in range(max(1, reps - 1)))
         c = statistics.median(cosim_run_s(sc, "libsumo")[0] for _ in range(max(1, reps - 1)))
         row = {"traffic": n, "floor_us_per_step": f / ns * 1e6, "cosim_us_per_step": c / ns * 1e6,

@@ -72,6 +72,9 @@ class Scenario:
     config: str = "realistic"
     duration_s: float = 90.0
     traffic: int = 20  # background vehicles on the route's roads
+    # a background vehicle that reaches the route's end is replaced by one entering at its start, so an
+    # open route keeps its traffic (False: the traffic thins out as vehicles leave)
+    traffic_refill: bool = True
     seed: int = 0
     speed_profile: str = "feasible"
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
@@ -167,6 +170,8 @@ def validate(sc: Scenario) -> None:
         raise UserError(f"on_sumo_fault must be 'stop' or 'continue', got {sc.on_sumo_fault!r}")
     if isinstance(sc.traffic, bool) or not isinstance(sc.traffic, int) or sc.traffic < 0:
         raise UserError(f"traffic must be an integer >= 0, got {sc.traffic!r}")
+    if not isinstance(sc.traffic_refill, bool):
+        raise UserError(f"traffic_refill must be true or false, got {sc.traffic_refill!r}")
     if isinstance(sc.seed, bool) or not isinstance(sc.seed, int) or not 0 <= sc.seed <= SEED_MAX:
         raise UserError(f"seed must be an integer in 0..{SEED_MAX}, got {sc.seed!r}")
     _finite("duration_s", sc.duration_s, positive=True)

@@ -56,6 +56,7 @@ def fx(tmp_path_factory):
         "inf_duration.toml": b"[scenario]\nduration_s = inf\n",
         "string_duration.toml": b'[scenario]\nduration_s = "ten"\n',
         "float_traffic.toml": b"[scenario]\ntraffic = 2.5\n",
+        "refill_not_bool.toml": b"[scenario]\ntraffic_refill = 1\n",
         "gains_not_table.toml": b"[scenario]\ngains = 5\n",
         "gain_string.toml": b'[scenario]\n[scenario.gains]\nc_1ps = "fast"\n',
         "gain_nan.toml": b"[scenario]\n[scenario.gains]\nc_1ps = nan\n",
@@ -128,6 +129,7 @@ CASES = [
     ("mu-not-number", ["run", *S, "--mu", "abc"], "invalid float value"),
     ("traffic-float", ["run", *S, "--traffic", "1.5"], "invalid int value"),
     ("toml-string-duration", ["run", "--scenario", "{string_duration.toml}"], "must be a number"),
+    ("toml-refill-not-bool", ["run", "--scenario", "{refill_not_bool.toml}"], "true or false"),
     ("toml-gains-not-table", ["run", "--scenario", "{gains_not_table.toml}"], "gains must be a table"),
     ("toml-gain-string", ["run", "--scenario", "{gain_string.toml}"], "must be a number"),
     # --- non-physical values, NaN anywhere

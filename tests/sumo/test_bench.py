@@ -15,7 +15,7 @@ def test_bench_quick_prints_all_six_figures(tmp_path):
     res = json.loads(out.read_text())
     for key in ("1_floor_s", "2_cosim_libsumo_s", "2_over_1", "3_cosim_traci_s", "3_over_2", "4_paper_s",
                 "4_paper_steps_per_s", "4_paper_realtime_factor", "5_kernel_steps_per_s",
-                "5_plain_python_steps_per_s", "5_speedup", "3_traci_plain_calls_s", "3_no_traffic_ratio"):
+                "5_plain_python_steps_per_s", "5_speedup", "3_no_traffic_traci_plain_calls_s", "3_no_traffic_ratio"):
         assert res[key] > 0, key
     assert 0 < res["1_mean_vehicles"] <= 51  # the ego and at most the 50 background vehicles
     assert res["3_per_step_us"]["loop_without_sumo"] > 0 and res["3_per_step_us"]["sumo"] > 0

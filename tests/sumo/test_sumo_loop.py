@@ -155,3 +155,40 @@ def test_all_requested_traffic_is_on_the_road_at_the_first_step(straight, n):
                 assert lead is None or not lead[0] or lead[1] >= 0.0, (vid, lead)
     finally:
         b.close()
+
+
+@pytest.mark.parametrize("refill,api_name", [(True, "libsumo"), (False, "libsumo"), (True, "traci")])
+def test_traffic_refill_keeps_the_count_on_an_open_route(straight, refill, api_name):
+    """Background vehicles reach the end of the 1.5 km route within 60 s: with refill each is replaced at
+    the start in the same step (a replacement waiting for its entry to clear counts), without it the
+    traffic thins out."""
+    from sumo_bridge import runner
+    from sumo_bridge.backend import SumoBackend
+
+    seen = []
+
+    class Counting(SumoBackend):
+        def step(self, *a):
+            out = super().step(*a)
+            api = self.api
+            # on the road + waiting for insertion + added in this step (inserted at the next)
+            seen.append((api.vehicle.getIDCount() - 1 + len(api.simulation.getPendingVehicles())
+                         + api.simulation.getLoadedNumber(), api.simulation.getArrivedNumber()))
+            return out
+
+    sc = Scenario(network=str(straight), route="e0,e1,e2", traffic=30, seed=1, duration_s=60.0,
+                  traffic_refill=refill, controller="lqr")
+    mp = pytest.MonkeyPatch()
+    mp.setattr(runner, "make_backend", lambda name, gui=False: Counting(api_name=api_name))
+    try:
+        summ = runner.run_scenario(sc)[2]
+    finally:
+        mp.undo()
+    arrived = sum(a for _, a in seen)
+    assert arrived >= 10  # the scenario does exercise vehicles leaving
+    counts = [c for c, _ in seen]
+    if refill:
+        assert min(counts) == 30 and max(counts) == 30
+    else:
+        assert counts[-1] == 30 - arrived
+    assert summ["t_end_s"] > 0
