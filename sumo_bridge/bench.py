@@ -180,7 +180,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     # with subscriptions and as a client without them pays it (one socket round trip per read)
     empty = replace(base, traffic=0)
     t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], r3)
-    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], r3)
+    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], 1)
     t3p = _median_time(lambda: cosim_run_s(empty, "traci", subscriptions=False)[0], 1)
     res["3_no_traffic_libsumo_s"] = t2e
     res["3_no_traffic_traci_s"] = t3e
