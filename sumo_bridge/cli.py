@@ -68,7 +68,7 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--dt-control", type=float, dest="dt_control_s", help="control period [s] (default: config's)")
     g.add_argument("--sumo-step", type=float, dest="sumo_step_s", help="SUMO step length [s] (default 0.01)")
     g.add_argument("--sumo-lateral-resolution", type=float, dest="sumo_lateral_resolution_m", metavar="M",
-                   help="SUMO sublane resolution [m] (default 0.8; 0 = sublane model off: SUMO steps 2.5-3x "
+                   help="SUMO sublane resolution [m] (default 0.8; 0 = sublane model off: SUMO steps 2.5-6x "
                         "faster, but neighbours no longer see a partial lane intrusion)")
     g.add_argument("--e-y0", type=float, dest="e_y0_m", help="initial lateral offset [m]")
     g.add_argument("--gain", action="append", type=_parse_gain, default=[], metavar="NAME=VALUE",

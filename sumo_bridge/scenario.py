@@ -89,8 +89,8 @@ class Scenario:
     dt_control_s: float | None = None  # None = the configuration's
     sumo_step_s: float = 0.01
     # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
-    # (a partial intrusion into the next lane, lateral collisions); off, SUMO steps 2.5-3x faster
-    # (lateral-study bench) but neighbours ignore the ego until its centre changes lane.
+    # (a partial intrusion into the next lane, lateral collisions); off, SUMO steps 2.5-6x faster
+    # (lateral-study bench, 50-500 vehicles) but neighbours ignore the ego until its centre changes lane.
     sumo_lateral_resolution_m: float = 0.8
     e_y0_m: float = 0.0  # initial lateral offset
     max_e_y_m: float | None = None  # "left the road" bound; None = half the lane width
