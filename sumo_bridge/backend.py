@@ -57,7 +57,7 @@ class SumoBackend:
         api.vehicletype.setLength(EGO_TYPE, setup.vehicle.length_m)
         api.vehicletype.setWidth(EGO_TYPE, setup.vehicle.width_m)
         api.vehicletype.setColor(EGO_TYPE, (255, 40, 40, 255))
-        api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
+        add_traffic_type(api, sc)
         vclass = setup.path.info.get("vclass", "passenger")  # issue 6: race tracks allow only vip
         if vclass != "passenger":
             api.vehicletype.setVehicleClass(EGO_TYPE, vclass)
@@ -284,6 +284,13 @@ class TrafficRefill:
                 self.api.vehicle.add(f"bgr{self.n:05d}", self.ROUTE, typeID=BG_TYPE, depart="now",
                                      departPos="base", departLane=str(lane), departSpeed="max")
                 self.n += 1
+
+
+def add_traffic_type(api, sc) -> None:
+    """The background vehicles' type: SUMO's default car, its mean speed factor set by the scenario."""
+    api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
+    if sc.traffic_speed_factor != 1.0:  # left untouched otherwise: SUMO's own default distribution
+        api.vehicletype.setSpeedFactor(BG_TYPE, float(sc.traffic_speed_factor))
 
 
 def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:

@@ -44,7 +44,7 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
     included; refilled vehicles wait while the route's entry is occupied)."""
     import libsumo as api
 
-    from .backend import BG_TYPE, EGO, EGO_TYPE, ROUTE, TrafficRefill, add_traffic
+    from .backend import EGO, EGO_TYPE, ROUTE, TrafficRefill, add_traffic, add_traffic_type
     from .session import sumo_command
 
     api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, lateral_resolution_m=sc.sumo_lateral_resolution_m))
@@ -52,7 +52,7 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
         edges = list(setup.route_edges)
         api.route.add(ROUTE, edges)
         api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
-        api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
+        add_traffic_type(api, sc)
         add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
                         departSpeed="desired")

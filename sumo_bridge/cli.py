@@ -57,6 +57,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-traffic-refill", action="store_false", dest="traffic_refill", default=None,
                    help="let the traffic thin out as vehicles reach the route's end (default: each is "
                         "replaced by one entering at the start)")
+    g.add_argument("--traffic-speed-factor", type=float, dest="traffic_speed_factor", metavar="F",
+                   help="mean desired speed of the traffic over the lane limit (default 1; below 1 the ego "
+                        "catches up and follows)")
     g.add_argument("--seed", type=int, help="random seed for traffic and SUMO (default 0)")
     g.add_argument("--speed-profile", dest="speed_profile", choices=["feasible", "as-stated"],
                    help="feasible (default): lane limits capped by sqrt(0.8 mu g/|kappa|); as-stated: limits only")
@@ -81,7 +84,7 @@ def _scenario_from_args(a):
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
-              "sumo_lateral_resolution_m", "traffic_refill"):
+              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v

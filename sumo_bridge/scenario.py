@@ -75,6 +75,9 @@ class Scenario:
     # a background vehicle that reaches the route's end is replaced by one entering at its start, so an
     # open route keeps its traffic (False: the traffic thins out as vehicles leave)
     traffic_refill: bool = True
+    # mean of the background vehicles' SUMO speed factor (desired speed = factor x lane limit, spread 0.1):
+    # below 1 the traffic is slower than the ego's profile, so leaders make the ego brake and follow
+    traffic_speed_factor: float = 1.0
     seed: int = 0
     speed_profile: str = "feasible"
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
@@ -181,6 +184,7 @@ def validate(sc: Scenario) -> None:
         raise UserError(f"sumo_step_s must be a positive multiple of SUMO's time resolution "
                         f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
     _finite("sumo_lateral_resolution_m", sc.sumo_lateral_resolution_m, nonneg=True)
+    _finite("traffic_speed_factor", sc.traffic_speed_factor, positive=True, hi=2.0)
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:

@@ -11,7 +11,8 @@ State ``x`` (layout :class:`X`): s, e_y, e_psi, v_y, r, v_x, delta.
 
 Speed is prescribed (the paper takes it from CarSim): v_x tracks v_target = min(v_ref(s), v_cap), where
 v_ref is the path's speed profile and v_cap a cap set from outside (SUMO's car-following speed behind a
-leader), with the feed-forward d v_ref/ds s_dot and a proportional term, clipped to accel/decel limits.
+leader). On the profile: the feed-forward d v_ref/ds s_dot and a proportional term, clipped to the
+profile's accel/decel limits; below the cap: gain 1/(SUMO step), braking up to the emergency limit.
 
 Steering: in ``direct`` actuator mode delta is a held state set by the loop each control period; in
 ``rate`` mode delta_dot = clip((delta_cmd - delta)/tau, +-rate_max) (model.md 4.1, errata E6).
@@ -73,6 +74,8 @@ class P(IntEnum):
     D_T0_S = 19
     D_PERIOD_S = 20
     V_FLOOR_MPS = 21
+    KV_CAP_1PS = 22  # gain towards a car-following cap (1 / SUMO step: reach SUMO's next-step speed)
+    A_EMERG_MPS2 = 23  # braking limit while following (SUMO's emergency deceleration of a car)
 
 
 N_P = len(P)
@@ -92,6 +95,8 @@ def plant_array(
     d_amp_mps: float = 1.0,
     d_t0_s: float = 10.0,
     d_period_s: float = 20.0,
+    kv_cap_1ps: float = 100.0,
+    a_emerg_mps2: float = 9.0,
 ) -> np.ndarray:
     """Pack the plant's parameters into the float64 array the compiled RHS reads (layout :class:`P`)."""
     if tyre not in TYRE_MODELS:
@@ -122,6 +127,8 @@ def plant_array(
     p[P.D_T0_S] = d_t0_s
     p[P.D_PERIOD_S] = d_period_s
     p[P.V_FLOOR_MPS] = 1.0
+    p[P.KV_CAP_1PS] = kv_cap_1ps
+    p[P.A_EMERG_MPS2] = a_emerg_mps2
     return p
 
 
@@ -183,15 +190,18 @@ def actuator_rate(delta_cmd, delta, p):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def speed_rate(vx, s_dot, v_cap, p, grid, i, j, f):
-    """d v_x/dt: track v_target = min(v_ref(s), v_cap) with the profile's feed-forward d v_ref/ds s_dot
-    (only while the profile is the target) plus a proportional term, clipped to the accel/decel limits.
-    (i, j, f) is the path interpolation at s."""
+    """d v_x/dt: track v_target = min(v_ref(s), v_cap).
+
+    On the profile: its feed-forward d v_ref/ds s_dot plus a proportional term, clipped to the profile's
+    accel/decel limits. Below a car-following cap: the cap is SUMO's speed for the end of the current
+    SUMO step, so the gain is 1 / SUMO step and braking may reach the emergency limit (a gentle
+    profile-rate approach ran into slower leaders). (i, j, f) is the path interpolation at s."""
     vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
     if vref <= v_cap:
         ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - vx)
-    else:
-        ax = p[P.KV_1PS] * (v_cap - vx)
-    return min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+        return min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    ax = p[P.KV_CAP_1PS] * (v_cap - vx)
+    return min(max(ax, -p[P.A_EMERG_MPS2]), p[P.A_ACC_MPS2])
 
 
 @njit(cache=True, inline="always", error_model="numpy")

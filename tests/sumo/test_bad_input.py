@@ -151,6 +151,8 @@ CASES = [
     ("dt-control-not-dividing", ["run", *S, "--dt-control", "0.003"], "must divide the SUMO step"),
     ("traffic-negative", ["run", *S, "--traffic=-1"], "traffic must be an integer >= 0"),
     ("traffic-does-not-fit", ["run", *S, "--traffic", "5000"], "does not fit on the route"),
+    ("traffic-speed-factor-zero", ["run", *S, "--traffic-speed-factor", "0"], "traffic_speed_factor must be > 0"),
+    ("traffic-speed-factor-huge", ["run", *S, "--traffic-speed-factor", "3"], "traffic_speed_factor must be <= 2"),
     ("lateral-resolution-negative", ["run", *S, "--sumo-lateral-resolution=-1"],
      "sumo_lateral_resolution_m must be >= 0"),
     ("lateral-resolution-nan", ["run", *S, "--sumo-lateral-resolution", "nan"],

@@ -192,3 +192,50 @@ def test_traffic_refill_keeps_the_count_on_an_open_route(straight, refill, api_n
     else:
         assert counts[-1] == 30 - arrived
     assert summ["t_end_s"] > 0
+
+
+def test_ego_brakes_behind_a_slower_leader_without_collision(tmp_path_factory):
+    """A 10 m/s car 80 m ahead on a single-lane road with a 20 m/s profile: the ego closes in, brakes
+    to SUMO's follow speed and follows at the leader's speed, no collision. (Tracking the cap at the
+    profile's gentle rate ran into the leader.)"""
+    from sumo_bridge import runner
+    from sumo_bridge.backend import BG_TYPE, ROUTE, SumoBackend
+
+    net = straight_net(tmp_path_factory.mktemp("follow"), length_m=1500.0, lanes=1, speed_mps=20.0)
+
+    class SlowLeader(SumoBackend):
+        def _add_traffic(self, setup, edges):
+            self.api.vehicle.add("slow", ROUTE, typeID=BG_TYPE, depart="now", departPos="110",
+                                 departSpeed="10", departLane="0")
+            self.api.vehicle.setMaxSpeed("slow", 10.0)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(runner, "make_backend", lambda name, gui=False: SlowLeader())
+    out = tmp_path_factory.mktemp("follow_out")
+    try:
+        summ = runner.run_to_dir(Scenario(network=str(net), route="e0,e1,e2", duration_s=40.0, traffic=0),
+                                 out, plot=False)
+    finally:
+        mp.undo()
+    df = pd.read_csv(out / "timeseries.csv")
+    assert summ["completed"] and summ["collisions"] == 0
+    assert df.v_cap_mps.notna().sum() > 100  # the cap did act
+    assert df.gap_front_m.min() > 2.0
+    follow = df[(df.t_s > 25.0) & (df.t_s < 38.0)]  # the leader leaves the 1.5 km route at about 39 s
+    assert (follow.vx_mps - 10.0).abs().max() < 0.3 and (follow.v_ref_mps > 15.0).all()
+
+
+def test_slower_traffic_makes_the_ego_follow(straight):
+    """traffic_speed_factor < 1: the background drives below the lane limit, so the ego is capped."""
+    from sumo_bridge.runner import run_scenario
+
+    base = dict(network=str(straight), route="e0,e1,e2", duration_s=30.0, traffic=20, seed=3)
+    _s, rows_slow, summ_slow = run_scenario(Scenario(**base, traffic_speed_factor=0.5))
+    assert summ_slow["completed"] and summ_slow["collisions"] == 0
+    from sumo_bridge.results import TIMESERIES_COLUMNS
+
+    vcap = rows_slow[:, TIMESERIES_COLUMNS.index("v_cap_mps")]
+    vx = rows_slow[:, TIMESERIES_COLUMNS.index("vx_mps")]
+    vref = rows_slow[:, TIMESERIES_COLUMNS.index("v_ref_mps")]
+    assert np.isfinite(vcap).sum() > 50
+    assert np.mean(vx[-500:]) < np.mean(vref[-500:]) - 3.0
