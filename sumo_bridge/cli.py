@@ -7,7 +7,9 @@ Every user error is one line on stderr (``error: ...``) and exit code 2; a diver
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 from .errors import UserError
@@ -114,10 +116,10 @@ def _check_out_dir(out: Path) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
-    probe = out / ".write_probe"
-    try:
-        probe.write_text("")
-        probe.unlink()
+    try:  # a probe file of its own: two commands may check the same folder at once
+        fd, probe = tempfile.mkstemp(prefix=".write_probe.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
     except OSError as exc:
         raise UserError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
     return out
