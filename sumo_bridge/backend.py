@@ -67,10 +67,8 @@ class SumoBackend:
                 api.lane.setFriction(lid, float(sc.mu))
         for lid, fr in setup.info.get("lane_friction", {}).items():  # sc.mu_profile (loop.prepare)
             api.lane.setFriction(lid, float(fr))
-        # the lane and edge of every path grid point, for moveToXY's edge hint
-        self.edge_of = [lid.rsplit("_", 1)[0] for lid in setup.lane_ids]
         self._add_traffic(setup, edges)
-        self.refill = TrafficRefill(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
+        self.refill = TrafficRefill.for_scenario(api, sc, edges)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
                         departLane="0")
         api.vehicle.setSpeedMode(EGO, 0)
@@ -136,9 +134,9 @@ class SumoBackend:
             out.update(sumo_x_m=math.nan, sumo_y_m=math.nan, drift_m=math.nan, v_cap_mps=math.inf,
                        gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
             return out
-        _t, (bx, by), road, teleported, lead, n_colliding = got
+        _t, (bx, by), road, teleported, lead, n_colliding, arrived = got
         if self.refill is not None:
-            self.refill(self._arrived())
+            self.refill(arrived)
         self._trim_route(road)
         if EGO in teleported:
             fault, fatal = "ego teleported by SUMO", True
@@ -175,31 +173,30 @@ class SumoBackend:
         out["fatal"] = fatal
         return out
 
-    def _arrived(self):
-        if self.subscriptions:
-            return self.api.simulation.getSubscriptionResults()[self._tc.VAR_ARRIVED_VEHICLES_IDS]
-        return self.api.simulation.getArrivedIDList()
-
     def _read_after_step(self):
         """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
-        teleport, (leader id, gap) or None, number of colliding vehicles)."""
+        teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived); arrivals
+        are read only when the traffic is refilled."""
         api = self.api
+        refill = self.refill is not None
         if self.subscriptions:
             tc = self._tc
             sim = api.simulation.getSubscriptionResults()
             t = sim[tc.VAR_TIME]
             ego = api.vehicle.getSubscriptionResults(EGO)  # empty once the ego is gone
             if not ego or tc.VAR_POSITION not in ego:
-                return t, None, "", (), None, 0
+                return t, None, "", (), None, 0, ()
             return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
-                    ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER])
+                    ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER],
+                    sim[tc.VAR_ARRIVED_VEHICLES_IDS] if refill else ())
         t = api.simulation.getTime()
         try:
             pos = api.vehicle.getPosition(EGO)
         except Exception:
-            return t, None, "", (), None, 0
+            return t, None, "", (), None, 0, ()
         return (t, pos, api.vehicle.getRoadID(EGO), api.simulation.getStartingTeleportIDList(),
-                api.vehicle.getLeader(EGO, self.leader_range_m), api.simulation.getCollidingVehiclesNumber())
+                api.vehicle.getLeader(EGO, self.leader_range_m), api.simulation.getCollidingVehiclesNumber(),
+                api.simulation.getArrivedIDList() if refill else ())
 
     def close(self) -> None:
         if self._session is not None:
@@ -269,6 +266,11 @@ class TrafficRefill:
     it waits, as SUMO does with any insertion, while the entry is occupied)."""
 
     ROUTE = "r_refill"
+
+    @classmethod
+    def for_scenario(cls, api, sc, edges):
+        """The refill a scenario asks for (traffic > 0 and ``traffic_refill``), else None."""
+        return cls(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
 
     def __init__(self, api, seed: int, edges):
         self.api = api

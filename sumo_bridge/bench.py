@@ -20,6 +20,7 @@ Compilation is excluded: every configuration is run once before it is timed.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -56,7 +57,7 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
         add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
                         departSpeed="desired")
-        refill = TrafficRefill(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
+        refill = TrafficRefill.for_scenario(api, sc, edges)
         api.simulationStep()
         n = int(round(sc.duration_s / sc.sumo_step_s))
         t0 = time.perf_counter()
@@ -71,16 +72,12 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
         api.close()
 
 
-_SETUPS: dict = {}
-
-
+@functools.cache
 def _prepared(sc):
     """prepare(sc), once per scenario: a run reads its set-up and never writes it (0.5 s saved a run)."""
     from .loop import prepare
 
-    if sc not in _SETUPS:
-        _SETUPS[sc] = prepare(sc)
-    return _SETUPS[sc]
+    return prepare(sc)
 
 
 def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:

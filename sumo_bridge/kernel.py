@@ -11,6 +11,7 @@ Pure numerics: this module imports neither SUMO nor any package that does.
 
 from __future__ import annotations
 
+import functools
 import math
 from enum import IntEnum
 
@@ -122,6 +123,7 @@ def fill_preview(obs, x, grid, ds, closed, base_m, time_s):
     obs[15] = ld
 
 
+@functools.cache
 def make_advance(ctrl_step):
     """The kernel specialised to one controller law (a numba dispatcher), memoised per law.
 
@@ -132,13 +134,7 @@ def make_advance(ctrl_step):
     dispatcher pickles with a per-process id, so every process would add an entry. Compiling costs
     about a second per controller per process; everything the kernel calls is cached.
     """
-    fn = _ADVANCE.get(ctrl_step)
-    if fn is None:
-        fn = _ADVANCE[ctrl_step] = _build_advance(ctrl_step)
-    return fn
-
-
-_ADVANCE: dict = {}
+    return _build_advance(ctrl_step)
 
 
 def _build_advance(ctrl_step):
