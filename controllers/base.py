@@ -11,11 +11,13 @@ A control law is a *pure numba function* with explicit memory::
 - ``mem``   float64[m]:     the law's memory (integrators, observer state, fuzzy weights).
             It is updated in place: a numba kernel cannot return a fresh tuple per step at
             10 microseconds without allocating, so "memory in, memory out" is one array.
-- ``diag``  float64[N_DIAG]: diagnostics written by the law, layout :class:`Diag`.
+- ``diag``  float64[N_DIAG]: diagnostics written by the law, layout :class:`Diag`. The caller resets it
+            to NaN before every call, so a law writes only the diagnostics it has.
 
-The same function runs compiled inside the co-simulation kernel (``vehiclemodel.kernel``) and
-interpreted through :class:`LateralController`, which gives the ``reset()`` / ``steer(obs)``
-object interface for scripts, tests and new baselines.
+The same function runs compiled inside the co-simulation kernel (``sumo_bridge.sim.kernel``) and
+through :class:`LateralController`, which gives the ``reset()`` / ``steer(obs)`` object interface for
+scripts, tests and new baselines; :func:`nominal_array` builds ``nom`` from any vehicle parameter set, so a
+law runs without ``sumo_bridge``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from enum import IntEnum
 from typing import Callable
 
 import numpy as np
+
 
 
 class Obs(IntEnum):
@@ -119,6 +122,40 @@ class LateralObservation:
         return o
 
 
+def nominal_array(vehicle, lookahead_m: float, delta_max_rad: float, use_bracket: bool = True) -> np.ndarray:
+    """The nominal control-model array (layout :class:`Nom`) of a vehicle parameter set.
+
+    ``vehicle`` is any object with ``mass_kg, yaw_inertia_kgm2, lf_m, lr_m, cf_n_per_rad, cr_n_per_rad``
+    (``vehiclemodel.params.VehicleParams``, the paper's Table 1, is one); ``lookahead_m`` is L_s [m],
+    ``delta_max_rad`` the steering limit the law knows of, ``use_bracket`` adds the known term of (C1).
+    The preview fields stay 0 (no preview) unless the caller sets them.
+    """
+    nom = np.zeros(N_NOM)
+    nom[Nom.MASS_KG] = vehicle.mass_kg
+    nom[Nom.IZ_KGM2] = vehicle.yaw_inertia_kgm2
+    nom[Nom.LF_M] = vehicle.lf_m
+    nom[Nom.LR_M] = vehicle.lr_m
+    nom[Nom.CF_N_PER_RAD] = vehicle.cf_n_per_rad
+    nom[Nom.CR_N_PER_RAD] = vehicle.cr_n_per_rad
+    nom[Nom.LOOKAHEAD_M] = lookahead_m
+    nom[Nom.DELTA_MAX_RAD] = delta_max_rad
+    nom[Nom.USE_BRACKET] = 1.0 if use_bracket else 0.0
+    return nom
+
+
+def gain_index(gains_cls) -> type[IntEnum]:
+    """An IntEnum of a gains dataclass's fields in order (``c_1ps`` -> ``G.C_1PS = 0``): the index of
+    each gain in :func:`gains_to_array`, so a compiled law reads ``gains[G.K_MPS2]`` and the layout is
+    right by construction."""
+    return IntEnum(f"{gains_cls.__name__}Index",
+                   [(f.name.upper(), i) for i, f in enumerate(dataclasses.fields(gains_cls))])
+
+
+def no_memory(gains_arr, nom, obs0) -> np.ndarray:
+    """The initial memory of a memoryless law: an empty array."""
+    return np.zeros(0)
+
+
 def gains_to_array(gains) -> np.ndarray:
     """Flatten a frozen gains dataclass to float64, in field order (bools and ints become floats)."""
     return np.array([float(getattr(gains, f.name)) for f in dataclasses.fields(gains)], dtype=np.float64)
@@ -143,17 +180,22 @@ class ControllerSpec:
     """Registry entry: everything the loop needs to run a law.
 
     ``step`` is the numba-compiled law; ``init_memory(gains_arr, nom_arr, obs0_arr) -> mem`` builds the
-    initial memory (it may depend on the first observation, e.g. the DOB's p(0) = -l1 x1(0)).
-    ``gains`` maps a configuration name (``paper``, ``realistic``) to the default gains dataclass.
+    initial memory (it may depend on the first observation, e.g. the DOB's p(0) = -l1 x1(0)); a
+    memoryless law leaves it at :func:`no_memory`. ``gains`` maps a configuration name (``paper``,
+    ``realistic``) to the default gains dataclass; ``realistic`` is used for any configuration not listed.
     """
 
     name: str
     summary: str
     step: Callable
-    init_memory: Callable
     gains: dict
+    init_memory: Callable = no_memory
     in_paper: bool = True
     preview: Callable | None = None  # gains -> (base_m, time_s) of the path preview the law needs
+
+    def default_gains(self, config: str):
+        """The law's gains dataclass for a configuration (``realistic`` when it lists none for it)."""
+        return self.gains.get(config) or self.gains["realistic"]
 
 
 class LateralController:
@@ -185,4 +227,5 @@ class LateralController:
         o = obs.to_array() if isinstance(obs, LateralObservation) else np.asarray(obs, float)
         if self.mem is None:
             self.reset(o)
+        self.diag[:] = np.nan  # as the kernel does: a law writes only the diagnostics it has
         return float(self.spec.step(o, self.nom, self.gains_arr, self.mem, self.diag))

@@ -81,6 +81,15 @@ def lookahead_states(obs, nom):
     return x1, x2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def input_gain_b1(m, iz, lf, cf, ls):
+    """b1 = C_f/m + L_s l_f C_f / I_z [(m/s^2)/rad] of (C1): how the road-wheel angle enters x2_dot.
+
+    The one formula for b1: the laws (through :func:`nominal_a_b1_b2`) and the E4 stability bound
+    (with the plant's perturbed values) both call it."""
+    return cf / m + ls * lf * cf / iz
+
+
 @njit(cache=True, error_model="numpy")
 def nominal_a_b1_b2(obs, nom):
     """a_nom [m/s^2], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""
@@ -99,6 +108,6 @@ def nominal_a_b1_b2(obs, nom):
         rho = obs[Obs.KAPPA_1PM]
         rho_dot = obs[Obs.DKAPPA_DS_1PM2] * obs[Obs.S_DOT_MPS]
         a += obs[Obs.AX_MPS2] * (obs[Obs.E_PSI_RAD] - ls * rho) - ls * vx * rho_dot
-    b1 = cf / m + ls * lf * cf / iz
+    b1 = input_gain_b1(m, iz, lf, cf, ls)
     b2 = -vx * vx
     return a, b1, b2

@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 from scipy.linalg import expm, solve_discrete_are
 
-from .base import ControllerSpec, Diag, Nom, Obs
+from .base import ControllerSpec, Diag, Nom, Obs, gain_index
 
 V_MIN_MPS, V_MAX_MPS, DV_MPS = 1.0, 60.0, 1.0
 N_V = int(round((V_MAX_MPS - V_MIN_MPS) / DV_MPS)) + 1
@@ -50,6 +50,9 @@ class LQRGains:
     q_epsi_dot: float = 0.0  # weight on e_psi_dot [s^2/rad^2]
     r_delta: float = 1.0  # weight on delta [1/rad^2]
     feedforward: float = 1.0  # 1: add the curvature feed-forward
+
+
+G = gain_index(LQRGains)
 
 
 def error_model(nom: np.ndarray, v_mps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -81,8 +84,8 @@ def lqr_gain(nom: np.ndarray, gains_arr: np.ndarray, v_mps: float, ts_s: float):
     """(K, Ad, Bd) of the discrete LQR at speed v and period Ts."""
     a, b = error_model(nom, v_mps)
     ad, bd = discretise(a, b, ts_s)
-    q = np.diag(gains_arr[:4]) * ts_s
-    r = np.array([[gains_arr[4]]]) * ts_s
+    q = np.diag(gains_arr[G.Q_EY:G.Q_EPSI_DOT + 1]) * ts_s
+    r = np.array([[gains_arr[G.R_DELTA]]]) * ts_s
     p = solve_discrete_are(ad, bd, q, r)
     k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
     return k.ravel(), ad, bd
@@ -117,7 +120,7 @@ def lqr_step(obs, nom, gains, mem, diag):
     k3 = mem[b0 + 3] + f * (mem[b1 + 3] - mem[b0 + 3])
     delta = -(k0 * x0 + k1 * x1 + k2 * x2 + k3 * x3)
     ff = 0.0
-    if gains[5] > 0.5:
+    if gains[G.FEEDFORWARD] > 0.5:
         m = nom[Nom.MASS_KG]
         lf = nom[Nom.LF_M]
         lr = nom[Nom.LR_M]
@@ -126,9 +129,6 @@ def lqr_step(obs, nom, gains, mem, diag):
         wb = lf + lr
         kv = lr * m / (cf * wb) - lf * m / (cr * wb)
         ff = kap * (wb + kv * v * v) - k2 * (lr * kap - lf * m * v * v * kap / (cr * wb))
-    diag[Diag.SIGMA] = np.nan
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = ff
     return delta + ff
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from numba import njit
 
 from .base import ControllerSpec, Diag, Nom, Obs
@@ -39,22 +38,14 @@ def pure_pursuit_step(obs, nom, gains, mem, diag):
     d2 = xr * xr + yr * yr
     kap = 2.0 * yr / d2 if d2 > 1e-9 else 0.0
     delta = math.atan((nom[Nom.LF_M] + nom[Nom.LR_M]) * kap)
-    diag[Diag.SIGMA] = np.nan
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = obs[Obs.PREVIEW_DIST_M]
     return delta
-
-
-def pure_pursuit_init(gains_arr, nom, obs0):
-    return np.zeros(0)
 
 
 SPEC = ControllerSpec(
     name="pure-pursuit",
     summary="pure pursuit on the reference path, speed-scheduled look-ahead",
     step=pure_pursuit_step,
-    init_memory=pure_pursuit_init,
     gains={"paper": PurePursuitGains(), "realistic": PurePursuitGains()},
     in_paper=False,
     preview=lambda g: (g.lookahead_base_m, g.lookahead_time_s),

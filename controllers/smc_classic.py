@@ -15,19 +15,16 @@
   limit, as for every law).
 
 Diagnostics: ``Diag.SIGMA`` = sigma [m/s]; ``Diag.AUX`` = the switching term k sign(sigma) or
-k sat(sigma/phi) [m/s^2]; ``Diag.D_HAT`` and ``Diag.THETA_NORM`` are NaN.
+k sat(sigma/phi) [m/s^2]; ``Diag.D_HAT`` and ``Diag.THETA_NORM`` stay NaN.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from enum import IntEnum
 
-import numpy as np
 from numba import njit
 
-from .base import ControllerSpec, Diag, Obs
+from .base import ControllerSpec, Diag, Obs, gain_index
 from .blocks import lookahead_states, nominal_a_b1_b2, sat, sign
 
 
@@ -48,22 +45,8 @@ class SMCSatGains:
     phi_mps: float = 0.05  # boundary-layer width phi [m/s] (not in the paper, model.md 3.1 [A])
 
 
-class G(IntEnum):
-    """Index of each gain in ``gains_to_array(SMCGains | SMCSatGains)`` (field order)."""
-
-    C = 0
-    K = 1
-    PHI = 2  # SMCSatGains only
-
-
-def _check_layout(cls, names):
-    fields = [f.name for f in dataclasses.fields(cls)]
-    if fields != list(names):
-        raise AssertionError(f"{cls.__name__} field order {fields} != index layout {list(names)}")
-
-
-_check_layout(SMCGains, ["c_1ps", "k_mps2"])
-_check_layout(SMCSatGains, ["c_1ps", "k_mps2", "phi_mps"])
+G = gain_index(SMCGains)
+GS = gain_index(SMCSatGains)
 
 
 @njit(cache=True, error_model="numpy")
@@ -78,13 +61,10 @@ def _equivalent_part(obs, nom, c):
 @njit(cache=True, error_model="numpy")
 def smc_step(obs, nom, gains, mem, diag):
     """Eq. (33) with sign(sigma). Returns delta_cmd [rad] (unclipped)."""
-    c = gains[G.C]
-    sigma, eq, b1 = _equivalent_part(obs, nom, c)
-    sw = gains[G.K] * sign(sigma)  # k sign(sigma)            [m/s^2]
+    sigma, eq, b1 = _equivalent_part(obs, nom, gains[G.C_1PS])
+    sw = gains[G.K_MPS2] * sign(sigma)  # k sign(sigma)            [m/s^2]
     delta = -(eq + sw) / b1  # (33)
     diag[Diag.SIGMA] = sigma
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = sw
     return delta
 
@@ -92,27 +72,18 @@ def smc_step(obs, nom, gains, mem, diag):
 @njit(cache=True, error_model="numpy")
 def smc_sat_step(obs, nom, gains, mem, diag):
     """Eq. (33) with sat(sigma/phi) (Fig. 7). Returns delta_cmd [rad] (unclipped)."""
-    c = gains[G.C]
-    sigma, eq, b1 = _equivalent_part(obs, nom, c)
-    sw = gains[G.K] * sat(sigma / gains[G.PHI])  # k sat(sigma/phi)   [m/s^2]
+    sigma, eq, b1 = _equivalent_part(obs, nom, gains[GS.C_1PS])
+    sw = gains[GS.K_MPS2] * sat(sigma / gains[GS.PHI_MPS])  # k sat(sigma/phi)   [m/s^2]
     delta = -(eq + sw) / b1  # (33), boundary layer
     diag[Diag.SIGMA] = sigma
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = sw
     return delta
-
-
-def smc_init(gains_arr, nom, obs0):
-    """Conventional SMC has no memory."""
-    return np.zeros(0)
 
 
 SPEC = ControllerSpec(
     name="smc",
     summary="conventional SMC (eq. 33, sign)",
     step=smc_step,
-    init_memory=smc_init,
     gains={"paper": SMCGains(), "realistic": SMCGains()},
 )
 
@@ -120,6 +91,5 @@ SPEC_SAT = ControllerSpec(
     name="smc-sat",
     summary="conventional SMC with boundary layer sat(sigma/phi) (eq. 33, Fig. 7)",
     step=smc_sat_step,
-    init_memory=smc_init,
     gains={"paper": SMCSatGains(), "realistic": SMCSatGains()},
 )

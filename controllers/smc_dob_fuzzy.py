@@ -48,7 +48,7 @@ Discrete implementation (model.md 3.6): zero-order hold at the control period Ts
 theta by forward Euler at Ts, *after* computing the command from the values at t_k. The DOB is fed the
 command clipped to +-delta_max (the loop applies that clip; the actual road-wheel angle obs[DELTA_RAD] is
 the *previous* period's) unless ``dob_u_measured`` = 1. The returned command is not clipped.
-The boundary layer of tanh needs k1 alpha Ts (b/b_hat) < 2 (Errata E4); :func:`reaching_loop_gain` gives it.
+The boundary layer of tanh needs k1 alpha Ts (1 + l2) b/b_hat < 2 (Errata E4); :func:`reaching_loop_gain` gives it.
 
 Units: c [1/s], k1, k2 [m/s^2], alpha [s/m], eta [(s/m)^q], q [-], l1 [1/s], l2 [-], gamma1 [s^2]
 (V in (m/s)^2, theta in m/s^2), kappa_sigma_s [s], theta_max_mps2 [m/s^2].
@@ -68,7 +68,6 @@ theta' xi(z) [m/s^2] used at t_k.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -76,7 +75,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from .base import ControllerSpec, Diag, Nom, Obs
+from .base import ControllerSpec, Diag, Nom, Obs, gain_index
 from .blocks import lookahead_states, nominal_a_b1_b2, sgnpow
 from .fuzzy import N_RULES, fuzzy_basis, fuzzy_inputs, fuzzy_partition
 from .observers import dob_estimate, dob_initial_state, dob_update
@@ -119,25 +118,8 @@ class AFSMCDOBGains:
     freeze_on_saturation: float = 1.0  # 1: no adaptation step that drives a saturated command further
 
 
-class G(IntEnum):
-    """Index of each gain in ``gains_to_array(...)``; ASMCDOBGains is the prefix up to DOB_U_MEASURED."""
-
-    C = 0
-    K1 = 1
-    K2 = 2
-    ALPHA = 3
-    ETA = 4
-    Q = 5
-    L1 = 6
-    L2 = 7
-    DOB_U_MEASURED = 8
-    GAMMA1 = 9
-    KAPPA = 10
-    PROJECTION = 11
-    THETA_MAX = 12
-    FUZZY_INPUTS = 13
-    OBSERVER = 14
-    FREEZE = 15
+G = gain_index(AFSMCDOBGains)
+GA = gain_index(ASMCDOBGains)
 
 
 class M(IntEnum):
@@ -151,21 +133,6 @@ class M(IntEnum):
 ASMC_MEM_LEN = 1
 AFSMC_MEM_LEN = 1 + 2 * N_RULES
 _XI0 = int(M.XI)  # plain int: the offset argument of fuzzy_basis
-
-
-def _check_layout(cls, n):
-    fields = [f.name.upper() for f in dataclasses.fields(cls)]
-    expected = [
-        "C_1PS", "K1_MPS2", "K2_MPS2", "ALPHA", "ETA", "Q", "L1_1PS", "L2", "DOB_U_MEASURED",
-        "GAMMA1", "KAPPA_SIGMA_S", "PROJECTION", "THETA_MAX_MPS2", "FUZZY_INPUTS", "OBSERVER",
-        "FREEZE_ON_SATURATION",
-    ][:n]
-    if fields != expected or len(G) < n:
-        raise AssertionError(f"{cls.__name__} field order {fields} does not match the index layout G")
-
-
-_check_layout(ASMCDOBGains, 9)
-_check_layout(AFSMCDOBGains, 16)
 
 
 @njit(cache=True, error_model="numpy")
@@ -186,26 +153,29 @@ def _dob_u(delta, obs, dmax, measured):
     return delta
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _sliding(obs, nom, p, c, l1, l2):
+    """(x1, x2, a_nom, b1, b2 rho, d_hat, sigma): the control-oriented states (P6), (2.1), the nominal
+    model (C1), the DOB estimate (2) and the sliding variable (9) at this period."""
+    x1, x2 = lookahead_states(obs, nom)
+    a_nom, b1, b2 = nominal_a_b1_b2(obs, nom)
+    d_hat = dob_estimate(p, x1, x2, l1, l2)  # (2)
+    return x1, x2, a_nom, b1, b2 * obs[Obs.KAPPA_1PM], d_hat, x2 + c * x1 + d_hat  # (9)
+
+
 @njit(cache=True, error_model="numpy")
 def asmc_dob_step(obs, nom, gains, mem, diag):
     """ASMC-DOB, eqs. (2), (6), (9), (10) corrected. Returns delta_cmd [rad] (unclipped)."""
-    c = gains[G.C]
-    l1 = gains[G.L1]
-    l2 = gains[G.L2]
-    dt = obs[Obs.DT_S]
-    x1, x2 = lookahead_states(obs, nom)
-    a_nom, b1, b2 = nominal_a_b1_b2(obs, nom)
-    b2rho = b2 * obs[Obs.KAPPA_1PM]
+    c, l1, l2 = gains[GA.C_1PS], gains[GA.L1_1PS], gains[GA.L2]
     p = mem[M.P]
-    d_hat = dob_estimate(p, x1, x2, l1, l2)  # (2)
-    sigma = x2 + c * x1 + d_hat  # (9)
-    reach = reaching_term(sigma, gains[G.K1], gains[G.ALPHA], gains[G.K2], gains[G.ETA], gains[G.Q])
+    x1, x2, a_nom, b1, b2rho, d_hat, sigma = _sliding(obs, nom, p, c, l1, l2)
+    reach = reaching_term(sigma, gains[GA.K1_MPS2], gains[GA.ALPHA], gains[GA.K2_MPS2], gains[GA.ETA],
+                          gains[GA.Q])
     delta = -(a_nom + b2rho + c * (x2 + d_hat) + reach) / b1  # (10) corrected, 3.7 #2
-    u = _dob_u(delta, obs, nom[Nom.DELTA_MAX_RAD], gains[G.DOB_U_MEASURED])
-    mem[M.P] = dob_update(p, x1, x2, a_nom + b2rho, b1, u, l1, l2, dt)  # (2), forward Euler
+    u = _dob_u(delta, obs, nom[Nom.DELTA_MAX_RAD], gains[GA.DOB_U_MEASURED])
+    mem[M.P] = dob_update(p, x1, x2, a_nom + b2rho, b1, u, l1, l2, obs[Obs.DT_S])  # (2), forward Euler
     diag[Diag.SIGMA] = sigma
     diag[Diag.D_HAT] = d_hat
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = reach
     return delta
 
@@ -213,13 +183,10 @@ def asmc_dob_step(obs, nom, gains, mem, diag):
 @njit(cache=True, error_model="numpy")
 def afsmc_dob_step(obs, nom, gains, mem, diag):
     """AFSMC-DOB, eqs. (2), (3), (6), (9), (10), (20) corrected. Returns delta_cmd [rad] (unclipped)."""
-    c = gains[G.C]
-    l1 = gains[G.L1]
-    l2 = gains[G.L2]
+    c, l1, l2 = gains[G.C_1PS], gains[G.L1_1PS], gains[G.L2]
     dt = obs[Obs.DT_S]
-    x1, x2 = lookahead_states(obs, nom)
-    a_nom, b1, b2 = nominal_a_b1_b2(obs, nom)
-    b2rho = b2 * obs[Obs.KAPPA_1PM]
+    p = mem[M.P]
+    x1, x2, a_nom, b1, b2rho, d_hat, sigma = _sliding(obs, nom, p, c, l1, l2)
     # fuzzy correction theta' xi(z), eq. (3); xi goes into the scratch segment of mem
     option = 1 if gains[G.FUZZY_INPUTS] > 0.5 else 0
     z1, z2 = fuzzy_inputs(option, x1, x2, obs)
@@ -229,10 +196,7 @@ def afsmc_dob_step(obs, nom, gains, mem, diag):
     for i in range(N_RULES):
         a_fz += mem[M.THETA + i] * mem[M.XI + i]
     a_hat = a_nom + a_fz  # model.md 3.5
-    p = mem[M.P]
-    d_hat = dob_estimate(p, x1, x2, l1, l2)  # (2)
-    sigma = x2 + c * x1 + d_hat  # (9)
-    reach = reaching_term(sigma, gains[G.K1], gains[G.ALPHA], gains[G.K2], gains[G.ETA], gains[G.Q])
+    reach = reaching_term(sigma, gains[G.K1_MPS2], gains[G.ALPHA], gains[G.K2_MPS2], gains[G.ETA], gains[G.Q])
     delta = -(a_hat + b2rho + c * (x2 + d_hat) + reach) / b1  # (10) corrected, 3.7 #2
     dmax = nom[Nom.DELTA_MAX_RAD]
     # observer: DOB (a_nom) or DOB-FS (a_hat), forward Euler
@@ -241,14 +205,14 @@ def afsmc_dob_step(obs, nom, gains, mem, diag):
     mem[M.P] = dob_update(p, x1, x2, a_obs + b2rho, b1, u, l1, l2, dt)
     # adaptive law (20), sign-corrected (3.7 #4), with sigma-modification
     rate = dt / gains[G.GAMMA1]
-    kappa = gains[G.KAPPA]
+    kappa = gains[G.KAPPA_SIGMA_S]
     d_afz = 0.0  # change of theta' xi this update would cause [m/s^2]
     for i in range(N_RULES):
         d_afz += rate * (sigma * mem[M.XI + i] - kappa * mem[M.THETA + i]) * mem[M.XI + i]
     # delta = -(... + theta' xi ...)/b1: d_afz > 0 moves delta down
-    frozen = gains[G.FREEZE] > 0.5 and abs(delta) > dmax and (-d_afz) * delta > 0.0
+    frozen = gains[G.FREEZE_ON_SATURATION] > 0.5 and abs(delta) > dmax and (-d_afz) * delta > 0.0
     proj = gains[G.PROJECTION] > 0.5
-    tmax = gains[G.THETA_MAX]
+    tmax = gains[G.THETA_MAX_MPS2]
     nrm2 = 0.0
     for i in range(N_RULES):
         th = mem[M.THETA + i]
@@ -268,34 +232,41 @@ def afsmc_dob_step(obs, nom, gains, mem, diag):
     return delta
 
 
-def asmc_dob_init(gains_arr, nom, obs0):
-    """mem = [p(0)] with p(0) = -(l1 x1(0) + l2 x2(0)), so d_hat(0) = 0 (Errata E8)."""
+def _dob_memory(gains_arr, nom, obs0, n: int) -> np.ndarray:
+    """Zero memory of length n with p(0) = -(l1 x1(0) + l2 x2(0)), so d_hat(0) = 0 (Errata E8)."""
     x1, x2 = lookahead_states(np.asarray(obs0, dtype=np.float64), np.asarray(nom, dtype=np.float64))
-    mem = np.zeros(ASMC_MEM_LEN)
-    mem[M.P] = dob_initial_state(x1, x2, gains_arr[G.L1], gains_arr[G.L2])
+    mem = np.zeros(n)
+    mem[M.P] = dob_initial_state(x1, x2, gains_arr[GA.L1_1PS], gains_arr[GA.L2])
     return mem
+
+
+def asmc_dob_init(gains_arr, nom, obs0):
+    """mem = [p(0)] (see :func:`_dob_memory`)."""
+    return _dob_memory(gains_arr, nom, obs0, ASMC_MEM_LEN)
 
 
 def afsmc_dob_init(gains_arr, nom, obs0):
-    """mem = [p(0), theta(0) = 0 (25), xi scratch (25)], p(0) as for asmc-dob."""
-    x1, x2 = lookahead_states(np.asarray(obs0, dtype=np.float64), np.asarray(nom, dtype=np.float64))
-    mem = np.zeros(AFSMC_MEM_LEN)
-    mem[M.P] = dob_initial_state(x1, x2, gains_arr[G.L1], gains_arr[G.L2])
-    return mem
+    """mem = [p(0), theta(0) = 0 (25), xi scratch (25)], p(0) as for asmc-dob (l1, l2 sit at the same
+    places in both gain layouts)."""
+    return _dob_memory(gains_arr, nom, obs0, AFSMC_MEM_LEN)
 
 
-def reaching_loop_gain(gains, dt_s: float, b_ratio: float = 1.0) -> float:
-    """k1 alpha Ts (b/b_hat): the linearised boundary-layer loop gain; stable below 2 (Errata E4).
+def reaching_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nominal: float = 1.0) -> float:
+    """k1 alpha Ts (1 + l2) b/b_hat: the linearised boundary-layer loop gain; stable below 2 (Errata E4).
+
+    sigma = x2 + c x1 + d_hat carries (1 + l2) x2 (d_hat = p + l1 x1 + l2 x2), so sigma_dot sees the
+    steering through (1 + l2) b; the controller divides by its nominal b_hat. The one place this bound is
+    computed: the run's stability warning and the reproduction table both call it.
 
     Parameters
     ----------
     gains : ASMCDOBGains | AFSMCDOBGains
     dt_s : float
-        Control period [s].
-    b_ratio : float
-        True b1 over nominal b1 [-].
+        Control period Ts [s].
+    b1_plant, b1_nominal : float
+        The plant's true b1 and the controller's nominal b1 [(m/s^2)/rad] (:func:`controllers.blocks.input_gain_b1`).
     """
-    return gains.k1_mps2 * gains.alpha * dt_s * b_ratio
+    return gains.k1_mps2 * gains.alpha * dt_s * ((1.0 + gains.l2) * b1_plant / b1_nominal)
 
 
 # model.md 3.6 (ii)

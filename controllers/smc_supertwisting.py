@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .base import ControllerSpec, Diag, Nom, Obs
+from .base import ControllerSpec, Diag, Nom, Obs, gain_index
 from .blocks import lookahead_states, nominal_a_b1_b2, sign
 
 
@@ -32,11 +32,14 @@ class STGains:
     anti_windup: float = 1.0  # 1: freeze z while the steering saturates
 
 
+G = gain_index(STGains)
+
+
 @njit(cache=True, error_model="numpy")
 def st_step(obs, nom, gains, mem, diag):
-    c = gains[0]
-    alpha1 = gains[1]
-    alpha2 = gains[2]
+    c = gains[G.C_1PS]
+    alpha1 = gains[G.ALPHA1]
+    alpha2 = gains[G.ALPHA2]
     x1, x2 = lookahead_states(obs, nom)
     a, b1, b2 = nominal_a_b1_b2(obs, nom)
     rho = obs[Obs.KAPPA_1PM]
@@ -47,16 +50,15 @@ def st_step(obs, nom, gains, mem, diag):
     dz = alpha2 * sign(sigma)
     saturated = abs(delta) > dmax
     # z enters delta with a minus sign: dz > 0 drives delta down
-    if not (gains[3] > 0.5 and saturated and (-dz) * delta > 0.0):
+    if not (gains[G.ANTI_WINDUP] > 0.5 and saturated and (-dz) * delta > 0.0):
         mem[0] = z + dz * obs[Obs.DT_S]
     diag[Diag.SIGMA] = sigma
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
     diag[Diag.AUX] = z
     return delta
 
 
 def st_init(gains_arr, nom, obs0):
+    """mem = [z(0) = 0] [m/s^2]."""
     return np.zeros(1)
 
 

@@ -16,10 +16,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from numba import njit
 
-from .base import ControllerSpec, Diag, Nom, Obs
+from .base import ControllerSpec, Diag, Nom, Obs, gain_index
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,30 +31,25 @@ class StanleyGains:
     feedforward: float = 1.0  # 1: add atan(L kappa)
 
 
+G = gain_index(StanleyGains)
+
+
 @njit(cache=True, error_model="numpy")
 def stanley_step(obs, nom, gains, mem, diag):
     epsi = obs[Obs.E_PSI_RAD]
     e_fa = obs[Obs.E_Y_M] + nom[Nom.LF_M] * math.sin(epsi)
     v = max(obs[Obs.VX_MPS], 0.0)
-    delta = -epsi - math.atan(gains[0] * e_fa / (gains[1] + v))
-    if gains[2] > 0.5:
+    delta = -epsi - math.atan(gains[G.K] * e_fa / (gains[G.K_SOFT_MPS] + v))
+    if gains[G.FEEDFORWARD] > 0.5:
         delta += math.atan((nom[Nom.LF_M] + nom[Nom.LR_M]) * obs[Obs.KAPPA_1PM])
     diag[Diag.SIGMA] = e_fa
-    diag[Diag.D_HAT] = np.nan
-    diag[Diag.THETA_NORM] = np.nan
-    diag[Diag.AUX] = np.nan
     return delta
-
-
-def stanley_init(gains_arr, nom, obs0):
-    return np.zeros(0)
 
 
 SPEC = ControllerSpec(
     name="stanley",
     summary="Stanley (front-axle cross-track + heading error, softening constant)",
     step=stanley_step,
-    init_memory=stanley_init,
     gains={"paper": StanleyGains(), "realistic": StanleyGains()},
     in_paper=False,
 )

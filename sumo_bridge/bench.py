@@ -39,50 +39,23 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def floor_run_s(sc, setup, counts: list | None = None) -> float:
-    """SUMO alone: the same network, command line and traffic; the ego is a plain SUMO vehicle.
+    """SUMO alone on the set-up's network, route and traffic (:func:`sumo_bridge.sumo.backend.run_sumo_alone`)."""
+    from .sumo.backend import run_sumo_alone
 
-    ``counts`` (optional) receives the number of vehicles in the network every 100 steps (the ego
-    included; refilled vehicles wait while the route's entry is occupied)."""
-    import libsumo as api
-
-    from .backend import EGO, EGO_TYPE, ROUTE, TrafficRefill, add_traffic, add_traffic_type
-    from .session import sumo_command
-
-    api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, lateral_resolution_m=sc.sumo_lateral_resolution_m))
-    try:
-        edges = list(setup.route_edges)
-        api.route.add(ROUTE, edges)
-        api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
-        add_traffic_type(api, sc)
-        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
-        api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
-                        departSpeed="desired")
-        refill = TrafficRefill.for_scenario(api, sc, edges)
-        api.simulationStep()
-        n = int(round(sc.duration_s / sc.sumo_step_s))
-        t0 = time.perf_counter()
-        for k in range(n):
-            api.simulationStep()
-            if refill is not None:
-                refill(api.simulation.getArrivedIDList())
-            if counts is not None and k % 100 == 0:
-                counts.append(api.vehicle.getIDCount())
-        return time.perf_counter() - t0
-    finally:
-        api.close()
+    return run_sumo_alone(sc, setup, counts)
 
 
 @functools.cache
 def _prepared(sc):
     """prepare(sc), once per scenario: a run reads its set-up and never writes it (0.5 s saved a run)."""
-    from .loop import prepare
+    from .runner import prepare
 
     return prepare(sc)
 
 
 def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:
-    from .backend import SumoBackend
-    from .loop import run_episode
+    from .sim.loop import run_episode
+    from .sumo.backend import SumoBackend
 
     setup = _prepared(sc)
     _rows, summ = run_episode(setup, SumoBackend(api_name=backend, subscriptions=subscriptions))
@@ -91,7 +64,8 @@ def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[fl
 
 def kernel_steps_per_s(sc, n_periods: int) -> float:
     """Control steps per second of the compiled kernel alone (offline, no SUMO)."""
-    from .loop import NullBackend, prepare, run_episode
+    from .runner import prepare
+    from .sim.loop import NullBackend, run_episode
 
     setup = prepare(replace(sc, duration_s=n_periods * sc.resolved_dt_control_s))
     t0 = time.perf_counter()
@@ -102,7 +76,7 @@ def kernel_steps_per_s(sc, n_periods: int) -> float:
 _PLAIN_SNIPPET = """
 import json, sys, time
 from dataclasses import replace
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.sim.scenario import Scenario
 from sumo_bridge.bench import kernel_steps_per_s
 sc = Scenario(**json.loads(sys.argv[1]))
 print(json.dumps(kernel_steps_per_s(sc, int(sys.argv[2]))))
@@ -121,7 +95,7 @@ def plain_python_steps_per_s(sc_kwargs: dict, n_periods: int) -> float:
 
 def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
               lateral_resolution_m: float = 0.8) -> dict:
-    from .scenario import Scenario
+    from .sim.scenario import Scenario
 
     reps = repeats or (1 if quick else 3)
     dur = 5.0 if quick else 90.0
@@ -229,7 +203,7 @@ def main_bench(a) -> int:
     res["bench_wall_s"] = time.perf_counter() - t0
     print(f"bench wall time {res['bench_wall_s']:.1f} s")
     if a.json:
-        from .results import write_json
+        from .sim.results import write_json
 
         write_json(Path(a.json), res)
         print(f"wrote {a.json}")

@@ -26,7 +26,7 @@ def _controller_help() -> str:
 
 
 def _config_help() -> str:
-    from .scenario import CONFIGS
+    from .sim.scenario import CONFIGS
 
     return "configurations:\n" + "\n".join(f"  {n:<12} {c.summary}" for n, c in CONFIGS.items())
 
@@ -45,7 +45,7 @@ def _parse_gain(text: str) -> tuple[str, float]:
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from controllers.registry import CONTROLLERS
 
-    from .scenario import CONFIGS
+    from .sim.scenario import CONFIGS
 
     g = p.add_argument_group("scenario")
     g.add_argument("--scenario", type=Path, help="scenario TOML file (command-line options override it)")
@@ -81,7 +81,7 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def _scenario_from_args(a):
-    from .scenario import Scenario, load_scenario_toml, scenario_from_mapping
+    from .sim.scenario import Scenario, load_scenario_toml, scenario_from_mapping
 
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
@@ -145,7 +145,7 @@ def cmd_run(a) -> int:
 
 
 def cmd_networks(a) -> int:
-    from . import network as netmod
+    from .sumo import network as netmod
 
     if a.net_cmd == "list":
         for name, e in netmod.catalogue().items():
@@ -160,7 +160,7 @@ def cmd_networks(a) -> int:
     if a.net_cmd == "build":
         if a.name != "paper_track":
             raise UserError(f"only 'paper_track' is generated in code; got {a.name!r}")
-        from . import paper_track
+        from .paper import track as paper_track
 
         out = paper_track.build(Path(a.out) if a.out else netmod.NETWORKS_DIR / "paper_track")
         print(f"wrote {out}")
@@ -175,9 +175,11 @@ def _networks_show(a, netmod) -> int:
     from vehiclemodel.path import PathCol
     from vehiclemodel.profile import speed_profile
 
+    from .sumo.road import resolve_route
+
     entry = netmod.resolve_network(a.name)
     net = netmod.read_net(entry.net_file)
-    rspec = netmod.resolve_route(entry, a.route, net)
+    rspec = resolve_route(entry, a.route, net)
     geom, path, _ = netmod.route_path(entry, net, rspec)
     k = path.col(PathCol.KAPPA_1PM)
     v_lim = path.col(PathCol.VREF_MPS)
@@ -241,7 +243,7 @@ def _networks_show(a, netmod) -> int:
 
 
 def cmd_batch(a) -> int:
-    from .study import format_run_list, load_study
+    from .studies.spec import format_run_list, load_study
 
     study = load_study(a.spec)  # every run is validated here, before anything starts
     if a.dry_run:
@@ -251,7 +253,7 @@ def cmd_batch(a) -> int:
         raise UserError(f"--workers must be >= 1, got {a.workers}")
     if a.scheduler and a.backend != "dask":
         raise UserError("--scheduler needs --backend dask")
-    from .batch import run_batch
+    from .studies.batch import run_batch
 
     out = _check_out_dir(a.out if a.out else REPO_RESULTS / a.spec.stem)
     res = run_batch(study, out, workers=a.workers, backend=a.backend, scheduler=a.scheduler,
@@ -266,7 +268,7 @@ def cmd_batch(a) -> int:
 
 
 def cmd_table(a) -> int:
-    from .table import make_table
+    from .studies.table import make_table
 
     res = make_table(a.dir, a.by.split(","), plot=not a.no_plot)
     print(res["markdown"], end="")
@@ -275,7 +277,7 @@ def cmd_table(a) -> int:
 
 
 def cmd_reproduce(a) -> int:
-    from . import reproduce as rep
+    from .paper import runs as rep
 
     if a.workers is not None and a.workers < 1:
         raise UserError(f"--workers must be >= 1, got {a.workers}")

@@ -1,20 +1,57 @@
-"""Run one scenario into a folder: ``timeseries.csv``, ``summary.json``, ``scenario.json`` and a PNG."""
+"""The composition root: a Scenario becomes a run with a traffic backend.
+
+``prepare`` resolves the scenario's road on its SUMO network (``sumo_bridge.sumo.road``) and the rest in
+the SUMO-agnostic core (``sumo_bridge.sim.setup``); ``run_scenario`` runs it with libsumo, TraCI or no
+SUMO; ``run_to_dir`` writes a run folder (``timeseries.csv``, ``summary.json``, ``scenario.json``, a PNG);
+``execute_task`` is the per-task work the worker pool and the Dask helpers call.
+"""
 
 from __future__ import annotations
 
 import math
+import os
+import platform
 import sys
+import time
 from pathlib import Path
 
-from .loop import NullBackend, prepare, run_episode
-from .results import write_json, write_timeseries
-from .scenario import Scenario
+from vehiclemodel.path import ReferencePath
+
+from .sim.loop import NullBackend, TrafficBackend, run_episode
+from .sim.results import write_json, write_timeseries
+from .sim.scenario import Scenario
+from .sim.setup import Road, RunSetup
+from .sim.setup import prepare as prepare_on
 
 
-def make_backend(name: str, gui: bool = False):
+def prepare(sc: Scenario, path: ReferencePath | None = None, start_s_m: float = 10.0) -> RunSetup:
+    """The run set-up of a scenario: on its SUMO network, or offline on ``path`` when one is given."""
+    if path is not None:
+        return prepare_on(sc, Road.offline(path, start_s_m))
+    from .sumo.road import road_of
+
+    return prepare_on(sc, road_of(sc))
+
+
+def sumo_version() -> str:
+    """SUMO's version string (git describe of the wheel's build)."""
+    from .sumo.session import sumo_version as version
+
+    return version()
+
+
+def check_network(sc: Scenario) -> None:
+    """That the scenario's network, route and friction profile resolve (no path is built)."""
+    from .sumo.road import check_network as check
+
+    check(sc)
+
+
+def make_backend(name: str, gui: bool = False) -> TrafficBackend:
+    """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline)."""
     if name == "none":
         return NullBackend()
-    from .backend import SumoBackend
+    from .sumo.backend import SumoBackend
 
     return SumoBackend(api_name=name, gui=gui)
 
@@ -44,31 +81,54 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
     return setup, rows, summary
 
 
-def summary_header(sc: Scenario, setup) -> dict:
+def summary_header(sc: Scenario, setup: RunSetup) -> dict:
+    """The scenario's identifying fields at the head of a run's summary."""
     return {
         "network": sc.network, "route": sc.route or "default", "controller": sc.controller,
         "config": sc.config, "speed_profile": sc.speed_profile, "seed": sc.seed, "traffic": sc.traffic,
         "uncertainty": sc.uncertainty, "tyre": sc.resolved_tyre, "disturbance": sc.disturbance,
         "dt_control_s": sc.resolved_dt_control_s, "sumo_step_s": sc.sumo_step_s,
-        "route_length_m": setup.path.length_m, "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
+        "route_length_m": setup.path.length_m,
+        "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
     }
 
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
                plot: bool = True) -> dict:
+    """Run a scenario into the folder ``out``; returns the summary."""
     out = Path(out)
     setup, rows, summary = run_scenario(sc, backend, gui, progress)
     write_timeseries(out / "timeseries.csv", rows)
-    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": _gains_dict(setup)})
+    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
     write_json(out / "summary.json", summary)
     if plot:
-        from .plots import plot_run
+        from .sim.plots import plot_run
 
         plot_run(out)
     return summary
 
 
-def _gains_dict(setup) -> dict:
-    import dataclasses
+def worker_name() -> str:
+    return f"{platform.node()}:{os.getpid()}"
 
-    return {f.name: getattr(setup.gains, f.name) for f in dataclasses.fields(setup.gains)}
+
+def execute_task(task: dict) -> dict:
+    """Run one scenario in *this* process (libsumo: one simulation per process at a time).
+
+    ``task``: ``run_id``, ``scenario`` (a Scenario), ``attempt``, ``ts_path`` (write the time series
+    there) or None (return the rows in the result instead, for remote workers).
+    """
+    t0 = time.perf_counter()
+    try:
+        _setup, rows, summary = run_scenario(task["scenario"], backend="libsumo")
+    except Exception as exc:  # the parent retries once, then records status = error
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        return {"run_id": task["run_id"], "status": "error", "error": f"{type(exc).__name__}: {msg}",
+                "wall_s": time.perf_counter() - t0, "worker": worker_name()}
+    res = {"run_id": task["run_id"], "status": "ok", "summary": summary, "n_rows": int(len(rows)),
+           "wall_s": summary.get("wall_s", time.perf_counter() - t0), "worker": worker_name(), "rows": None}
+    if task.get("ts_path"):
+        write_timeseries(Path(task["ts_path"]), rows)
+    else:
+        res["rows"] = rows
+    return res

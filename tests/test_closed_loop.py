@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from controllers.registry import CONTROLLERS
-from sumo_bridge.loop import NullBackend, prepare, run_episode
-from sumo_bridge.results import TIMESERIES_COLUMNS
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.runner import prepare
+from sumo_bridge.sim.loop import NullBackend, run_episode
+from sumo_bridge.sim.results import TIMESERIES_COLUMNS
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol, circle_path
 
 COL = {c: i for i, c in enumerate(TIMESERIES_COLUMNS)}
@@ -52,8 +53,9 @@ def test_every_registered_law_runs_in_both_configs():
 _PLAIN = r"""
 import json, sys
 import numpy as np
-from sumo_bridge.loop import NullBackend, prepare, run_episode
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.runner import prepare
+from sumo_bridge.sim.loop import NullBackend, run_episode
+from sumo_bridge.sim.scenario import Scenario
 sc = Scenario(**json.loads(sys.argv[1]))
 rows, summ = run_episode(prepare(sc), NullBackend())
 np.save(sys.argv[2], rows)

@@ -5,9 +5,11 @@ import pytest
 
 from controllers import lqr
 from controllers.base import N_OBS, Obs
-from sumo_bridge.loop import NullBackend, nominal_array, prepare, run_episode
-from sumo_bridge.results import TIMESERIES_COLUMNS
-from sumo_bridge.scenario import Scenario
+from controllers.base import nominal_array
+from sumo_bridge.runner import prepare
+from sumo_bridge.sim.loop import NullBackend, run_episode
+from sumo_bridge.sim.results import TIMESERIES_COLUMNS
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.params import VehicleParams
 from vehiclemodel.path import PathCol, circle_path, straight_path
 

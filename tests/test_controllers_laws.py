@@ -15,7 +15,11 @@ optionally rate-limits (per period).
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
+import sys
+from enum import IntEnum
 
 import numpy as np
 import pytest
@@ -35,7 +39,6 @@ from controllers.base import (
 )
 from controllers.blocks import lookahead_states, nominal_a_b1_b2
 from controllers.smc_dob_fuzzy import (
-    G,
     M,
     AFSMCDOBGains,
     reaching_loop_gain,
@@ -193,13 +196,28 @@ def test_paper_gains_are_table_2():
     assert reaching_loop_gain(g["afsmc-dob"], 1e-5) < 2.0 < reaching_loop_gain(g["afsmc-dob"], 1.4e-5)
 
 
-def test_gain_index_layout_matches_fields():
-    """The IntEnum index G follows the dataclass field order (gains_to_array)."""
-    ga = gains_to_array(replace_gains(AFSMCDOBGains(), {"k1_mps2": 11.0, "l2": 0.3, "observer": 0.0}))
-    assert len(ga) == len(G)
-    assert ga[G.K1] == 11.0 and ga[G.L2] == 0.3 and ga[G.OBSERVER] == 0.0 and ga[G.GAMMA1] == 0.05
-    asmc = gains_to_array(registry.get("asmc-dob").gains["realistic"])
-    assert len(asmc) == G.DOB_U_MEASURED + 1 and asmc[G.K1] == 15.0 and asmc[G.K2] == 5.0
+def test_gain_layouts_of_every_law():
+    """The one layout check for every registered law: its gains flatten in field order (all floats), and
+    its module's index enum of each gains class (``gain_index``) puts every field where the law reads it."""
+    for name, spec in registry.CONTROLLERS.items():
+        mod = sys.modules[spec.step.py_func.__module__]
+        enums = {e.__name__: e for e in vars(mod).values()
+                 if isinstance(e, type) and issubclass(e, IntEnum) and e.__name__.endswith("Index")}
+        for config, g in spec.gains.items():
+            fields = dataclasses.fields(g)
+            arr = gains_to_array(g)
+            assert len(arr) == len(fields)
+            for i, f in enumerate(fields):
+                assert isinstance(getattr(g, f.name), float), f"{name}: gain {f.name} must be a float"
+                assert arr[i] == getattr(g, f.name)
+            idx = enums.get(f"{type(g).__name__}Index")
+            if idx is None:  # a law that reads no gain in its step (pure pursuit: the preview only)
+                assert "gains[" not in inspect.getsource(spec.step.py_func), \
+                    f"{name}: {mod.__name__} indexes gains without gain_index({type(g).__name__})"
+                continue
+            assert [m.name for m in idx] == [f.name.upper() for f in fields], name
+            for f in fields:  # an override lands where the law reads it
+                assert gains_to_array(replace_gains(g, {f.name: 123.5}))[idx[f.name.upper()]] == 123.5
 
 
 # ---------------------------------------------------------------------------------------- closed loops

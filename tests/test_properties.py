@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 
 from controllers import registry
 from controllers.base import N_OBS, LateralController, Obs
-from sumo_bridge.loop import NullBackend, nominal_array, prepare, run_episode
-from sumo_bridge.scenario import Scenario
+from controllers.base import nominal_array
+from sumo_bridge.runner import prepare
+from sumo_bridge.sim.loop import NullBackend, run_episode
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.dynamics import N_X, X, plant_array, rk4_step
 from vehiclemodel.params import ActuatorParams, VehicleParams
 from vehiclemodel.path import PathCol, build_path, circle_path, project_point, straight_path

@@ -1,4 +1,4 @@
-"""Where background vehicles start (sumo_bridge.backend.place_traffic): every requested vehicle gets a
+"""Where background vehicles start (sumo_bridge.sim.traffic.place_traffic): every requested vehicle gets a
 start point with room to be inserted at once, clear of the ego, on a lane its edge has; seeded."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sumo_bridge.backend import EGO_CLEARANCE_M, place_traffic
+from sumo_bridge.sim.traffic import EGO_CLEARANCE_M, place_traffic
 from sumo_bridge.errors import UserError
 
 SPACE = 8.5  # DEFAULT_VEHTYPE length 5 m + minGap 2.5 m + 1 m

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams
-from .path import interp_index
+from .path import PathCol, interp_index
 from .tires import tyre_force_n
 
 
@@ -166,10 +166,10 @@ def disturbance_mps(t, p):
 @njit(cache=True, inline="always", error_model="numpy")
 def lateral_forces(x, p, mu):
     """Axle lateral forces (F_yf, F_yr) [N] of the plant at state x."""
-    vx = max(x[5], p[P.V_FLOOR_MPS])
-    vy = x[3]
-    r = x[4]
-    delta = x[6]
+    vx = max(x[X.VX_MPS], p[P.V_FLOOR_MPS])
+    vy = x[X.VY_MPS]
+    r = x[X.R_RADPS]
+    delta = x[X.DELTA_RAD]
     alpha_f = delta - math.atan2(vy + p[P.LF_M] * r, vx)
     alpha_r = -math.atan2(vy - p[P.LR_M] * r, vx)
     model = int(p[P.TYRE])
@@ -196,9 +196,10 @@ def speed_rate(vx, s_dot, v_cap, p, grid, i, j, f):
     accel/decel limits. Below a car-following cap: the cap is SUMO's speed for the end of the current
     SUMO step, so the gain is 1 / SUMO step and braking may reach the emergency limit (a gentle
     profile-rate approach ran into slower leaders). (i, j, f) is the path interpolation at s."""
-    vref = grid[6, i] + f * (grid[6, j] - grid[6, i])
+    vref = grid[PathCol.VREF_MPS, i] + f * (grid[PathCol.VREF_MPS, j] - grid[PathCol.VREF_MPS, i])
     if vref <= v_cap:
-        ax = (grid[7, i] + f * (grid[7, j] - grid[7, i])) * s_dot + p[P.KV_1PS] * (vref - vx)
+        dv_ds = grid[PathCol.DVREF_DS_1PS, i] + f * (grid[PathCol.DVREF_DS_1PS, j] - grid[PathCol.DVREF_DS_1PS, i])
+        ax = dv_ds * s_dot + p[P.KV_1PS] * (vref - vx)
         return min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
     ax = p[P.KV_CAP_1PS] * (v_cap - vx)
     return min(max(ax, -p[P.A_EMERG_MPS2]), p[P.A_ACC_MPS2])
@@ -209,8 +210,9 @@ def rhs_scalars(s, ey, epsi, vy, r, vx, delta, t, delta_cmd, v_cap, p, grid, ds,
     """dx/dt of the plant as a 7-tuple of scalars (the state as scalars too): the form the hot loop
     uses, so LLVM keeps the RK4 stages in registers. Equations (P1)-(P5), see the module docstring."""
     i, j, f = interp_index(ds, grid.shape[1], closed, s)
-    rho = grid[3, i] + f * (grid[3, j] - grid[3, i])
-    mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else grid[5, i] + f * (grid[5, j] - grid[5, i])
+    rho = grid[PathCol.KAPPA_1PM, i] + f * (grid[PathCol.KAPPA_1PM, j] - grid[PathCol.KAPPA_1PM, i])
+    mu = p[P.MU_OVERRIDE] if p[P.MU_OVERRIDE] > 0.0 else (
+        grid[PathCol.MU, i] + f * (grid[PathCol.MU, j] - grid[PathCol.MU, i]))
     # v >= v_floor > 0, so atan(y/v) equals atan2(y, v) and is cheaper on the hot path
     iv = 1.0 / max(vx, p[P.V_FLOOR_MPS])
     alpha_f = delta - math.atan((vy + p[P.LF_M] * r) * iv)
@@ -235,8 +237,9 @@ def rhs_scalars(s, ey, epsi, vy, r, vx, delta, t, delta_cmd, v_cap, p, grid, ds,
 @njit(cache=True, inline="always", error_model="numpy")
 def plant_rhs(x, t, delta_cmd, v_cap, p, grid, ds, closed, dx):
     """dx/dt of the plant into ``dx`` (no allocation). ``delta_cmd`` is the clipped steering command."""
-    d = rhs_scalars(x[0], x[1], x[2], x[3], x[4], x[5], x[6], t, delta_cmd, v_cap, p, grid, ds, closed)
-    for k in range(7):
+    d = rhs_scalars(x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD], x[X.VY_MPS], x[X.R_RADPS], x[X.VX_MPS],
+                    x[X.DELTA_RAD], t, delta_cmd, v_cap, p, grid, ds, closed)
+    for k in range(N_X):
         dx[k] = d[k]
 
 
@@ -247,7 +250,8 @@ def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     The stages are scalar tuples (registers, no memory traffic); ``k1`` (length N_X) receives f(x) at the
     start of the step (the kernel reads the lateral acceleration from it).
     """
-    s, ey, ep, vy, r, vx, dl = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
+    s, ey, ep, vy, r, vx, dl = (x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD], x[X.VY_MPS], x[X.R_RADPS],
+                                x[X.VX_MPS], x[X.DELTA_RAD])
     a = rhs_scalars(s, ey, ep, vy, r, vx, dl, t, delta_cmd, v_cap, p, grid, ds, closed)
     hh = 0.5 * h
     b = rhs_scalars(s + hh * a[0], ey + hh * a[1], ep + hh * a[2], vy + hh * a[3], r + hh * a[4],
@@ -257,15 +261,16 @@ def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     e = rhs_scalars(s + h * c[0], ey + h * c[1], ep + h * c[2], vy + h * c[3], r + h * c[4],
                     vx + h * c[5], dl + h * c[6], t + h, delta_cmd, v_cap, p, grid, ds, closed)
     w = h / 6.0
-    for k in range(7):
+    for k in range(N_X):
         k1[k] = a[k]
-    x[0] = s + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + e[0])
-    x[1] = ey + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + e[1])
-    x[2] = ep + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + e[2])
-    x[3] = vy + w * (a[3] + 2.0 * b[3] + 2.0 * c[3] + e[3])
-    x[4] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
-    x[5] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
-    x[6] = dl + w * (a[6] + 2.0 * b[6] + 2.0 * c[6] + e[6])
+    # the stage tuples are in X order (rhs_scalars returns d/dt of the X layout)
+    x[X.S_M] = s + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + e[0])
+    x[X.E_Y_M] = ey + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + e[1])
+    x[X.E_PSI_RAD] = ep + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + e[2])
+    x[X.VY_MPS] = vy + w * (a[3] + 2.0 * b[3] + 2.0 * c[3] + e[3])
+    x[X.R_RADPS] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
+    x[X.VX_MPS] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
+    x[X.DELTA_RAD] = dl + w * (a[6] + 2.0 * b[6] + 2.0 * c[6] + e[6])
 
 
 def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.ndarray, path) -> np.ndarray:

@@ -564,10 +564,6 @@ def build_path(
     max_abs_dkappa_ds_1pm2, kappa_tv_per_km (total variation of kappa per km of path: the roughness),
     n_input_points, n_despiked, smoothing_lambda (log10, of the first curve).
     """
-    from scipy import sparse
-    from scipy.interpolate import CubicSpline
-    from scipy.sparse.linalg import splu
-
     pts = dedupe_polyline(xy, min_dist_m)
     pts, n_spikes = despike_polyline(pts, despike_deg)
     if closed and np.hypot(*(pts[0] - pts[-1])) < max(min_dist_m, 1e-6):
@@ -575,38 +571,75 @@ def build_path(
     if len(pts) < (3 if closed else 2) or arc_length_of_points(pts)[-1] < 4 * ds_m:
         raise ValueError(f"path needs at least {3 if closed else 2} distinct points and a length of "
                          f"{4 * ds_m:g} m, got {len(pts)} points")
-    ring = np.vstack([pts, pts[:1]]) if closed else pts
-    u_raw = arc_length_of_points(ring)
-    L = u_raw[-1]
-    h = min(resample_m, max(2.0 * ds_m, 0.05))
-    if closed:
-        n = max(int(round(L / h)), 8)
-        u_g = np.arange(n) * (L / n)
-    else:
-        n = max(int(math.ceil(L / h)) + 1, 8)
-        u_g = np.linspace(0.0, L, n)
-    P = np.c_[np.interp(u_g, u_raw, ring[:, 0]), np.interp(u_g, u_raw, ring[:, 1])]
-    order = 3 if n > 8 else 2
-    DtD = _difference_penalty(n, order, closed)
-    eye = sparse.identity(n, format="csc")
-    hh = (L / n) if closed else (L / (n - 1))
-    scale = hh ** (2 * order)  # lambda is stated per metre^(2 order) so it does not depend on h
+    prob = _SmoothingProblem.of(pts, closed, ds_m, resample_m)
+    tol_req = tol_m
+    tol = tol_m
+    max_tol = max_tol_m if max_tol_m is not None else tol_m
+    while True:
+        out = prob.smooth(tol)
+        kmax = float(np.abs(out["kappa"]).max())
+        if min_radius_m is None or 1.0 / max(kmax, 1e-12) >= min_radius_m or tol * 1.5 > max_tol + 1e-12:
+            break
+        tol *= 1.5
+    grid = _path_grid(out, closed)
+    info = _path_info(out, grid, closed, tol, tol_req, len(pts), n_spikes)
+    return ReferencePath(out["ds"], grid, closed, info)
 
-    def fit(log_lam):
-        lam = 10.0 ** log_lam / scale
-        S = splu((eye + lam * DtD).tocsc()).solve(P)
-        dp, dv = hausdorff_local(ring, S, u_raw, u_g, closed)
+
+@dataclass(frozen=True, eq=False)
+class _SmoothingProblem:
+    """The polyline ``ring`` (closed: first point repeated at the end) of chord length ``u_raw``, its
+    resampling ``P`` at ``u_g`` (spacing ``h``), and the difference penalty of the first smooth curve."""
+
+    ring: np.ndarray
+    u_raw: np.ndarray
+    u_g: np.ndarray
+    P: np.ndarray
+    DtD: object  # sparse (n, n)
+    scale: float
+    closed: bool
+    ds_m: float
+    h: float
+
+    @classmethod
+    def of(cls, pts: np.ndarray, closed: bool, ds_m: float, resample_m: float) -> "_SmoothingProblem":
+        ring = np.vstack([pts, pts[:1]]) if closed else pts
+        u_raw = arc_length_of_points(ring)
+        L = u_raw[-1]
+        h = min(resample_m, max(2.0 * ds_m, 0.05))
+        if closed:
+            n = max(int(round(L / h)), 8)
+            u_g = np.arange(n) * (L / n)
+        else:
+            n = max(int(math.ceil(L / h)) + 1, 8)
+            u_g = np.linspace(0.0, L, n)
+        P = np.c_[np.interp(u_g, u_raw, ring[:, 0]), np.interp(u_g, u_raw, ring[:, 1])]
+        order = 3 if n > 8 else 2
+        hh = (L / n) if closed else (L / (n - 1))
+        # lambda is stated per metre^(2 order) so it does not depend on h
+        return cls(ring, u_raw, u_g, P, _difference_penalty(n, order, closed), hh ** (2 * order), closed, ds_m, h)
+
+    def fit(self, log_lam: float):
+        """The discrete smoothing spline of strength 10^log_lam and its deviation (both ways) [m]."""
+        from scipy import sparse
+        from scipy.sparse.linalg import splu
+
+        n = len(self.u_g)
+        lam = 10.0 ** log_lam / self.scale
+        S = splu((sparse.identity(n, format="csc") + lam * self.DtD).tocsc()).solve(self.P)
+        dp, dv = hausdorff_local(self.ring, S, self.u_raw, self.u_g, self.closed)
         return S, max(float(dp.max()), float(dv.max()))
 
-    def first_curve(tol):
+    def first_curve(self, tol: float):
+        """The strongest smoothing spline within ``tol`` (bisection on log10 lambda)."""
         lo, hi = -12.0, 14.0
-        S_best, log_lam = P.copy(), -math.inf
-        S_lo, dev_lo = fit(lo)
+        S_best, log_lam = self.P.copy(), -math.inf
+        S_lo, dev_lo = self.fit(lo)
         if dev_lo <= tol:
             S_best, log_lam = S_lo, lo
             for _ in range(26):
                 mid = 0.5 * (lo + hi)
-                S, dev = fit(mid)
+                S, dev = self.fit(mid)
                 if dev <= tol:
                     lo, S_best, log_lam = mid, S, mid
                 else:
@@ -615,8 +648,11 @@ def build_path(
                     break
         return S_best, log_lam
 
-    def to_grid(S, u_S):
+    def to_grid(self, S: np.ndarray, u_S: np.ndarray) -> dict:
         """Cubic spline through S re-sampled every ~ds_m of arc; deviation measured on that grid."""
+        from scipy.interpolate import CubicSpline
+
+        closed, ds_m, L = self.closed, self.ds_m, self.u_raw[-1]
         if closed:
             Sc = np.vstack([S, S[:1]])
             t = arc_length_of_points(Sc)
@@ -640,18 +676,20 @@ def build_path(
         pos, d1, d2 = cs(u_grid), cs(u_grid, 1), cs(u_grid, 2)
         kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.power(d1[:, 0] ** 2 + d1[:, 1] ** 2, 1.5)
         u_of_grid = np.interp(u_grid, t, np.concatenate([u_S, [L]]) if closed else u_S)
-        dp, dv = hausdorff_local(ring, pos, u_raw, u_of_grid, closed)
+        dp, dv = hausdorff_local(self.ring, pos, self.u_raw, u_of_grid, closed)
         return dict(pos=pos, d1=d1, kappa=kappa, ds=ds_eff, dev=max(float(dp.max()), float(dv.max())))
 
-    def smooth(tol):
-        S1, log_lam = first_curve(tol)
+    def smooth(self, tol: float) -> dict:
+        """The corridor smoother within ``tol`` (the corridor narrowed until the final grid is within it),
+        or the first curve if that fails."""
+        S1, log_lam = self.first_curve(tol)
         out = None
         tol_c = tol * 0.98
         for _ in range(4):  # narrow the corridor until the final grid is within tol
-            res = corridor_smooth(ring, u_raw, S1, u_g, closed, tol_c, h_m=h)
+            res = corridor_smooth(self.ring, self.u_raw, S1, self.u_g, self.closed, tol_c, h_m=self.h)
             if res is None:
                 break
-            out = to_grid(*res)
+            out = self.to_grid(*res)
             if out["dev"] <= tol:
                 out["smoother"] = "corridor"
                 break
@@ -660,20 +698,15 @@ def build_path(
             if tol_c <= 0.25 * tol:
                 break
         if out is None:
-            out = to_grid(S1, u_g)
+            out = self.to_grid(S1, self.u_g)
             out["smoother"] = "least-squares"
         out["log_lam"] = log_lam
         return out
 
-    tol_req = tol_m
-    tol = tol_m
-    max_tol = max_tol_m if max_tol_m is not None else tol_m
-    while True:
-        out = smooth(tol)
-        kmax = float(np.abs(out["kappa"]).max())
-        if min_radius_m is None or 1.0 / max(kmax, 1e-12) >= min_radius_m or tol * 1.5 > max_tol + 1e-12:
-            break
-        tol *= 1.5
+
+def _path_grid(out: dict, closed: bool) -> np.ndarray:
+    """The :class:`PathCol` grid of a smoothed curve (friction 1, half width 1.75 m until the caller
+    fills the lanes' values)."""
     pos, d1, kappa, ds_eff = out["pos"], out["d1"], out["kappa"], out["ds"]
     psi = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
     grid = np.zeros((N_PATH_COLS, len(kappa)))
@@ -687,10 +720,17 @@ def build_path(
         grid[PathCol.DKAPPA_DS_1PM2] = np.gradient(kappa, ds_eff)
     grid[PathCol.MU] = 1.0
     grid[PathCol.HALF_WIDTH_M] = 1.75
+    return grid
+
+
+def _path_info(out: dict, grid: np.ndarray, closed: bool, tol: float, tol_req: float, n_points: int,
+               n_spikes: int) -> dict:
+    """``ReferencePath.info`` of a smoothed path (see :func:`build_path`)."""
+    kappa, ds_eff = grid[PathCol.KAPPA_1PM], out["ds"]
     kmax = float(np.abs(kappa).max())
     dk = np.diff(np.concatenate([kappa, kappa[:1]]) if closed else kappa)
     length = len(kappa) * ds_eff if closed else (len(kappa) - 1) * ds_eff
-    info = {
+    return {
         "smoothing_max_dev_m": out["dev"],
         "tol_m": tol,
         "tol_requested_m": tol_req,
@@ -700,11 +740,10 @@ def build_path(
         "min_radius_m": 1.0 / max(kmax, 1e-12),
         "max_abs_dkappa_ds_1pm2": float(np.abs(grid[PathCol.DKAPPA_DS_1PM2]).max()),
         "kappa_tv_per_km": float(np.abs(dk).sum() / max(length, 1e-9) * 1000.0),
-        "n_input_points": int(len(pts)),
+        "n_input_points": int(n_points),
         "n_despiked": int(n_spikes),
         "smoothing_lambda": out["log_lam"],
     }
-    return ReferencePath(ds_eff, grid, closed, info)
 
 
 def arc_length_of_points(xy: np.ndarray) -> np.ndarray:

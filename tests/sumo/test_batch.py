@@ -18,10 +18,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from sumo_bridge.batch import run_batch
+from sumo_bridge.studies.batch import run_batch
 from sumo_bridge.cli import main
-from sumo_bridge.results import RUNS_METRICS, TIMESERIES_COLUMNS
-from sumo_bridge.study import load_study, run_id_of
+from sumo_bridge.sim.results import RUNS_METRICS, TIMESERIES_COLUMNS
+from sumo_bridge.studies.spec import load_study, run_id_of
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "networks" / "studies" / "traffic_density.toml"

@@ -4,6 +4,7 @@ with their time, and end (or not) as documented, with the files still written.""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -17,12 +18,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import sumo_bridge.backend as B
+import sumo_bridge.sumo.backend as B
 from netgen import straight_net
 from sumo_bridge import runner
-from sumo_bridge.backend import BG_TYPE, EGO, ROUTE, SumoBackend
+from sumo_bridge.sumo.backend import BG_TYPE, EGO, ROUTE, SumoBackend
 from sumo_bridge.runner import run_to_dir
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.dynamics import P
 
 REPO = Path(__file__).resolve().parents[2]
@@ -65,9 +66,9 @@ def test_run_killed_mid_write_leaves_earlier_result_intact(net, tmp_path):
     before = _earlier(net, out)
     script = textwrap.dedent(f"""
         import os, signal
-        import sumo_bridge.results as R
+        import sumo_bridge.sim.results as R
         from sumo_bridge.runner import run_to_dir
-        from sumo_bridge.scenario import Scenario
+        from sumo_bridge.sim.scenario import Scenario
         real_fsync = os.fsync
         def fsync_then_die(fd):
             real_fsync(fd)
@@ -219,9 +220,7 @@ class Blocker(SumoBackend):
         self.api.vehicle.setSpeedMode("blocker", 0)
 
     def step(self, t_s, pose, vx_mps, s_m):
-        out = super().step(t_s, pose, vx_mps, s_m)
-        out["v_cap_mps"] = math.inf
-        return out
+        return dataclasses.replace(super().step(t_s, pose, vx_mps, s_m), v_cap_mps=math.inf)
 
 
 @pytest.mark.parametrize("mode", ["stop", "continue"])
@@ -273,11 +272,12 @@ def _start_on(net, bad: Path):
         import dataclasses, sys
         from pathlib import Path
         from sumo_bridge.errors import UserError
-        from sumo_bridge.loop import prepare, run_episode
-        from sumo_bridge.backend import SumoBackend
-        from sumo_bridge.scenario import Scenario
+        from sumo_bridge.runner import prepare
+        from sumo_bridge.sim.loop import run_episode
+        from sumo_bridge.sumo.backend import SumoBackend
+        from sumo_bridge.sim.scenario import Scenario
         setup = prepare(Scenario(network={str(net)!r}, route="e0,e1,e2", duration_s=1.0, traffic=0))
-        setup = dataclasses.replace(setup, net_file=Path({str(bad)!r}))
+        setup = dataclasses.replace(setup, road=dataclasses.replace(setup.road, net_file=Path({str(bad)!r})))
         try:
             run_episode(setup, SumoBackend())
         except UserError as exc:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import sumolib
 
-from sumo_bridge import paper_track as pt
+from sumo_bridge.paper import track as pt
 
 try:
     import tomllib
@@ -136,7 +136,11 @@ def test_edge_speeds_and_staircase(des):
 def test_network_toml(des):
     with open(NET_DIR / "network.toml", "rb") as f:
         doc = tomllib.load(f)
-    assert set(doc) == {"name", "net", "description", "licence", "source", "default_route", "routes", "path_tol_m"}
+    assert set(doc) == {"name", "net", "description", "licence", "source", "default_route", "routes", "path_tol_m",
+                        "mu_profiles"}
+    lanes = doc["mu_profiles"]["paper-cos"]["lanes"]  # test 1's friction, mu in [0.8, 1], on every route lane
+    assert {f"{e}_0" for e in des.edge_ids} <= set(lanes)
+    assert 0.8 - 1e-9 <= min(lanes.values()) < 0.81 and 0.99 < max(lanes.values()) <= 1.0
     assert 0 < doc["path_tol_m"] <= 0.05
     assert doc["name"] == "paper_track" and doc["net"] == "paper_track.net.xml"
     assert doc["default_route"] == "main"

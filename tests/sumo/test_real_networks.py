@@ -1,6 +1,7 @@
 """Real road geometry (issue 6): the Spreewaldring from the eclipse-sumo wheel, OSM import, auto routes,
 and one-line errors. Real SUMO and netconvert, no mocks."""
 
+import dataclasses
 import math
 import os
 import subprocess
@@ -9,10 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from sumo_bridge import network as N
-from sumo_bridge.osm import cached_net_path
+from sumo_bridge.sumo import autoroute
+from sumo_bridge.sumo import network as N
+from sumo_bridge.sumo.road import resolve_route
+from sumo_bridge.sumo.osm import cached_net_path
 from sumo_bridge.runner import run_to_dir
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.errors import UserError
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol, dedupe_polyline, polyline_distance
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -70,7 +74,7 @@ def test_spreewaldring_is_referenced_from_the_wheel_with_licence(ring):
 
 def test_spreewaldring_path_within_tolerance_and_no_curvature_spikes(ring):
     e, net = ring
-    rs = N.resolve_route(e, "circuit", net)
+    rs = resolve_route(e, "circuit", net)
     geom, path, _ = N.route_path(e, net, rs)
     assert path.closed and path.info["smoothing_max_dev_m"] <= e.path_tol_m + 1e-9
     # independent check: every path point within the tolerance of SUMO's lane-centre polyline
@@ -91,7 +95,7 @@ def test_spreewaldring_curvature_has_no_vertex_scale_oscillation(ring):
     """The smoothed curvature varies on the scale of the corners, not of the OSM vertices (~8-10 m apart on
     the corners): no staircase with a step per vertex, no d kappa/ds spikes (issue 6, kappa staircase)."""
     e, net = ring
-    _, path, _ = N.route_path(e, net, N.resolve_route(e, "auto", net))
+    _, path, _ = N.route_path(e, net, resolve_route(e, "auto", net))
     assert path.info["smoother"] == "corridor"
     assert path.info["smoothing_max_dev_m"] <= e.path_tol_m + 1e-9
     k = path.col(PathCol.KAPPA_1PM)
@@ -116,20 +120,21 @@ def test_spreewaldring_curvature_has_no_vertex_scale_oscillation(ring):
 
 def test_auto_route_is_connected_and_drivable_in_sumo(ring, tmp_path):
     e, net = ring
-    rs = N.resolve_route(e, "auto", net)
+    rs = resolve_route(e, "auto", net)
     assert len(rs.edges) >= 2 and rs.closed
     for a, b in zip(rs.edges, rs.edges[1:] + rs.edges[:1]):
         assert net.getEdge(b) in net.getEdge(a).getOutgoing(), (a, b)
     _, path, _ = N.route_path(e, net, rs)
-    assert path.length_m >= N.AUTO_MIN_LENGTH_M and path.info["min_radius_m"] >= 6.0
+    assert path.length_m >= autoroute.AUTO_MIN_LENGTH_M and path.info["min_radius_m"] >= 6.0
     # start 60 m before the tightest corner so the short run drives through it
     s_k = float(path.s_m[np.argmax(np.abs(path.col(PathCol.KAPPA_1PM)))])
     sc = Scenario(network="spreewaldring", route="auto", controller="smc", duration_s=10.0, traffic=3)
-    from sumo_bridge.backend import SumoBackend
-    from sumo_bridge.loop import prepare, run_episode
+    from sumo_bridge.sumo.backend import SumoBackend
+    from sumo_bridge.runner import prepare
+    from sumo_bridge.sim.loop import run_episode
 
     setup = prepare(sc)
-    setup.start_s_m = max(s_k - 60.0, 0.0)
+    setup = dataclasses.replace(setup, road=dataclasses.replace(setup.road, start_s_m=max(s_k - 60.0, 0.0)))
     rows, summ = run_episode(setup, SumoBackend())
     assert summ["completed"], summ
     assert summ["max_sumo_drift_m"] < 0.01 and summ["n_drift_over_1cm"] == 0
@@ -189,7 +194,7 @@ def test_bad_network_is_one_error_line(case, tmp_path):
 
 def test_route_errors_name_the_edge(ring):
     e, net = ring
-    with pytest.raises(N.UserError, match="nope"):
-        N.route_geometry(net, N.resolve_route(e, "172927073#3,nope", net))
-    with pytest.raises(N.UserError, match="172927499#0"):
-        N.route_geometry(net, N.resolve_route(e, "172927073#3,172927499#0", net))
+    with pytest.raises(UserError, match="nope"):
+        N.route_geometry(net, resolve_route(e, "172927073#3,nope", net))
+    with pytest.raises(UserError, match="172927499#0"):
+        N.route_geometry(net, resolve_route(e, "172927073#3,172927499#0", net))

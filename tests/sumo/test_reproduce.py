@@ -6,8 +6,8 @@ import sys
 import pandas as pd
 import pytest
 
-from sumo_bridge import reproduce as R
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.paper import specs as R
+from sumo_bridge.sim.scenario import Scenario
 
 
 @pytest.fixture(scope="module")
@@ -60,11 +60,11 @@ def test_every_run_completed_or_says_why(quick_dir):
 
 
 def test_friction_profile_is_in_the_lanes_and_the_plant():
-    from sumo_bridge.loop import prepare
+    from sumo_bridge.runner import prepare
     from vehiclemodel.path import PathCol
 
     su = prepare(Scenario(network="paper_track", traffic=0, mu_profile="paper-cos", duration_s=90.0))
-    fr = su.info["lane_friction"]
+    fr = su.road.lane_friction
     assert 0.8 - 1e-9 <= min(fr.values()) and max(fr.values()) <= 1.0 + 1e-9
     mu = su.path.col(PathCol.MU)
     lanes = [su.lane_ids[i] for i in su.lane_idx]

@@ -10,10 +10,12 @@ import pandas as pd
 import pytest
 
 from netgen import circle_arc_net, straight_net
-from sumo_bridge import network as N
-from sumo_bridge.ego import from_sumo_angle_deg, to_sumo_angle_deg
+from sumo_bridge.sumo import autoroute
+from sumo_bridge.sumo import network as N
+from sumo_bridge.sumo.road import resolve_route
+from sumo_bridge.sumo.ego import from_sumo_angle_deg, to_sumo_angle_deg
 from sumo_bridge.runner import run_to_dir
-from sumo_bridge.scenario import Scenario
+from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol
 
 
@@ -29,7 +31,7 @@ def straight(tmp_path_factory):
 
 def test_arc_network_path_curvature_matches_radius(arc_net):
     e = N.resolve_network(str(arc_net))
-    geom = N.route_geometry(N.read_net(e.net_file), N.resolve_route(e, "e0,e1,e2,e3"))
+    geom = N.route_geometry(N.read_net(e.net_file), resolve_route(e, "e0,e1,e2,e3"))
     assert any(lid.startswith(":") for lid in geom.lanes_in_order), "internal junction lanes are joined"
     path, _ = N.reference_path_from_route(geom, tol_m=0.05)
     s, k = path.s_m, path.col(PathCol.KAPPA_1PM)
@@ -121,7 +123,7 @@ def test_traci_and_subscriptions_give_the_same_time_series_as_libsumo(arc_net, t
     """libsumo (direct reads) against TraCI with and without subscriptions: byte-identical time series,
     leader gap included."""
     from sumo_bridge import runner
-    from sumo_bridge.backend import SumoBackend
+    from sumo_bridge.sumo.backend import SumoBackend
 
     sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", duration_s=4.0, traffic=5, seed=2, e_y0_m=0.2)
     a = run_to_dir(sc, tmp_path / "ref", backend="libsumo", plot=False)
@@ -138,8 +140,8 @@ def test_traci_and_subscriptions_give_the_same_time_series_as_libsumo(arc_net, t
 def test_all_requested_traffic_is_on_the_road_at_the_first_step(straight, n):
     """``traffic = n`` means n vehicles in SUMO from the start, also dense (250 on 2 x 1.5 km), none
     left waiting for insertion, none overlapping."""
-    from sumo_bridge.backend import EGO, SumoBackend
-    from sumo_bridge.loop import prepare
+    from sumo_bridge.sumo.backend import EGO, SumoBackend
+    from sumo_bridge.runner import prepare
 
     setup = prepare(Scenario(network=str(straight), route="e0,e1,e2", traffic=n, seed=4, duration_s=1.0))
     b = SumoBackend()
@@ -163,7 +165,7 @@ def test_traffic_refill_keeps_the_count_on_an_open_route(straight, refill, api_n
     the start in the same step (a replacement waiting for its entry to clear counts), without it the
     traffic thins out."""
     from sumo_bridge import runner
-    from sumo_bridge.backend import SumoBackend
+    from sumo_bridge.sumo.backend import SumoBackend
 
     seen = []
 
@@ -199,7 +201,7 @@ def test_ego_brakes_behind_a_slower_leader_without_collision(tmp_path_factory):
     to SUMO's follow speed and follows at the leader's speed, no collision. (Tracking the cap at the
     profile's gentle rate ran into the leader.)"""
     from sumo_bridge import runner
-    from sumo_bridge.backend import BG_TYPE, ROUTE, SumoBackend
+    from sumo_bridge.sumo.backend import BG_TYPE, ROUTE, SumoBackend
 
     net = straight_net(tmp_path_factory.mktemp("follow"), length_m=1500.0, lanes=1, speed_mps=20.0)
 
@@ -232,7 +234,7 @@ def test_slower_traffic_makes_the_ego_follow(straight):
     base = dict(network=str(straight), route="e0,e1,e2", duration_s=30.0, traffic=20, seed=3)
     _s, rows_slow, summ_slow = run_scenario(Scenario(**base, traffic_speed_factor=0.5))
     assert summ_slow["completed"] and summ_slow["collisions"] == 0
-    from sumo_bridge.results import TIMESERIES_COLUMNS
+    from sumo_bridge.sim.results import TIMESERIES_COLUMNS
 
     vcap = rows_slow[:, TIMESERIES_COLUMNS.index("v_cap_mps")]
     vx = rows_slow[:, TIMESERIES_COLUMNS.index("vx_mps")]

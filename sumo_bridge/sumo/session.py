@@ -12,10 +12,20 @@ from pathlib import Path
 
 import sumolib
 
-from .errors import UserError
+from ..errors import UserError
 
 # Note: LIBSUMO_AS_TRACI must not be set: it turns ``import traci`` into libsumo, and the TraCI backend
 # (and its benchmark) would silently measure libsumo.
+
+
+def sumo_version() -> str:
+    """SUMO's version string, e.g. ``v1_28_0+0000-...`` ("unknown" if sumolib cannot tell)."""
+    try:
+        import sumolib.version
+
+        return sumolib.version.gitDescribe()
+    except Exception:  # pragma: no cover
+        return "unknown"
 
 
 def sumo_binary(gui: bool = False) -> str:

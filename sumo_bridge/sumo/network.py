@@ -10,8 +10,15 @@ A catalogue entry is a folder ``networks/<name>/`` with a ``network.toml``::
 ``net`` is relative to the entry's folder, or names a file inside the installed eclipse-sumo wheel as
 ``"{SUMO_HOME}/tools/..."`` (or with the key ``net_from_wheel = "tools/..."``); ``osm`` / ``osm_from_wheel``
 name the OpenStreetMap extract the net was built from. ``--network`` also takes a path to a ``.net.xml``,
-``.net.xml.gz`` or ``.osm`` file (imported by :mod:`sumo_bridge.osm`). ``--route auto`` picks a route
-through the network's sharpest drivable curves (:func:`auto_route`).
+``.net.xml.gz`` or ``.osm`` file (imported by :mod:`sumo_bridge.sumo.osm`). Routes are resolved (by
+name, edge list or ``auto``) in :mod:`sumo_bridge.sumo.road`; ``auto`` is :mod:`sumo_bridge.sumo.autoroute`.
+
+A catalogue entry may ship named friction profiles, one value per SUMO lane, that a scenario selects
+with ``mu_profile = "NAME"``::
+
+    [mu_profiles.paper-cos]
+    description = "..."
+    lanes = { "e000_0" = 0.9993, ... }
 
 The reference path of a route is the concatenation of the chosen lane of every route edge and the
 internal junction ("via") lanes between them (sumolib ``withInternal=True``), smoothed by
@@ -20,24 +27,27 @@ internal junction ("via") lanes between them (sumolib ``withInternal=True``), sm
 
 from __future__ import annotations
 
+import gzip
 import math
 import sys
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import sumolib
 
-from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, build_path
+from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, build_path, polyline_curvature_estimate
 
-from .errors import UserError
+from ..errors import UserError
+from .osm import import_osm, sumo_home
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-NETWORKS_DIR = Path(__file__).resolve().parent.parent / "networks"
+NETWORKS_DIR = Path(__file__).resolve().parents[2] / "networks"
 
 
 @dataclass(frozen=True)
@@ -67,11 +77,11 @@ class NetworkEntry:
     max_tol_m: float | None = None
     osm_file: Path | None = None
     kind: str = "catalogue"  # catalogue | net | osm
+    # named friction profiles: {name: {lane id: mu}}, from the entry's [mu_profiles.NAME] tables
+    mu_profiles: dict = field(default_factory=dict)
 
 
 def _wheel_path(rel: str) -> Path:
-    from .osm import sumo_home
-
     return (sumo_home() / rel).resolve()
 
 
@@ -82,13 +92,12 @@ def _entry_file(toml_path: Path, doc: dict, key: str) -> Path | None:
         return None
     val = str(doc[key])
     if "{SUMO_HOME}" in val:
-        from .osm import sumo_home
-
         return Path(val.replace("{SUMO_HOME}", str(sumo_home()))).resolve()
     return (toml_path.parent / val).resolve()
 
 
-def _load_entry(toml_path: Path) -> NetworkEntry:
+def load_entry(toml_path: Path) -> NetworkEntry:
+    """A catalogue entry from its ``network.toml`` (UserError if it cannot be read)."""
     try:
         doc = tomllib.loads(toml_path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -114,6 +123,8 @@ def _load_entry(toml_path: Path) -> NetworkEntry:
             min_radius_m=float(doc["min_radius_m"]) if "min_radius_m" in doc else None,
             max_tol_m=float(doc["max_tol_m"]) if "max_tol_m" in doc else None,
             osm_file=_entry_file(toml_path, doc, "osm"),
+            mu_profiles={str(k): {str(lid): float(v) for lid, v in t["lanes"].items()}
+                         for k, t in doc.get("mu_profiles", {}).items()},
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{toml_path}: bad network catalogue entry ({type(exc).__name__}: {exc})") from None
@@ -132,7 +143,7 @@ def catalogue() -> dict[str, NetworkEntry]:
     out = {}
     if NETWORKS_DIR.is_dir():
         for t in sorted(NETWORKS_DIR.glob("*/network.toml")):
-            e = _load_entry(t)
+            e = load_entry(t)
             out[e.name] = e
     return out
 
@@ -155,8 +166,6 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
             raise UserError(f"{'OSM' if is_osm else 'network'} file {p} is empty")
         kw = dict(path_tol_m=FILE_NET_TOL_M, max_tol_m=FILE_NET_MAX_TOL_M, min_radius_m=FILE_NET_MIN_RADIUS_M)
         if is_osm:
-            from .osm import import_osm
-
             net = import_osm(p)
             return NetworkEntry(name=p.name.split(".")[0], net_file=net, osm_file=p.resolve(), kind="osm",
                                 source=f"imported from {p} by netconvert", licence="as the OSM extract's", **kw)
@@ -187,39 +196,19 @@ def read_net(net_file: Path):
                         f"{str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}") from None
 
 
-def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec:
-    """A route name from the catalogue entry, ``auto``, or a comma/space separated edge list.
-
-    An edge list whose last edge connects back to its first is a closed circuit (add ``@N`` to drive it
-    for N laps, e.g. ``a,b,c@3``)."""
-    if route and route.strip().lower().startswith("auto"):
-        return auto_route(net if net is not None else read_net(entry.net_file), entry)
-    if not route:
-        if not entry.default_route:
-            raise UserError(f"network {entry.name} has no default route; pass --route EDGE1,EDGE2,...")
-        return entry.routes[entry.default_route]
-    if route in entry.routes:
-        return entry.routes[route]
-    laps = 1
-    if "@" in route:
-        route, _, n = route.rpartition("@")
-        try:
-            laps = int(n)
-            if laps < 1:
-                raise ValueError
-        except ValueError:
-            raise UserError(f"route laps must be a positive integer after '@', got {n!r}") from None
-    edges = tuple(e for e in route.replace(",", " ").split() if e)
-    if not edges:
-        raise UserError(f"empty route {route!r}")
-    closed = False
-    net = net if net is not None else read_net(entry.net_file)
-    if len(edges) > 1 and all(net.hasEdge(e) for e in edges[-1:] + edges[:1]):
-        closed = net.getEdge(edges[0]) in net.getEdge(edges[-1]).getOutgoing()
-    if laps > 1 and not closed:
-        raise UserError(f"route with {laps} laps does not close: no connection from its last edge "
-                        f"{edges[-1]!r} back to its first {edges[0]!r}")
-    return RouteSpec("custom", edges, laps=laps, closed=closed)
+def lane_frictions(net_file: Path) -> dict[str, float]:
+    """Lane ``friction`` attributes of a .net.xml (sumolib does not read them); default 1."""
+    out: dict[str, float] = {}
+    try:
+        opener = gzip.open if str(net_file).endswith(".gz") else open
+        with opener(net_file, "rb") as fh:
+            for _ev, el in ET.iterparse(fh):
+                if el.tag == "lane" and "friction" in el.attrib:
+                    out[el.attrib["id"]] = float(el.attrib["friction"])
+                el.clear()
+    except (ET.ParseError, OSError, ValueError) as exc:
+        raise UserError(f"network file {net_file} is malformed: {exc}") from None
+    return out
 
 
 @dataclass
@@ -367,8 +356,6 @@ def reference_path_from_route(geom: RouteGeometry, tol_m: float = 0.05, ds_m: fl
     ``laps``, ``vclass`` and ``real_min_radius_m`` (the tightest corner of the raw lane centre, measured
     over 10 m chords, see :func:`vehiclemodel.path.polyline_curvature_estimate`).
     """
-    from vehiclemodel.path import polyline_curvature_estimate
-
     closed = geom.closed if closed is None else bool(closed)
     if len(geom.xy) < 2:
         raise UserError("route has fewer than two shape points")
@@ -413,174 +400,8 @@ def sumo_route_edges(rspec: RouteSpec, path: ReferencePath, start_s_m: float, du
     return tuple(rspec.edges) * n
 
 
-AUTO_MIN_LENGTH_M = 300.0
-AUTO_MAX_CANDIDATES = 16
-
-
-def _drivable(edge) -> bool:
-    return edge.getFunction() != "internal" and any(
-        set(DRIVABLE_VCLASSES) & ln.getPermissions() for ln in edge.getLanes())
-
-
-def _successors(edge) -> list:
-    out = []
-    for to, conns in edge.getOutgoing().items():
-        if _drivable(to) and any(c.getDirection() != "t" for c in conns):
-            out.append(to)
-    return out
-
-
-def _edge_sharpness(edge) -> float:
-    from vehiclemodel.path import polyline_curvature_estimate
-
-    xy = np.array([p[:2] for p in edge.getLane(0).getShape()], float)
-    if len(xy) < 3 or edge.getLength() < 10.5:
-        return 0.0
-    k = polyline_curvature_estimate(xy, 5.0)
-    return float(np.abs(k).max()) if k.size else 0.0
-
-
-def _shortest_cycle(start, max_len: float):
-    """Shortest (by length) cycle through ``start``: Dijkstra from its successors back to it."""
-    import heapq
-
-    dist = {}
-    prev = {}
-    heap = []
-    for s in _successors(start):
-        d = start.getLength() + s.getLength()
-        if s == start:
-            return [start]
-        if d < dist.get(s, math.inf):
-            dist[s] = d
-            prev[s] = None
-            heapq.heappush(heap, (d, s.getID(), s))
-    while heap:
-        d, _, e = heapq.heappop(heap)
-        if d > dist.get(e, math.inf) or d > max_len:
-            continue
-        for s in _successors(e):
-            if s == start:
-                seq = [e]
-                while prev[seq[-1]] is not None:
-                    seq.append(prev[seq[-1]])
-                return [start] + seq[::-1]
-            nd = d + s.getLength()
-            if nd < dist.get(s, math.inf):
-                dist[s] = nd
-                prev[s] = e
-                heapq.heappush(heap, (nd, s.getID(), s))
-    return None
-
-
-def _greedy_open(seed, sharp: dict, min_len: float) -> list:
-    """A simple path through ``seed``, extended forward (then backward) into the sharpest successors."""
-    seq = [seed]
-    seen = {seed}
-    length = seed.getLength()
-    while length < min_len:
-        nxt = [s for s in _successors(seq[-1]) if s not in seen]
-        if not nxt:
-            break
-        s = max(nxt, key=lambda e: (sharp.get(e, 0.0), e.getLength()))
-        seq.append(s)
-        seen.add(s)
-        length += s.getLength()
-    while length < min_len:
-        prv = [e for e in seq[0].getIncoming() if _drivable(e) and e not in seen and seq[0] in _successors(e)]
-        if not prv:
-            break
-        e = max(prv, key=lambda x: (sharp.get(x, 0.0), x.getLength()))
-        seq.insert(0, e)
-        seen.add(e)
-        length += e.getLength()
-    return seq
-
-
-def auto_route(net, entry: NetworkEntry, min_length_m: float = AUTO_MIN_LENGTH_M) -> RouteSpec:
-    """A connected, drivable route through the network's sharpest curves.
-
-    Drivable: normal edges with a lane a passenger car (or vip) may use, connections that are not
-    turn-arounds. Candidates: the shortest circuit through each of the sharpest edges (closed routes) and a
-    route grown from each of them into its sharpest neighbours (open routes), each at least
-    ``min_length_m`` long. Every candidate is smoothed exactly like the run's reference path and scored on
-    the *smoothed* curvature (not raw polyline corners): candidates whose tightest smoothed radius is
-    drivable (>= the network's minimum radius, default 8 m) win by their tightest radius, then by total
-    turning; circuits are preferred at equal radius (they can be driven for several laps).
-    """
-    edges = [e for e in net.getEdges(withInternal=False) if _drivable(e)]
-    if not edges:
-        raise UserError(f"network {entry.name} has no drivable road (no lane allows "
-                        f"{' or '.join(DRIVABLE_VCLASSES)})")
-    sharp = {e: _edge_sharpness(e) for e in edges}
-    seeds = sorted(edges, key=lambda e: (-sharp[e], e.getID()))[:AUTO_MAX_CANDIDATES]
-    total = sum(e.getLength() for e in edges)
-    cands: dict[tuple, bool] = {}
-    for s in seeds:
-        cyc = _shortest_cycle(s, max_len=max(20 * min_length_m, total + 1.0))
-        if cyc and sum(e.getLength() for e in cyc) >= min_length_m:
-            ids = [e.getID() for e in cyc]
-            k = ids.index(min(ids))
-            cands.setdefault(tuple(ids[k:] + ids[:k]), True)
-        seq = _greedy_open(s, sharp, min_length_m)
-        if sum(e.getLength() for e in seq) >= min_length_m:
-            cands.setdefault(tuple(e.getID() for e in seq), False)
-    min_r = entry.min_radius_m or FILE_NET_MIN_RADIUS_M
-    best = None
-    last_err = ""
-    for ids, closed in list(cands.items())[: 2 * AUTO_MAX_CANDIDATES]:
-        if closed:  # start the circuit on its longest edge, where the ego can settle before a corner
-            k = max(range(len(ids)), key=lambda i: net.getEdge(ids[i]).getLength())
-            ids = ids[k:] + ids[:k]
-        rs = RouteSpec("auto", ids, start_s_m=10.0, closed=closed)
-        try:
-            _geom, path, _ = route_path(entry, net, rs)
-        except UserError as exc:
-            last_err = str(exc)
-            continue
-        k = np.abs(path.col(PathCol.KAPPA_1PM))
-        if not closed:  # the free ends of an open spline are not corners
-            s = path.s_m
-            k = k[(s > 20.0) & (s < path.length_m - 20.0)]
-        if k.size == 0:
-            continue
-        r_min = 1.0 / max(float(k.max()), 1e-12)
-        turning = float(np.sum(k) * path.ds_m)
-        drivable = r_min >= min_r * 0.999
-        score = (drivable, round(-r_min, 1), closed, turning)
-        if best is None or score > best[0]:
-            best = (score, rs, r_min, path.length_m)
-    if best is None:
-        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m"
-                        + (f" ({last_err})" if last_err else ""))
-    (drivable, *_), rs, r_min, length = best
-    if not drivable:
-        raise UserError(f"network {entry.name} has no drivable route: the best candidate "
-                        f"({rs.edges[0]} ... {rs.edges[-1]}) has a {r_min:.1f} m corner, under the "
-                        f"{min_r:g} m minimum radius")
-    note = (f"auto: {'circuit' if rs.closed else 'open route'} of {len(rs.edges)} edges, "
-            f"{length:.0f} m, tightest smoothed radius {r_min:.1f} m")
-    return RouteSpec("auto", rs.edges, rs.start_s_m, rs.lane, 1, rs.closed, note)
-
-
-def edge_at(geom: RouteGeometry, lane_index_per_point: np.ndarray, k: int) -> str:
-    lid = geom.lanes_in_order[int(lane_index_per_point[k])]
-    return lid.rsplit("_", 1)[0]
-
-
-def heading_change_rad(path: ReferencePath) -> float:
-    return float(path.col(PathCol.PSI_RAD)[-1] - path.col(PathCol.PSI_RAD)[0])
-
-
-def total_turning_check(path: ReferencePath) -> float:
-    """|integral kappa ds - (psi_end - psi_start)| [rad]: curvature consistent with heading."""
-    k = path.col(PathCol.KAPPA_1PM)
-    integ = float(np.trapz(k, dx=path.ds_m)) if hasattr(np, "trapz") else float(np.trapezoid(k, dx=path.ds_m))
-    return abs(integ - heading_change_rad(path))
-
-
 __all__ = [
-    "NETWORKS_DIR", "RouteSpec", "NetworkEntry", "catalogue", "resolve_network", "read_net",
-    "resolve_route", "route_geometry", "reference_path_from_route", "route_path", "auto_route",
-    "sumo_route_edges", "route_vclass",
+    "NETWORKS_DIR", "RouteSpec", "NetworkEntry", "catalogue", "resolve_network", "read_net", "lane_frictions",
+    "route_geometry", "reference_path_from_route", "route_path", "sumo_route_edges", "route_vclass",
+    "DRIVABLE_VCLASSES", "FILE_NET_MIN_RADIUS_M",
 ]

@@ -2,7 +2,7 @@
 
 libsumo allows one simulation per *process*, and a Dask worker runs tasks in threads, so a task never
 runs SUMO in the worker itself: each worker thread owns a helper subprocess (``python -m
-sumo_bridge.dask_backend``) that executes the runs one at a time, and the task only ships the run to it
+sumo_bridge.studies.dask_backend``) that executes the runs one at a time, and the task only ships the run to it
 and the result back. The helper is started on the thread's first task and reused (imports and numba's
 cache are paid once per thread, not per run); it exits when its pipe closes, i.e. with the worker. If the
 helper dies during a run, the task raises :class:`HelperDied`, and the client queues the run once more
@@ -20,6 +20,8 @@ import struct
 import subprocess
 import sys
 import threading
+
+from ..errors import UserError
 
 _local = threading.local()
 
@@ -51,14 +53,14 @@ def _helper() -> subprocess.Popen:
     if p is None or p.poll() is not None:
         env = dict(os.environ)
         env.setdefault("LIBSUMO_AS_TRACI", "quiet")
-        p = subprocess.Popen([sys.executable, "-m", "sumo_bridge.dask_backend"], stdin=subprocess.PIPE,
+        p = subprocess.Popen([sys.executable, "-m", "sumo_bridge.studies.dask_backend"], stdin=subprocess.PIPE,
                              stdout=subprocess.PIPE, env=env)
         _local.proc = p
     return p
 
 
 def run_task(task: dict) -> dict:
-    """The Dask task: run ``task`` (see :func:`sumo_bridge.batch.execute_task`) in this thread's helper."""
+    """The Dask task: run ``task`` (see :func:`sumo_bridge.runner.execute_task`) in this thread's helper."""
     p = _helper()
     try:
         _send(p.stdin, {**task, "ts_path": None})
@@ -78,7 +80,7 @@ def _serve() -> None:  # pragma: no cover - runs in the helper subprocess
     os.dup2(2, 1)  # anything SUMO or a library prints must not corrupt the result stream
     sys.stdout = sys.stderr
     proto_in = sys.stdin.buffer
-    from .batch import execute_task
+    from ..runner import execute_task
 
     while True:
         try:
@@ -95,8 +97,6 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
     try:
         from distributed import Client, as_completed
     except ImportError:
-        from .errors import UserError
-
         raise UserError("--backend dask needs dask[distributed]: pip install 'lateral-study[dask]'") from None
     cluster = None
     if scheduler == "local":
@@ -108,8 +108,6 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
     try:
         client = Client(scheduler, timeout="60s")
     except (OSError, TimeoutError) as exc:
-        from .errors import UserError
-
         if cluster is not None:
             cluster.close()
         raise UserError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None

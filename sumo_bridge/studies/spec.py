@@ -9,7 +9,7 @@ A spec has three tables::
 
 The sweep is expanded in the order its keys are written (the last key varies fastest). With neither a
 sweep nor explicit runs the study is the base scenario alone. Every key is checked against the fields of
-:class:`~sumo_bridge.scenario.Scenario`, every value's type against the field's type, and every run is
+:class:`~sumo_bridge.sim.scenario.Scenario`, every value's type against the field's type, and every run is
 built (so the scenario's own physical checks apply: mu > 0, duration > 0, ...) before anything runs;
 the first problem is a :class:`~sumo_bridge.errors.UserError` naming the file, the table, the key and
 the allowed values.
@@ -20,7 +20,7 @@ So the id does not depend on how the spec spelled the run (sweep or explicit, ke
 out or not); two specs that ask for the same run give it the same id; any change of a parameter gives a
 new id; and adding a new Scenario field (with a default that keeps the old behaviour) keeps every existing
 id, so ``--resume`` still recognises old runs. If a *default* changes, the id stays but the stored record's
-resolved scenario no longer matches, and ``--resume`` reruns the run (see ``batch.load_valid_record``).
+resolved scenario no longer matches, and ``--resume`` reruns the run (see ``sumo_bridge.studies.batch.load_valid_record``).
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import UserError
-from .scenario import SCENARIO_FIELDS, Scenario, scenario_from_mapping
+from ..errors import UserError
+from ..sim.scenario import SCENARIO_FIELDS, Scenario, read_toml, scenario_from_mapping
 
 TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs")
 STUDY_KEYS = ("name", "description")
@@ -130,8 +130,6 @@ def _check_keys(where: str, table: dict) -> None:
 
 
 def _read(path: Path) -> tuple[dict, str]:
-    from .scenario import read_toml
-
     return read_toml(path, "study spec")
 
 
@@ -207,18 +205,17 @@ def load_study(path: Path) -> Study:
 
 
 def _check_networks(f: str, runs) -> None:
-    """Every network and route must resolve (cheap: reads the catalogue, not the .net.xml)."""
-    from . import network as netmod
+    """Every network, route and friction profile must resolve (cheap: reads the catalogue, not the path)."""
+    from ..runner import check_network
 
-    done: set[tuple[str, str]] = set()
+    done: set[tuple[str, str, str]] = set()
     for r in runs:
-        key = (r.scenario.network, r.scenario.route)
+        key = (r.scenario.network, r.scenario.route, r.scenario.mu_profile)
         if key in done:
             continue
         done.add(key)
         try:
-            entry = netmod.resolve_network(r.scenario.network)
-            netmod.resolve_route(entry, r.scenario.route)
+            check_network(r.scenario)
         except UserError as exc:
             raise UserError(f"{f}: {exc}") from None
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import UserError
-from .results import atomic_write_text, csv_text
+from ..errors import UserError
+from ..sim.results import atomic_write_text, csv_text
 
 LATERAL_METRICS: tuple[str, ...] = ("max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m")
 STATS: tuple[str, ...] = ("mean", "median", "p95", "max")

@@ -24,7 +24,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
+from .netconvert import run_netconvert
 
 TYPE_MAPS = ("osmNetconvert.typ.xml", "osmNetconvertUrbanDe.typ.xml")
 OSM_OPTIONS = (
@@ -47,12 +48,6 @@ def sumo_home() -> Path:
     return Path(sumo.SUMO_HOME)
 
 
-def netconvert_binary() -> str:
-    import sumolib
-
-    return sumolib.checkBinary("netconvert")
-
-
 def user_cache_dir() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "lateral-study" / "osm"
@@ -66,10 +61,11 @@ def _writable(folder: Path) -> bool:
         return False
 
 
-def import_command(osm_file: Path, out_file: Path, lefthand: bool = False) -> list[str]:
+def import_args(osm_file: Path, out_file: Path, lefthand: bool = False) -> list[str]:
+    """netconvert's arguments for the import of ``osm_file`` into ``out_file``."""
     tm = sumo_home() / "data" / "typemap"
     types = ",".join(str(tm / t) for t in TYPE_MAPS)
-    cmd = [netconvert_binary(), "--osm-files", str(osm_file), "--type-files", types, *OSM_OPTIONS,
+    cmd = ["--osm-files", str(osm_file), "--type-files", types, *OSM_OPTIONS,
            "--output-file", str(out_file), "--no-warnings", "true"]
     if lefthand:
         cmd += ["--lefthand", "true"]
@@ -118,9 +114,8 @@ def import_osm(osm_file: str | Path, lefthand: bool = False, force: bool = False
     except OSError as exc:
         raise UserError(f"cannot create the OSM import cache folder {out.parent}: {exc.strerror or exc}") from None
     tmp = out.with_name(out.name + f".tmp{os.getpid()}")
-    cmd = import_command(osm_file, tmp, lefthand)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        proc = run_netconvert(import_args(osm_file, tmp, lefthand))
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise UserError(f"netconvert could not import {osm_file}: {exc}") from None
     if proc.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
@@ -133,4 +128,4 @@ def import_osm(osm_file: str | Path, lefthand: bool = False, force: bool = False
     return out
 
 
-__all__ = ["import_osm", "cached_net_path", "import_command", "sumo_home", "TYPE_MAPS", "OSM_OPTIONS"]
+__all__ = ["import_osm", "cached_net_path", "import_args", "sumo_home", "TYPE_MAPS", "OSM_OPTIONS"]

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
+from vehiclemodel.path import PathCol
+
+from ..sim.loop import TrafficContext, one_line
+from ..sim.traffic import place_traffic
 from .ego import bumper_to_cog, push_ego
-from .session import sumo_command
+from .session import sumo_command, sumo_session
 
 EGO = "ego"
 EGO_TYPE = "ego_type"
@@ -42,8 +47,6 @@ class SumoBackend:
 
     # ------------------------------------------------------------------ set-up
     def start(self, setup, pose0) -> None:
-        from .session import sumo_session
-
         sc = setup.scenario
         cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui,
                            lateral_resolution_m=sc.sumo_lateral_resolution_m)
@@ -65,7 +68,7 @@ class SumoBackend:
         if sc.mu is not None:
             for lid in setup.lane_ids:
                 api.lane.setFriction(lid, float(sc.mu))
-        for lid, fr in setup.info.get("lane_friction", {}).items():  # sc.mu_profile (loop.prepare)
+        for lid, fr in setup.road.lane_friction.items():  # the network's friction profile sc.mu_profile
             api.lane.setFriction(lid, float(fr))
         self._add_traffic(setup, edges)
         self.refill = TrafficRefill.for_scenario(api, sc, edges)
@@ -74,7 +77,7 @@ class SumoBackend:
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
         x, y, psi = pose0
-        push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, 6), self.d_bumper, "")
+        push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), self.d_bumper, "")
         api.simulationStep()
         self.t0 = api.simulation.getTime()
         if self.subscriptions:
@@ -115,63 +118,53 @@ class SumoBackend:
 
 
     # ------------------------------------------------------------------ per step
-    def step(self, t_s, pose, vx_mps, s_m):
+    def step(self, t_s, pose, vx_mps, s_m) -> TrafficContext:
         api = self.api
         x, y, psi = pose
         try:
             push_ego(api, EGO, x, y, psi, vx_mps, self.d_bumper, "")
         except Exception as exc:  # the ego is gone (removed, arrived) or SUMO refused the pose
-            return {"sumo_time_s": api.simulation.getTime() - self.t0, "collisions": 0, "sumo_x_m": math.nan,
-                    "sumo_y_m": math.nan, "drift_m": math.nan, "v_cap_mps": math.inf, "gap_m": math.nan,
-                    "fault": f"ego could not be moved: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}",
-                    "fatal": True}
+            return TrafficContext(sumo_time_s=api.simulation.getTime() - self.t0,
+                                  fault=f"ego could not be moved: {one_line(exc)}", fatal=True)
         api.simulationStep()
-        fault = ""
-        fatal = False
         got = self._read_after_step()
-        out = {"sumo_time_s": got[0] - self.t0, "collisions": 0}
         if got[1] is None:
-            out.update(sumo_x_m=math.nan, sumo_y_m=math.nan, drift_m=math.nan, v_cap_mps=math.inf,
-                       gap_m=math.nan, fault="ego removed by SUMO", fatal=True)
-            return out
-        _t, (bx, by), road, teleported, lead, n_colliding, arrived = got
+            return TrafficContext(sumo_time_s=got[0] - self.t0, fault="ego removed by SUMO", fatal=True)
+        t_sumo, (bx, by), road, teleported, lead, n_colliding, arrived = got
         if self.refill is not None:
             self.refill(arrived)
         self._trim_route(road)
-        if EGO in teleported:
-            fault, fatal = "ego teleported by SUMO", True
+        fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
-        out["sumo_x_m"], out["sumo_y_m"] = sx, sy
-        out["drift_m"] = math.hypot(sx - x, sy - y)
-        v_cap = math.inf
-        gap = math.nan
-        if lead and lead[0]:
-            lid, gap = lead
-            try:
-                decel = self._decel.get(lid)
-                if decel is None:  # a vehicle type's decel does not change during a run
-                    decel = self._decel[lid] = api.vehicle.getDecel(lid)
-                v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
-                                                      decel, lid)
-            except Exception:
-                v_follow = math.inf
-            # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
-            # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
-            if v_follow < vx_mps:
-                v_cap = v_follow
-        out["v_cap_mps"] = v_cap
-        out["gap_m"] = gap
-        if n_colliding > 0:
-            n = 0
-            for c in api.simulation.getCollisions():
-                if EGO in (c.collider, c.victim):
-                    n += 1
-            out["collisions"] = n
-            if n:
-                fault = fault or "collision with traffic"
-        out["fault"] = fault
-        out["fatal"] = fatal
-        return out
+        v_cap, gap = self._follow_cap(lead, vx_mps)
+        n = self._ego_collisions() if n_colliding > 0 else 0
+        if n:
+            fault = fault or "collision with traffic"
+        return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
+                              sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
+                              collisions=n, fault=fault, fatal=fatal)
+
+    def _follow_cap(self, lead, vx_mps: float) -> tuple[float, float]:
+        """(speed cap [m/s], gap [m]) behind the leader: SUMO's follow speed where it is below the ego's
+        speed (inf otherwise), and the gap (NaN without a leader)."""
+        if not (lead and lead[0]):
+            return math.inf, math.nan
+        api = self.api
+        lid, gap = lead
+        try:
+            decel = self._decel.get(lid)
+            if decel is None:  # a vehicle type's decel does not change during a run
+                decel = self._decel[lid] = api.vehicle.getDecel(lid)
+            v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
+                                                  decel, lid)
+        except Exception:
+            v_follow = math.inf
+        # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
+        # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
+        return (v_follow if v_follow < vx_mps else math.inf), gap
+
+    def _ego_collisions(self) -> int:
+        return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))
 
     def _read_after_step(self):
         """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
@@ -204,60 +197,6 @@ class SumoBackend:
                 self._session.__exit__(None, None, None)
             finally:
                 self._session = None
-
-
-EGO_CLEARANCE_M = 25.0
-"""No background vehicle starts closer than this to the ego, along the route, on any lane."""
-
-
-def traffic_lanes(net_lengths, lanes, s_ego: float) -> list[list[tuple[float, float]]]:
-    """For each lane index k, the route intervals [s0, s1] where background vehicles may start on lane
-    k: the edges that have that lane, 1 m clear of each edge's ends, EGO_CLEARANCE_M clear of the ego,
-    the route's last 20 m left out."""
-    cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
-    end = cum[-1] - 20.0
-    out: list[list[tuple[float, float]]] = [[] for _ in range(max(lanes))]
-    for j, (length, nl) in enumerate(zip(net_lengths, lanes)):
-        a, b = cum[j] + 1.0, min(cum[j] + length - 1.0, end)
-        pieces = [(a, min(b, s_ego - EGO_CLEARANCE_M)), (max(a, s_ego + EGO_CLEARANCE_M), b)]
-        for k in range(nl):
-            out[k].extend((p, q) for p, q in pieces if q > p)
-    return out
-
-
-def place_traffic(n: int, seed: int, net_lengths, lanes, s_ego: float, space_m: float):
-    """Seeded start points of ``n`` background vehicles: [(s along the route [m], lane index)].
-
-    Each lane index gets its share (one at a time to the lane with the most room per vehicle); its usable
-    length is cut into equal slots, and each vehicle starts at a random point of its slot that leaves at
-    least ``space_m`` to the next one, so every vehicle can be inserted at once. Raises UserError when
-    ``n`` does not fit."""
-    from .errors import UserError
-
-    ivs = traffic_lanes(net_lengths, lanes, s_ego)
-    usable = [sum(q - p for p, q in iv) for iv in ivs]
-    cap = sum(int(u // space_m) for u in usable)
-    if n > cap:
-        raise UserError(f"traffic {n} does not fit on the route: at most {cap} vehicles "
-                        f"({space_m:.1f} m each on {sum(usable):.0f} m of lanes)")
-    per = [0] * len(ivs)
-    for _ in range(n):
-        k = max(range(len(ivs)), key=lambda i: (usable[i] / (per[i] + 1), -i))
-        per[k] += 1
-    rng = np.random.default_rng(seed)
-    out = []
-    for k, (iv, m) in enumerate(zip(ivs, per)):
-        if m == 0:
-            continue
-        slot = usable[k] / m
-        bounds = np.cumsum([q - p for p, q in iv])
-        for i in range(m):
-            u = i * slot + float(rng.uniform(0.0, slot - space_m))
-            r = int(np.searchsorted(bounds, u, side="right"))
-            r = min(r, len(iv) - 1)
-            before = bounds[r - 1] if r > 0 else 0.0
-            out.append((iv[r][0] + (u - before), k))
-    return out
 
 
 class TrafficRefill:
@@ -314,3 +253,35 @@ def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:
         api.route.add(rid, edges[j:])
         api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{s - cum[j]:.2f}",
                         departLane=str(lane), departSpeed="max")
+
+
+def run_sumo_alone(sc, setup, counts: list | None = None) -> float:
+    """SUMO alone (the bench's floor): the same network, command line and traffic; the ego is a plain SUMO
+    vehicle. Returns the wall time of the stepping loop [s] (start-up excluded).
+
+    ``counts`` (optional) receives the number of vehicles in the network every 100 steps (the ego
+    included; refilled vehicles wait while the route's entry is occupied)."""
+    import libsumo as api
+
+    api.start(sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, lateral_resolution_m=sc.sumo_lateral_resolution_m))
+    try:
+        edges = list(setup.route_edges)
+        api.route.add(ROUTE, edges)
+        api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+        add_traffic_type(api, sc)
+        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
+        api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
+                        departSpeed="desired")
+        refill = TrafficRefill.for_scenario(api, sc, edges)
+        api.simulationStep()
+        n = int(round(sc.duration_s / sc.sumo_step_s))
+        t0 = time.perf_counter()
+        for k in range(n):
+            api.simulationStep()
+            if refill is not None:
+                refill(api.simulation.getArrivedIDList())
+            if counts is not None and k % 100 == 0:
+                counts.append(api.vehicle.getIDCount())
+        return time.perf_counter() - t0
+    finally:
+        api.close()

@@ -8,6 +8,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from enum import IntEnum
+
 import numpy as np
 
 TIMESERIES_COLUMNS: tuple[str, ...] = (
@@ -19,6 +21,13 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
 """One row per SUMO step. ``sigma`` [m/s], ``d_true``/``d_hat`` [m/s] (the mismatched disturbance on
 e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline run has no such value.
 ``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position)."""
+
+Col = IntEnum("Col", [(c.upper(), i) for i, c in enumerate(TIMESERIES_COLUMNS)])
+"""Index of each time-series column (``Col.E_Y_M``...), generated from :data:`TIMESERIES_COLUMNS`: the
+kernel writes a row by column name, so inserting a column cannot shift the others."""
+
+TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m")
+"""The columns filled from a step's :class:`~sumo_bridge.sim.loop.TrafficContext` (same names)."""
 
 SUMMARY_METRICS: tuple[str, ...] = (
     "completed", "failure_reason", "failure_time_s", "t_end_s",

@@ -14,14 +14,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from vehiclemodel.dynamics import DIST_KINDS
 from vehiclemodel.params import TYRE_MODELS, ActuatorParams, VehicleParams
 from vehiclemodel.profile import SPEED_PROFILES
 
-from .errors import UserError
+from ..errors import UserError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -58,8 +58,6 @@ SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whol
 MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
 MIN_DT_CONTROL_S = 1e-6  # the paper's finest control period is 5 us
 
-MU_PROFILES = ("none", "paper-cos")
-"""Friction profiles along the road, set per SUMO lane (loop.profile_lane_frictions)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +79,9 @@ class Scenario:
     seed: int = 0
     speed_profile: str = "feasible"
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
-    mu_profile: str = "none"  # none | paper-cos: per-lane friction 0.9 + 0.1 cos(2 pi t/30) (paper track)
+    # "none", or the name of a friction profile the network ships (one value per lane; the paper track's
+    # "paper-cos" is test 1's mu in [0.8, 1]); SUMO's lanes and the plant get the same values
+    mu_profile: str = "none"
     uncertainty: float = 0.0  # plant m, C_f, C_r scaled by (1 + uncertainty)
     tyre: str | None = None  # None = the configuration's tyre
     disturbance: str = "none"  # mismatched disturbance on e_y_dot: none | sine | steps
@@ -192,8 +192,9 @@ def validate(sc: Scenario) -> None:
                         f"{MAX_SUMO_STEPS:,} are allowed in one run (one time-series row each)")
     if sc.mu is not None:
         _finite("mu", sc.mu, positive=True, hi=2.0)
-    if sc.mu_profile not in MU_PROFILES:
-        raise UserError(f"mu_profile must be one of {', '.join(MU_PROFILES)}, got {sc.mu_profile!r}")
+    if not isinstance(sc.mu_profile, str) or not sc.mu_profile.strip():
+        raise UserError(f"mu_profile must be 'none' or the name of a network's friction profile, "
+                        f"got {sc.mu_profile!r}")
     if sc.mu_profile != "none" and sc.mu is not None:
         raise UserError("give either mu (constant friction) or mu_profile, not both")
     _finite("uncertainty", sc.uncertainty, lo=-0.9, hi=5.0)
@@ -299,5 +300,3 @@ def load_scenario_toml(path: Path) -> Scenario:
             mapping = {**mapping, "vehicle": doc["vehicle"]}
     return scenario_from_mapping(mapping, where=str(path))
 
-
-field  # re-exported for type checkers

@@ -33,178 +33,23 @@ import signal
 import subprocess
 import sys
 import threading
-import time
-from collections import deque
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .errors import UserError
-from .results import (
+from ..errors import UserError
+from ..sim.results import (
     RUNS_CONTEXT_COLUMNS, RUNS_ID_COLUMNS, RUNS_METRICS, TIMESERIES_COLUMNS, TIMING_COLUMNS, _jsonable,
     atomic_write_text, csv_text, write_json, write_timeseries,
 )
-from .study import Run, Study, param_value
+from ..runner import sumo_version
+from .dask_backend import run_dask
+from .pool import run_process_pool
+from .spec import Run, Study, param_value, scenario_defaults
 
 MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as crashed
 PACKAGES = ("lateral-study", "eclipse-sumo", "libsumo", "sumolib", "traci", "numpy", "scipy", "pandas",
             "numba", "matplotlib", "tqdm", "dask", "distributed")
-
-
-# --------------------------------------------------------------------------------------------- worker side
-def execute_task(task: dict) -> dict:
-    """Run one scenario in *this* process (libsumo: one simulation per process at a time).
-
-    ``task``: ``run_id``, ``scenario`` (a Scenario), ``attempt``, ``ts_path`` (write the time series
-    there) or None (return the rows in the result instead, for remote workers).
-    """
-    from .runner import run_scenario
-
-    t0 = time.perf_counter()
-    try:
-        _setup, rows, summary = run_scenario(task["scenario"], backend="libsumo")
-    except Exception as exc:  # the parent retries once, then records status = error
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        return {"run_id": task["run_id"], "status": "error", "error": f"{type(exc).__name__}: {msg}",
-                "wall_s": time.perf_counter() - t0, "worker": _worker_name()}
-    res = {"run_id": task["run_id"], "status": "ok", "summary": summary, "n_rows": int(len(rows)),
-           "wall_s": summary.get("wall_s", time.perf_counter() - t0), "worker": _worker_name(), "rows": None}
-    if task.get("ts_path"):
-        write_timeseries(Path(task["ts_path"]), rows)
-    else:
-        res["rows"] = rows
-    return res
-
-
-def _worker_name() -> str:
-    return f"{platform.node()}:{os.getpid()}"
-
-
-def _on_sigterm(signum, frame):  # pragma: no cover - runs in the worker
-    raise SystemExit(128 + signum)
-
-
-def _worker_main(conn, kill_on: dict | None = None) -> None:  # pragma: no cover - runs in the worker
-    """Loop of a spawned worker: receive a task, run it, send the result; ``None`` or EOF ends it.
-
-    ``kill_on`` (fault injection for tests): ``{run_id: n}`` makes the worker SIGKILL itself when it
-    starts attempts 1..n of that run, as the OOM killer would.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    signal.signal(signal.SIGTERM, _on_sigterm)
-    while True:
-        try:
-            task = conn.recv()
-        except (EOFError, OSError):
-            break
-        if task is None:
-            break
-        if kill_on and task["attempt"] <= kill_on.get(task["run_id"], 0):
-            os.kill(os.getpid(), signal.SIGKILL)
-        conn.send(execute_task(task))
-
-
-# --------------------------------------------------------------------------------------------- parent side
-@dataclass
-class _Slot:
-    proc: object
-    conn: object
-    task: dict | None = None
-
-
-def run_process_pool(tasks: list[dict], workers: int, on_result, on_crash, kill_on: dict | None = None) -> None:
-    """Execute ``tasks`` on ``workers`` spawned processes, one SUMO each.
-
-    ``on_result(task, result)`` is called in this process for every finished task and ``on_crash(task,
-    reason)`` when a worker died during it; either returns True to queue the task again (``attempt + 1``).
-    """
-    import multiprocessing as mp
-    from multiprocessing.connection import wait
-
-    ctx = mp.get_context("spawn")  # never fork: libsumo and numba hold process-global state
-    pending = deque(tasks)
-    slots: list[_Slot] = []
-
-    def start() -> _Slot:
-        parent_conn, child_conn = ctx.Pipe(duplex=True)
-        p = ctx.Process(target=_worker_main, args=(child_conn, kill_on), daemon=True,
-                        name="lateral-study-worker")
-        p.start()
-        child_conn.close()
-        return _Slot(p, parent_conn)
-
-    def assign(s: _Slot) -> None:
-        s.task = None
-        if not pending:
-            return
-        t = pending.popleft()
-        try:
-            s.conn.send(t)
-        except (OSError, BrokenPipeError):  # the worker died while idle: replace it, nothing is lost
-            s.proc.join(1.0)
-            s.conn.close()
-            fresh = start()
-            s.proc, s.conn = fresh.proc, fresh.conn
-            s.conn.send(t)
-        s.task = t
-
-    clean = False
-    try:
-        for _ in range(min(workers, len(pending))):
-            slots.append(start())
-        for s in slots:
-            assign(s)
-        while pending or any(s.task is not None for s in slots):
-            busy = [s for s in slots if s.task is not None]
-            if not busy:  # every worker died while idle: start fresh ones
-                slots = [start() for _ in range(min(workers, len(pending)))]
-                for s in slots:
-                    assign(s)
-                continue
-            ready = set(wait([s.conn for s in busy] + [s.proc.sentinel for s in busy]))
-            for s in busy:
-                res = None
-                if s.conn in ready or s.proc.sentinel in ready:
-                    try:
-                        if s.conn.poll():
-                            res = s.conn.recv()
-                    except (EOFError, OSError):
-                        res = None
-                if res is not None:
-                    t = s.task
-                    if on_result(t, res):
-                        pending.appendleft({**t, "attempt": t["attempt"] + 1})
-                    assign(s)
-                elif s.proc.sentinel in ready or not s.proc.is_alive():
-                    t = s.task
-                    s.proc.join(1.0)
-                    code = s.proc.exitcode
-                    s.conn.close()
-                    why = (f"killed by {signal.Signals(-code).name}" if code is not None and code < 0
-                           else f"exit code {code}")
-                    if on_crash(t, f"worker process died ({why})"):
-                        pending.appendleft({**t, "attempt": t["attempt"] + 1})
-                    slots.remove(s)
-                    if pending:
-                        n = start()
-                        slots.append(n)
-                        assign(n)
-        clean = True
-    finally:
-        for s in slots:
-            if clean:
-                try:
-                    s.conn.send(None)
-                except (OSError, BrokenPipeError):
-                    pass
-            else:
-                s.proc.terminate()
-        for s in slots:
-            s.proc.join(5.0)
-            if s.proc.is_alive():
-                s.proc.kill()
-                s.proc.join(1.0)
-            s.conn.close()
 
 
 # --------------------------------------------------------------------------------------------- records
@@ -221,8 +66,6 @@ def _same_scenario(stored, run: Run) -> bool:
     the run) counts as its default."""
     if not isinstance(stored, dict):
         return False
-    from .study import scenario_defaults
-
     cur = _scenario_record(run)
     defaults = _json_roundtrip(scenario_defaults())
     if any(k not in cur for k in stored):  # a field that no longer exists
@@ -315,12 +158,7 @@ def versions() -> dict:
 
     out = {"python": platform.python_version(), "python_implementation": platform.python_implementation(),
            "platform": platform.platform()}
-    try:
-        import sumolib.version
-
-        out["sumo"] = sumolib.version.gitDescribe()
-    except Exception:  # pragma: no cover
-        out["sumo"] = "unknown"
+    out["sumo"] = sumo_version()
     pk = {}
     for name in PACKAGES:
         try:
@@ -332,7 +170,7 @@ def versions() -> dict:
 
 
 def git_revision() -> dict:
-    repo = Path(__file__).resolve().parent.parent
+    repo = Path(__file__).resolve().parents[2]
     try:
         rev = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10)
@@ -372,7 +210,7 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
 
     ``backend``: ``process`` (``workers`` spawned processes on this machine) or ``dask`` (the Dask
     scheduler at ``scheduler``, an address or ``"local"``). ``_kill_on`` is the tests' fault injection
-    (see :func:`_worker_main`; process backend only).
+    (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
     """
     out = Path(out)
     workers = max(1, int(workers or os.cpu_count() or 1))
@@ -384,119 +222,123 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         raise UserError(f"{out} already holds a batch (runs.csv or runs/*.json); pass --resume to continue "
                         "it, or choose another --out")
     (out / "runs").mkdir(parents=True, exist_ok=True)
-
-    records: dict[str, dict] = {}
-    if resume:
-        for r in study.runs:
-            rec = load_valid_record(out, r)
-            if rec is not None:
-                records[r.run_id] = rec
-    n_skipped = len(records)
-    todo = [r for r in study.runs if r.run_id not in records]
-    by_id = {r.run_id: r for r in study.runs}
-
-    manifest_path = out / "manifest.json"
-    sessions = []
-    if resume and manifest_path.exists():
-        try:
-            sessions = list(json.loads(manifest_path.read_text()).get("sessions", []))
-        except (OSError, ValueError):
-            sessions = []
-    session = {"started_utc": _now(), "argv": list(argv) if argv else None, "backend": backend,
-               "workers": workers, "scheduler": str(scheduler) if scheduler else None,
-               "resumed": bool(resume), "skipped": n_skipped, "to_run": len(todo)}
-    sessions.append(session)
-
-    def write_manifest() -> None:
-        write_json(manifest_path, {
-            "study": study.name, "description": study.description, "spec_path": str(study.path),
-            "spec_sha256": study.text_sha256, "spec": json.loads(json.dumps(study.doc, default=str)), "n_runs": study.n_runs,
-            "runs": [{"run_id": r.run_id, **{k: param_value(r, k) for k in r.params}} for r in study.runs],
-            "versions": versions(), "git": git_revision(), "sessions": sessions,
-        })
-
-    def write_tables() -> None:
-        atomic_write_text(out / "runs.csv", runs_csv_text(study, records))
-        atomic_write_text(out / "timing.csv", timing_csv_text(study, records))
-
-    write_manifest()
-    write_tables()
-
-    ran: list[str] = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=study.n_runs, initial=n_skipped, unit="run", desc=study.name, file=sys.stderr,
-                   dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
-
-    def n_failed() -> int:
-        return sum(1 for rec in records.values()
-                   if rec["status"] != "ok" or not (rec.get("summary") or {}).get("completed"))
-
-    def record(task: dict, result: dict, attempts: int) -> None:
-        run = by_id[task["run_id"]]
-        if result.get("rows") is not None:  # remote worker: the parent writes the time series
-            write_timeseries(out / "runs" / f"{run.run_id}.csv", result["rows"])
-        rec = make_record(run, result, attempts)
-        write_json(out / "runs" / f"{run.run_id}.json", rec)
-        records[run.run_id] = rec
-        ran.append(run.run_id)
-        write_tables()
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(failed=n_failed(), refresh=False)
-
-    def on_result(task: dict, result: dict) -> bool:
-        if result["status"] == "error" and task["attempt"] < MAX_ATTEMPTS:
-            # usually deterministic, but not always (e.g. numba failing to write its cache while
-            # another process recompiles): one more try, in whichever worker is free
-            _note(bar, f"run {task['run_id']}: {result.get('error')} (attempt {task['attempt']} of "
-                       f"{MAX_ATTEMPTS}); retrying")
-            return True
-        record(task, result, task["attempt"])
-        return False
-
-    def on_crash(task: dict, reason: str) -> bool:
-        msg = f"run {task['run_id']}: {reason} (attempt {task['attempt']} of {MAX_ATTEMPTS})"
-        if task["attempt"] < MAX_ATTEMPTS:
-            _note(bar, msg + "; retrying")
-            return True
-        _note(bar, msg + "; recorded as crashed")
-        record(task, {"run_id": task["run_id"], "status": "crashed",
-                      "error": f"{reason} on {MAX_ATTEMPTS} attempts", "wall_s": None, "worker": ""},
-               task["attempt"])
-        return False
-
+    b = _Batch(study, out, resume)
+    todo = [r for r in study.runs if r.run_id not in b.records]
+    b.session.update(argv=list(argv) if argv else None, backend=backend, workers=workers,
+                     scheduler=str(scheduler) if scheduler else None, to_run=len(todo))
+    b.write_manifest()
+    b.write_tables()
     tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1,
               "ts_path": str(out / "runs" / f"{r.run_id}.csv") if backend == "process" else None}
              for r in todo]
+    if progress:
+        from tqdm import tqdm
+
+        b.bar = tqdm(total=study.n_runs, initial=b.n_skipped, unit="run", desc=study.name, file=sys.stderr,
+                     dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
     interrupted = False
     old_term = None
     if threading.current_thread() is threading.main_thread():  # SIGTERM (kill, SLURM scancel) = Ctrl-C
         old_term = signal.signal(signal.SIGTERM, _term_to_interrupt)
     try:
-        if tasks:
-            if backend == "process":
-                run_process_pool(tasks, workers, on_result, on_crash, kill_on=_kill_on)
-            else:
-                from .dask_backend import run_dask
-
-                run_dask(tasks, scheduler, on_result, on_crash, workers=workers)
+        if tasks and backend == "process":
+            run_process_pool(tasks, workers, b.on_result, b.on_crash, kill_on=_kill_on)
+        elif tasks:
+            run_dask(tasks, scheduler, b.on_result, b.on_crash, workers=workers)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
-        if bar is not None:
-            bar.close()
-        write_tables()
-        session["finished_utc"] = _now()
-        session["ran"] = len(ran)
-        session["interrupted"] = interrupted
-        write_manifest()
-    return BatchOutcome(n_runs=study.n_runs, n_skipped=n_skipped, n_ran=len(ran), n_failed=n_failed(),
-                        n_missing=study.n_runs - len(records), interrupted=interrupted, ran_ids=tuple(ran))
+        b.finish(interrupted)
+    return BatchOutcome(n_runs=study.n_runs, n_skipped=b.n_skipped, n_ran=len(b.ran), n_failed=b.n_failed(),
+                        n_missing=study.n_runs - len(b.records), interrupted=interrupted, ran_ids=tuple(b.ran))
+
+
+class _Batch:
+    """The parent's side of a batch: the records, the tables and manifest, the retry policy."""
+
+    def __init__(self, study: Study, out: Path, resume: bool):
+        self.study, self.out = study, out
+        self.by_id = {r.run_id: r for r in study.runs}
+        self.records: dict[str, dict] = {}
+        if resume:
+            for r in study.runs:
+                rec = load_valid_record(out, r)
+                if rec is not None:
+                    self.records[r.run_id] = rec
+        self.n_skipped = len(self.records)
+        self.ran: list[str] = []
+        self.bar = None
+        self.manifest_path = out / "manifest.json"
+        self.sessions = []
+        if resume and self.manifest_path.exists():
+            try:
+                self.sessions = list(json.loads(self.manifest_path.read_text()).get("sessions", []))
+            except (OSError, ValueError):
+                self.sessions = []
+        self.session = {"started_utc": _now(), "argv": None, "backend": None, "workers": None,
+                        "scheduler": None, "resumed": bool(resume), "skipped": self.n_skipped, "to_run": 0}
+        self.sessions.append(self.session)
+
+    def write_manifest(self) -> None:
+        study = self.study
+        write_json(self.manifest_path, {
+            "study": study.name, "description": study.description, "spec_path": str(study.path),
+            "spec_sha256": study.text_sha256, "spec": json.loads(json.dumps(study.doc, default=str)),
+            "n_runs": study.n_runs,
+            "runs": [{"run_id": r.run_id, **{k: param_value(r, k) for k in r.params}} for r in study.runs],
+            "versions": versions(), "git": git_revision(), "sessions": self.sessions,
+        })
+
+    def write_tables(self) -> None:
+        atomic_write_text(self.out / "runs.csv", runs_csv_text(self.study, self.records))
+        atomic_write_text(self.out / "timing.csv", timing_csv_text(self.study, self.records))
+
+    def n_failed(self) -> int:
+        return sum(1 for rec in self.records.values()
+                   if rec["status"] != "ok" or not (rec.get("summary") or {}).get("completed"))
+
+    def record(self, task: dict, result: dict, attempts: int) -> None:
+        run = self.by_id[task["run_id"]]
+        if result.get("rows") is not None:  # remote worker: the parent writes the time series
+            write_timeseries(self.out / "runs" / f"{run.run_id}.csv", result["rows"])
+        rec = make_record(run, result, attempts)
+        write_json(self.out / "runs" / f"{run.run_id}.json", rec)
+        self.records[run.run_id] = rec
+        self.ran.append(run.run_id)
+        self.write_tables()
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(failed=self.n_failed(), refresh=False)
+
+    def on_result(self, task: dict, result: dict) -> bool:
+        if result["status"] == "error" and task["attempt"] < MAX_ATTEMPTS:
+            # usually deterministic, but not always (e.g. numba failing to write its cache while
+            # another process recompiles): one more try, in whichever worker is free
+            _note(self.bar, f"run {task['run_id']}: {result.get('error')} (attempt {task['attempt']} of "
+                            f"{MAX_ATTEMPTS}); retrying")
+            return True
+        self.record(task, result, task["attempt"])
+        return False
+
+    def on_crash(self, task: dict, reason: str) -> bool:
+        msg = f"run {task['run_id']}: {reason} (attempt {task['attempt']} of {MAX_ATTEMPTS})"
+        if task["attempt"] < MAX_ATTEMPTS:
+            _note(self.bar, msg + "; retrying")
+            return True
+        _note(self.bar, msg + "; recorded as crashed")
+        self.record(task, {"run_id": task["run_id"], "status": "crashed",
+                           "error": f"{reason} on {MAX_ATTEMPTS} attempts", "wall_s": None, "worker": ""},
+                    task["attempt"])
+        return False
+
+    def finish(self, interrupted: bool) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        self.write_tables()
+        self.session.update(finished_utc=_now(), ran=len(self.ran), interrupted=interrupted)
+        self.write_manifest()
 
 
 def _term_to_interrupt(signum, frame):

@@ -19,6 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .specs import WINDOWS  # noqa: E402
+from .track import DEFAULT_SPEC, s_ref_m  # noqa: E402
+
 COLORS = {"smc": "tab:gray", "smc-sat": "tab:brown", "st-smc": "tab:blue", "asmc-dob": "tab:orange",
           "afsmc-dob": "tab:green"}
 
@@ -30,9 +33,6 @@ def _color(label: str, k: int) -> str:
 
 
 def _turn_window_s() -> tuple[float, float]:
-    from .paper_track import DEFAULT_SPEC, s_ref_m
-    from .reproduce import WINDOWS
-
     s0, s1 = s_ref_m(np.array(WINDOWS["turn"]))
     return float(s0) + DEFAULT_SPEC.start_s_m, float(s1) + DEFAULT_SPEC.start_s_m
 

@@ -1,0 +1,282 @@
+"""The one co-simulation loop.
+
+Per SUMO step (``sumo_step_s``): the compiled kernel advances plant + controller over the step's control
+periods; the ego's true pose is handed to the traffic backend, which writes it into SUMO (``moveToXY`` at
+the front bumper, keepRoute 3) with the true speed, steps SUMO, reads the pose back and returns a
+:class:`TrafficContext`; its car-following speed caps the ego's speed target for the next step.
+
+The loop is SUMO-agnostic: it talks to a :class:`TrafficBackend` (``sumo_bridge.sumo.backend.SumoBackend``
+or the offline :class:`NullBackend`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from controllers.base import N_DIAG, N_OBS, Nom
+from vehiclemodel.dynamics import N_X, X
+from vehiclemodel.path import PathCol, path_pose
+
+from ..errors import UserError
+from .kernel import (
+    FAILURE_REASONS, N_LIM, Lim, St, Status, fill_obs, fill_preview, make_advance, new_stats, record_row,
+)
+from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col
+from .setup import RunSetup
+
+DRIFT_FAULT_M = 0.01
+"""SUMO's pose farther than this from the model's counts as drift (``n_drift_over_1cm``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TrafficContext:
+    """What the traffic side reports after one SUMO step. Names match the results columns.
+
+    ``v_cap_mps``: SUMO's car-following speed behind the ego's leader when it is below the ego's speed
+    (inf: no constraint); ``collisions``: collisions of the ego this step; ``fault``: a SUMO-side fault
+    ("" if none), ``fatal``: the run cannot go on (the ego is gone).
+    """
+
+    sumo_time_s: float = math.nan
+    sumo_x_m: float = math.nan
+    sumo_y_m: float = math.nan
+    sumo_drift_m: float = math.nan
+    v_cap_mps: float = math.inf
+    gap_front_m: float = math.nan
+    collisions: int = 0
+    fault: str = ""
+    fatal: bool = False
+
+
+NO_TRAFFIC = TrafficContext()
+
+
+class TrafficBackend(Protocol):
+    """The traffic side of the loop (SUMO, or nothing)."""
+
+    name: str
+
+    def start(self, setup: RunSetup, pose0: tuple[float, float, float]) -> None:
+        """Set up the traffic and put the ego at ``pose0`` (CG x [m], y [m], yaw [rad])."""
+
+    def step(self, t_s: float, pose: tuple[float, float, float], vx_mps: float, s_m: float) -> TrafficContext:
+        """Write the ego's pose and speed, advance one SUMO step, report back."""
+
+    def close(self) -> None:
+        """Release the traffic side (always called)."""
+
+
+class NullBackend:
+    """No traffic, no SUMO: the same loop offline (tests, pure-numerics studies)."""
+
+    name = "null"
+
+    def start(self, setup: RunSetup, pose0) -> None:
+        pass
+
+    def step(self, t_s, pose, vx_mps, s_m) -> TrafficContext:
+        return NO_TRAFFIC
+
+    def close(self) -> None:
+        pass
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message folded to one line (its type name if it has none)."""
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+class _Episode:
+    """The model side of one run: state arrays, the compiled kernel, the time-series rows."""
+
+    def __init__(self, setup: RunSetup):
+        sc = setup.scenario
+        self.setup = setup
+        self.dt = sc.resolved_dt_control_s
+        self.n_ctrl = int(round(sc.sumo_step_s / self.dt))
+        self.n_sub = sc.run_config.n_sub
+        self.n_steps = int(round(sc.duration_s / sc.sumo_step_s))
+        path = setup.path
+        self.grid, self.ds, self.closed = path.grid, path.ds_m, path.closed
+        x = self.x = np.zeros(N_X)
+        x[X.S_M] = setup.start_s_m
+        x[X.E_Y_M] = sc.e_y0_m
+        x[X.VX_MPS] = path.at(setup.start_s_m, PathCol.VREF_MPS)
+        nom = setup.nom
+        self.obs = np.zeros(N_OBS)
+        fill_obs(self.obs, x, 0.0, self.dt, setup.plant, self.grid, self.ds, self.closed, math.inf)
+        if nom[Nom.PREVIEW_BASE_M] > 0 or nom[Nom.PREVIEW_TIME_S] > 0:
+            fill_preview(self.obs, x, self.grid, self.ds, self.closed, nom[Nom.PREVIEW_BASE_M],
+                         nom[Nom.PREVIEW_TIME_S])
+        self.mem = np.asarray(setup.spec.init_memory(setup.gains_arr, nom, self.obs), dtype=np.float64)
+        self.diag = np.full(N_DIAG, np.nan)
+        self.stats = new_stats()
+        self.lim = np.zeros(N_LIM)
+        self.lim[Lim.EY_MAX_M] = sc.max_e_y_m or 0.0
+        self.lim[Lim.BETA_MAX_RAD] = sc.beta_max_rad
+        self.lim[Lim.S_END_M] = (path.length_m - 1.0) if not self.closed else 0.0
+        self.work = np.zeros(N_X)
+        self.rows = np.full((self.n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
+        self.advance = make_advance(setup.spec.step)
+        self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
+
+    def pose(self) -> tuple[float, float, float]:
+        x = self.x
+        return path_pose(self.grid, self.ds, self.closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
+
+    def segment(self, i: int, v_cap: float) -> tuple[Status, float]:
+        """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s); returns the
+        kernel's status and the time reached."""
+        su, t0 = self.setup, (i - 1) * self.setup.scenario.sumo_step_s
+        code, k_done = self.advance(self.x, t0, self.n_ctrl, self.n_sub, self.dt, v_cap, su.plant, self.grid,
+                                    self.ds, self.closed, su.nom, su.gains_arr, self.mem, self.diag, self.obs,
+                                    self.stats, self.lim, self.work)
+        return Status(code), t0 + k_done * self.dt
+
+    def record_state(self, i: int, t: float):
+        """Row i from the model state; the SUMO columns are filled by :meth:`record_traffic`."""
+        return record_row(self.rows[i], self.x, t, self.grid, self.ds, self.closed,
+                          self.setup.scenario.lookahead_m, self.setup.plant, self.diag, self.stats)
+
+    def record_traffic(self, i: int, ctx: TrafficContext) -> None:
+        r = self.rows[i]
+        for c, name in self._traffic_cols:
+            r[c] = getattr(ctx, name)
+        r[Col.V_CAP_MPS] = ctx.v_cap_mps if math.isfinite(ctx.v_cap_mps) else math.nan
+
+
+@dataclass
+class _Coupling:
+    """The SUMO side's health over a run: drift, collisions and faults (each kind reported once)."""
+
+    on_fault: str
+    max_drift_m: float = 0.0
+    n_drift: int = 0
+    collisions: int = 0
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        self.faults: list[str] = []
+        self._seen: set[str] = set()
+
+    def take(self, ctx: TrafficContext, t: float) -> bool:
+        """Account for one step's context; True if the run must stop."""
+        d = ctx.sumo_drift_m
+        if d == d:
+            self.max_drift_m = max(self.max_drift_m, d)
+            if d > DRIFT_FAULT_M:
+                self.n_drift += 1
+                if self.n_drift == 1:
+                    self.faults.append(f"SUMO pose drifted {d:.3g} m from the model's at t = {t:.2f} s")
+        self.collisions += ctx.collisions
+        if not ctx.fault:
+            return False
+        # a lasting overlap reports a collision on every step: keep the first of each kind
+        if ctx.fault not in self._seen:
+            self._seen.add(ctx.fault)
+            self.faults.append(f"{ctx.fault} at t = {t:.2f} s")
+        if ctx.fatal or self.on_fault == "stop":
+            self.reason = ctx.fault
+            return True
+        return False
+
+
+def _start_backend(backend: TrafficBackend, setup: RunSetup, pose0) -> None:
+    try:
+        backend.start(setup, pose0)
+    except UserError:
+        backend.close()
+        raise
+    except Exception as exc:  # libsumo/TraCI refused the set-up (route, vehicle type, insertion)
+        backend.close()
+        raise UserError(f"SUMO could not set up the run on {setup.net_file}: {one_line(exc)}") from None
+
+
+def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
+                progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, dict]:
+    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run."""
+    sc = setup.scenario
+    backend = backend or NullBackend()
+    wall0 = time.perf_counter()
+    ep = _Episode(setup)
+    _start_backend(backend, setup, ep.pose())
+    ctx = NO_TRAFFIC
+    ep.record_state(0, 0.0)
+    ep.record_traffic(0, ctx)
+    loop0 = time.perf_counter()  # SUMO is up: from here on it is the per-step cost
+    status = Status.OK
+    i_last = 0
+    health = _Coupling(sc.on_sumo_fault)
+    failure_time = math.nan
+    reason = ""
+    # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
+    # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
+    try:
+        for i in range(1, ep.n_steps + 1):
+            status, t = ep.segment(i, ctx.v_cap_mps)
+            i_last = i
+            pose = ep.record_state(i, t)
+            if status != Status.OK:
+                ep.record_traffic(i, ctx)
+                failure_time, reason = t, FAILURE_REASONS[status]
+                break
+            try:
+                ctx = backend.step(t, pose, ep.x[X.VX_MPS], ep.x[X.S_M])
+            except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
+                ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
+            ep.record_traffic(i, ctx)
+            if health.take(ctx, t):
+                failure_time, reason = t, health.reason
+                break
+            if progress is not None and i % 100 == 0:
+                progress(i, ep.n_steps)
+    finally:
+        backend.close()
+    rows = ep.rows[: i_last + 1]
+    summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
+    summary["wall_s"] = time.perf_counter() - wall0
+    summary["wall_loop_s"] = time.perf_counter() - loop0
+    return rows, summary
+
+
+def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, reason: str,
+             failure_time: float, health: _Coupling, backend: TrafficBackend) -> dict:
+    """The run's summary (results.SUMMARY_METRICS but the wall times), statistics at the control rate."""
+    stats = ep.stats
+    n = max(stats[St.N], 1.0)
+    t_end = float(rows[-1, Col.T_S])
+    return {
+        "completed": bool((not reason) and status == Status.OK),
+        "failure_reason": reason,
+        "failure_time_s": failure_time,
+        "t_end_s": t_end,
+        "rms_e_y_m": math.sqrt(stats[St.SUM_EY2] / n),
+        "max_abs_e_y_m": stats[St.MAX_EY],
+        "rms_y_l_m": math.sqrt(stats[St.SUM_YL2] / n),
+        "max_abs_y_l_m": stats[St.MAX_YL],
+        "rms_e_psi_rad": math.sqrt(stats[St.SUM_EPSI2] / n),
+        "rms_delta_rad": math.sqrt(stats[St.SUM_D2] / n),
+        "max_abs_delta_rad": stats[St.MAX_D],
+        "rms_delta_rate_radps": math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
+        "tv_delta_radps": stats[St.TV_D] / max(t_end, 1e-9),
+        "saturated_fraction": stats[St.N_SAT] / n,
+        "max_abs_ay_mps2": stats[St.MAX_AY],
+        "max_abs_beta_rad": math.atan(stats[St.MAX_BETA]),
+        "max_lateral_demand_mps2": setup.max_lateral_demand_mps2,
+        "feasible": setup.feasible,
+        "max_sumo_drift_m": health.max_drift_m if backend.name != "null" else math.nan,
+        "n_drift_over_1cm": health.n_drift,
+        "collisions": health.collisions,
+        "sumo_faults": "; ".join(health.faults),
+        "n_control_steps": int(stats[St.N]),
+        "warnings": "; ".join(setup.warnings),
+    }
+
+
+__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line"]

@@ -1,0 +1,191 @@
+"""Scenario -> RunSetup: everything a run needs, resolved before the loop starts (no SUMO running).
+
+The road comes in as a :class:`Road` (the reference path with its lane speed limits, friction and half
+widths, plus what SUMO needs to put the ego on it); :func:`prepare` adds the speed profile, the plant and
+the controller. ``sumo_bridge.sumo.network.road_of`` builds the Road of a SUMO network; an offline run
+uses :meth:`Road.offline` on any :class:`~vehiclemodel.path.ReferencePath`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers import registry
+from controllers.base import ControllerSpec, Nom, gains_to_array, nominal_array, replace_gains
+from controllers.blocks import input_gain_b1
+from vehiclemodel.dynamics import plant_array
+from vehiclemodel.params import G_MPS2, VehicleParams
+from vehiclemodel.path import PathCol, ReferencePath
+from vehiclemodel.profile import speed_profile
+
+from ..errors import UserError
+from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Road:
+    """The road a run drives: its reference path and, for a SUMO run, the route in SUMO's terms.
+
+    ``path`` carries the lane speed limits (``PathCol.VREF_MPS``, before the speed profile), friction
+    and half widths per grid point; ``lane_idx`` gives, per grid point, the index of its SUMO lane in
+    ``lane_ids``; ``route_edges`` is the edge list SUMO gets (a circuit repeated for its laps);
+    ``lane_friction`` the per-lane friction the run sets in SUMO (a network's named friction profile).
+    ``net_file`` None: an offline road (no SUMO).
+    """
+
+    path: ReferencePath
+    start_s_m: float = 10.0
+    net_file: Path | None = None
+    route_edges: tuple[str, ...] = ()
+    lane_ids: tuple[str, ...] = ()
+    lane_idx: np.ndarray | None = None
+    lane_friction: Mapping[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def offline(cls, path: ReferencePath, start_s_m: float = 10.0) -> "Road":
+        """A road with no SUMO network behind it (the loop then runs with the NullBackend)."""
+        return cls(path=path, start_s_m=start_s_m)
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Everything resolved from a Scenario before the loop starts (no SUMO running yet)."""
+
+    scenario: Scenario
+    road: Road
+    path: ReferencePath  # the road's path with the friction override and the speed profile filled in
+    vehicle: VehicleParams  # nominal (what the controller believes)
+    plant_vehicle: VehicleParams  # perturbed (what the plant is)
+    plant: np.ndarray  # vehiclemodel.dynamics.P layout
+    nom: np.ndarray  # controllers.base.Nom layout
+    spec: ControllerSpec
+    gains: Any  # the law's frozen gains dataclass
+    gains_arr: np.ndarray
+    max_lateral_demand_mps2: float
+    feasible: bool
+    warnings: tuple[str, ...] = ()
+
+    # the road's SUMO side, for the backend
+    @property
+    def net_file(self) -> Path | None:
+        return self.road.net_file
+
+    @property
+    def route_edges(self) -> tuple[str, ...]:
+        return self.road.route_edges
+
+    @property
+    def lane_ids(self) -> tuple[str, ...]:
+        return self.road.lane_ids
+
+    @property
+    def lane_idx(self) -> np.ndarray | None:
+        return self.road.lane_idx
+
+    @property
+    def start_s_m(self) -> float:
+        return self.road.start_s_m
+
+    def gains_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self.gains, f.name) for f in dataclasses.fields(self.gains)}
+
+
+def controller_gains(sc: Scenario):
+    """(spec, gains): the law of the scenario and its gains (configuration defaults + overrides)."""
+    spec = registry.CONTROLLERS[sc.controller]
+    try:
+        gains = replace_gains(spec.default_gains(sc.config), sc.gains_dict())
+    except (KeyError, ValueError, TypeError) as exc:
+        raise UserError(str(exc).strip("'\"")) from None
+    return spec, gains
+
+
+def finish_path(path: ReferencePath, sc: Scenario) -> ReferencePath:
+    """Fill friction (scenario override) and the speed profile (lane limits -> feasible/as-stated)."""
+    g = path.grid.copy()
+    if sc.mu is not None:
+        g[PathCol.MU] = sc.mu
+    v = speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
+                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, closed=path.closed)
+    g[PathCol.VREF_MPS] = v
+    g[PathCol.DVREF_DS_1PS] = np.gradient(v, path.ds_m)
+    return ReferencePath(path.ds_m, g, path.closed, dict(path.info))
+
+
+def reachable(path: ReferencePath, start_s_m: float, duration_s: float) -> np.ndarray:
+    """Mask of the grid points a run can reach: from the start to duration x the profile's top speed
+    (+ 50 m)."""
+    s = path.s_m
+    reach = start_s_m + duration_s * float(np.max(path.col(PathCol.VREF_MPS))) + 50.0
+    return (s >= start_s_m - 1.0) & (s <= reach)
+
+
+def feasibility(path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[float, bool]:
+    """Largest v_ref^2 |kappa| over the part of the path reachable in the run, against mu g."""
+    m = reachable(path, start_s_m, duration_s)
+    v = path.col(PathCol.VREF_MPS)
+    ay = v[m] ** 2 * np.abs(path.col(PathCol.KAPPA_1PM)[m])
+    mu = path.col(PathCol.MU)[m]
+    demand = float(ay.max()) if ay.size else 0.0
+    return demand, bool(np.all(ay <= mu * G_MPS2 + 1e-9))
+
+
+def b1_of(v: VehicleParams, lookahead_m: float) -> float:
+    """b1 of (C1) for a vehicle parameter set [(m/s^2)/rad] (:func:`controllers.blocks.input_gain_b1`)."""
+    return float(input_gain_b1(v.mass_kg, v.yaw_inertia_kgm2, v.lf_m, v.cf_n_per_rad, lookahead_m))
+
+
+def loop_gain_e4(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> float:
+    """Errata E4: k1 alpha Ts (1 + l2) b/b_hat of a reaching-law controller, with the plant's true b
+    against the nominal b_hat (NaN for a law without the double hyperbolic reaching law)."""
+    if not (hasattr(gains, "k1_mps2") and hasattr(gains, "alpha")):
+        return float("nan")
+    from controllers.smc_dob_fuzzy import reaching_loop_gain
+
+    return reaching_loop_gain(gains, sc.resolved_dt_control_s, b1_of(plant, sc.lookahead_m),
+                              b1_of(nominal, sc.lookahead_m))
+
+
+def stability_warnings(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> list[str]:
+    """Errata E4: the reaching law's boundary layer is discrete-time stable only if
+    k1 alpha Ts (1 + l2) b/b_hat < 2."""
+    g = loop_gain_e4(sc, gains, nominal, plant)
+    if not g >= 2.0:
+        return []
+    ratio = b1_of(plant, sc.lookahead_m) / b1_of(nominal, sc.lookahead_m)
+    return [f"discrete stability bound violated: k1 alpha Ts (1 + l2) b/b_hat = {g:.3g} >= 2 "
+            f"(k1 = {gains.k1_mps2:g}, alpha = {gains.alpha:g}, Ts = {sc.resolved_dt_control_s:g} s, "
+            f"l2 = {gains.l2:g}, b/b_hat = {ratio:.3f}); expect a chattering limit cycle (errata E4)"]
+
+
+def prepare(sc: Scenario, road: Road) -> RunSetup:
+    """Resolve the plant, the controller and the speed profile of a scenario on a road
+    (UserError on bad input)."""
+    spec, gains = controller_gains(sc)
+    rc = sc.run_config
+    try:
+        vehicle = VehicleParams(**sc.vehicle_dict())
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"vehicle: {exc}") from None
+    path = finish_path(road.path, sc)
+    demand, feasible = feasibility(path, road.start_s_m, sc.duration_s)
+    plant_vehicle = vehicle.perturbed(sc.uncertainty)
+    plant = plant_array(plant_vehicle, rc.actuator, tyre=sc.resolved_tyre,
+                        a_acc_mps2=max(sc.a_acc_mps2, 0.1), a_dec_mps2=max(sc.a_dec_mps2, 0.1) * 2.0,
+                        disturbance=sc.disturbance, d_amp_mps=sc.d_amp_mps, d_t0_s=sc.d_t0_s,
+                        d_period_s=sc.d_period_s, kv_cap_1ps=1.0 / sc.sumo_step_s)
+    nom = nominal_array(vehicle, sc.lookahead_m, rc.actuator.delta_max_rad, sc.use_bracket)
+    if spec.preview is not None:
+        nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
+    return RunSetup(sc, road, path, vehicle, plant_vehicle, plant, nom, spec, gains, gains_to_array(gains),
+                    demand, feasible, tuple(stability_warnings(sc, gains, vehicle, plant_vehicle)))
+
+
+__all__ = ["Road", "RunSetup", "prepare", "controller_gains", "finish_path", "feasibility", "reachable",
+           "b1_of", "loop_gain_e4", "stability_warnings"]

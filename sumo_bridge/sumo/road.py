@@ -1,0 +1,90 @@
+"""Scenario -> Road: the network, the route (by name, edge list or ``auto``), its reference path and
+the lanes' friction, as the SUMO-agnostic core needs them (:class:`sumo_bridge.sim.setup.Road`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehiclemodel.path import PathCol
+
+from ..errors import UserError
+from ..sim.scenario import Scenario
+from ..sim.setup import Road
+from .autoroute import auto_route
+from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network, route_path, sumo_route_edges
+
+
+def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec:
+    """A route name from the catalogue entry, ``auto``, or a comma/space separated edge list.
+
+    An edge list whose last edge connects back to its first is a closed circuit (add ``@N`` to drive it
+    for N laps, e.g. ``a,b,c@3``)."""
+    if route and route.strip().lower().startswith("auto"):
+        return auto_route(net if net is not None else read_net(entry.net_file), entry)
+    if not route:
+        if not entry.default_route:
+            raise UserError(f"network {entry.name} has no default route; pass --route EDGE1,EDGE2,...")
+        return entry.routes[entry.default_route]
+    if route in entry.routes:
+        return entry.routes[route]
+    laps = 1
+    if "@" in route:
+        route, _, n = route.rpartition("@")
+        try:
+            laps = int(n)
+            if laps < 1:
+                raise ValueError
+        except ValueError:
+            raise UserError(f"route laps must be a positive integer after '@', got {n!r}") from None
+    edges = tuple(e for e in route.replace(",", " ").split() if e)
+    if not edges:
+        raise UserError(f"empty route {route!r}")
+    closed = False
+    net = net if net is not None else read_net(entry.net_file)
+    if len(edges) > 1 and all(net.hasEdge(e) for e in edges[-1:] + edges[:1]):
+        closed = net.getEdge(edges[0]) in net.getEdge(edges[-1]).getOutgoing()
+    if laps > 1 and not closed:
+        raise UserError(f"route with {laps} laps does not close: no connection from its last edge "
+                        f"{edges[-1]!r} back to its first {edges[0]!r}")
+    return RouteSpec("custom", edges, laps=laps, closed=closed)
+
+
+def mu_profile_of(entry: NetworkEntry, name: str) -> dict[str, float]:
+    """The per-lane friction of the network's profile ``name``; an unknown name is a UserError."""
+    try:
+        return entry.mu_profiles[name]
+    except KeyError:
+        have = ", ".join(entry.mu_profiles) or "none"
+        raise UserError(f"network {entry.name} has no friction profile {name!r} (mu_profile); it has: {have}") \
+            from None
+
+
+def check_network(sc: Scenario) -> None:
+    """That the scenario's network, route and friction profile resolve (reads the catalogue entry and,
+    for an edge list, the network; builds no path)."""
+    entry = resolve_network(sc.network)
+    resolve_route(entry, sc.route)
+    if sc.mu_profile != "none":
+        mu_profile_of(entry, sc.mu_profile)
+
+
+def road_of(sc: Scenario) -> Road:
+    """The road of a scenario on its SUMO network (UserError on bad input)."""
+    entry = resolve_network(sc.network)
+    friction = lane_frictions(entry.net_file)
+    net = read_net(entry.net_file)
+    rspec = resolve_route(entry, sc.route, net)
+    geom, path, lane_idx = route_path(entry, net, rspec, sc.path_tol_m)
+    profile = {}
+    if sc.mu_profile != "none":
+        prof = mu_profile_of(entry, sc.mu_profile)
+        profile = {lid: prof[lid] for lid in geom.lanes_in_order if lid in prof}
+        friction = {**friction, **profile}
+    mu = np.array([friction.get(geom.lanes_in_order[i], 1.0) for i in lane_idx])
+    path = path.with_column(PathCol.MU, mu)
+    return Road(path=path, start_s_m=rspec.start_s_m, net_file=entry.net_file,
+                route_edges=sumo_route_edges(rspec, path, rspec.start_s_m, sc.duration_s),  # laps repeated
+                lane_ids=tuple(geom.lanes_in_order), lane_idx=lane_idx, lane_friction=profile)
+
+
+__all__ = ["resolve_route", "road_of", "check_network", "mu_profile_of"]
