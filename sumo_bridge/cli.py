@@ -64,7 +64,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "catches up and follows)")
     g.add_argument("--seed", type=int, help="random seed for traffic and SUMO (default 0)")
     g.add_argument("--speed-profile", dest="speed_profile", choices=["feasible", "as-stated"],
-                   help="feasible (default): lane limits capped by sqrt(0.8 mu g/|kappa|); as-stated: limits only")
+                   help="feasible (default): lane limits capped by sqrt(friction_margin mu g/|kappa|); as-stated: limits only")
+    g.add_argument("--friction-margin", type=float, dest="friction_margin", metavar="F",
+                   help="feasible profile: curves at most at sqrt(F mu g/|kappa|) (default 0.8)")
     g.add_argument("--mu", type=float, help="constant tyre-road friction on the route (default: lane friction)")
     g.add_argument("--uncertainty", type=float, help="plant m, Cf, Cr scaled by (1 + this), e.g. 0.15")
     g.add_argument("--tyre", choices=["linear", "linear-mu", "dugoff"], help="plant tyre (default: config's)")
@@ -86,7 +88,7 @@ def _scenario_from_args(a):
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
-              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor"):
+              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v

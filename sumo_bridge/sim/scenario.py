@@ -78,6 +78,8 @@ class Scenario:
     traffic_speed_factor: float = 1.0
     seed: int = 0
     speed_profile: str = "feasible"
+    # the feasible profile's lateral-acceleration margin: curves driven at most at sqrt(margin mu g/|kappa|)
+    friction_margin: float = 0.8
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
     # "none", or the name of a friction profile the network ships (one value per lane; the paper track's
     # "paper-cos" is test 1's mu in [0.8, 1]); SUMO's lanes and the plant get the same values
@@ -185,6 +187,7 @@ def validate(sc: Scenario) -> None:
                         f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
     _finite("sumo_lateral_resolution_m", sc.sumo_lateral_resolution_m, nonneg=True)
     _finite("traffic_speed_factor", sc.traffic_speed_factor, positive=True, hi=2.0)
+    _finite("friction_margin", sc.friction_margin, positive=True, hi=1.0)
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:
@@ -238,7 +241,7 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m"):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin"):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:

@@ -112,7 +112,7 @@ def finish_path(path: ReferencePath, sc: Scenario) -> ReferencePath:
     if sc.mu is not None:
         g[PathCol.MU] = sc.mu
     v = speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
-                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, closed=path.closed)
+                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, ay_frac=sc.friction_margin, closed=path.closed)
     g[PathCol.VREF_MPS] = v
     g[PathCol.DVREF_DS_1PS] = np.gradient(v, path.ds_m)
     return ReferencePath(path.ds_m, g, path.closed, dict(path.info))
