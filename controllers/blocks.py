@@ -90,6 +90,24 @@ def input_gain_b1(m, iz, lf, cf, ls):
     return cf / m + ls * lf * cf / iz
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def understeer_gradient(m, lf, lr, cf, cr):
+    """K_v = l_r m/(C_f L) - l_f m/(C_r L) [rad s^2/m] of the linear single-track model with axle
+    stiffnesses (Rajamani, *Vehicle Dynamics and Control*, eq. 3.15); > 0 understeers."""
+    wb = lf + lr
+    return lr * m / (cf * wb) - lf * m / (cr * wb)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def feedforward_steer_rad(kappa, vx, nom):
+    """delta_ff = kappa (L + K_v v_x^2) [rad]: the steady-state road-wheel angle the curvature kappa
+    [1/m] demands of the nominal vehicle at speed vx [m/s] (Rajamani eq. 3.15). The steering a controller
+    adds beyond the road's demand is delta - delta_ff (the effort measure of a fair comparison)."""
+    kv = understeer_gradient(nom[Nom.MASS_KG], nom[Nom.LF_M], nom[Nom.LR_M], nom[Nom.CF_N_PER_RAD],
+                             nom[Nom.CR_N_PER_RAD])
+    return kappa * (nom[Nom.LF_M] + nom[Nom.LR_M] + kv * vx * vx)
+
+
 @njit(cache=True, error_model="numpy")
 def nominal_a_b1_b2(obs, nom):
     """a_nom [m/s^2], b1 [(m/s^2)/rad], b2 [m^2/s^2] of (C1) from the nominal Table-1 model."""

@@ -33,6 +33,7 @@ from numba import njit
 from scipy.linalg import expm, solve_discrete_are
 
 from .base import ControllerSpec, Diag, Nom, Obs, gain_index
+from .blocks import understeer_gradient
 
 V_MIN_MPS, V_MAX_MPS, DV_MPS = 1.0, 60.0, 1.0
 N_V = int(round((V_MAX_MPS - V_MIN_MPS) / DV_MPS)) + 1
@@ -124,10 +125,9 @@ def lqr_step(obs, nom, gains, mem, diag):
         m = nom[Nom.MASS_KG]
         lf = nom[Nom.LF_M]
         lr = nom[Nom.LR_M]
-        cf = nom[Nom.CF_N_PER_RAD]
         cr = nom[Nom.CR_N_PER_RAD]
         wb = lf + lr
-        kv = lr * m / (cf * wb) - lf * m / (cr * wb)
+        kv = understeer_gradient(m, lf, lr, nom[Nom.CF_N_PER_RAD], cr)
         ff = kap * (wb + kv * v * v) - k2 * (lr * kap - lf * m * v * v * kap / (cr * wb))
     diag[Diag.AUX] = ff
     return delta + ff

@@ -42,6 +42,19 @@ def _parse_gain(text: str) -> tuple[str, float]:
     return k.strip(), val
 
 
+NOISE_CHANNELS = {"e_y": "noise_e_y_m", "e_psi": "noise_e_psi_rad", "r": "noise_r_radps", "v_y": "noise_v_y_mps",
+                  "v_x": "noise_v_x_mps"}
+
+
+def _parse_noise(text: str) -> tuple[str, float]:
+    k, v = _parse_gain(text.replace("--gain", "--noise")) if "=" in text else (text, None)
+    if v is None:
+        raise argparse.ArgumentTypeError(f"--noise expects CHANNEL=STD, got {text!r}")
+    if k not in NOISE_CHANNELS:
+        raise argparse.ArgumentTypeError(f"--noise: unknown channel {k!r}; channels: {', '.join(NOISE_CHANNELS)}")
+    return NOISE_CHANNELS[k], v
+
+
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from controllers.registry import CONTROLLERS
 
@@ -80,6 +93,13 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--e-y0", type=float, dest="e_y0_m", help="initial lateral offset [m]")
     g.add_argument("--gain", action="append", type=_parse_gain, default=[], metavar="NAME=VALUE",
                    help="override a controller gain (repeatable), e.g. --gain k1=15")
+    m = p.add_argument_group("measurement (off by default)")
+    m.add_argument("--noise", action="append", type=_parse_noise, default=[], metavar="CHANNEL=STD",
+                   help="white sensor noise on a measured channel, standard deviation in SI units "
+                        "(repeatable): e_y [m], e_psi [rad], r [rad/s], v_y [m/s], v_x [m/s]; seeded by --seed, "
+                        "e.g. --noise e_y=0.02 --noise e_psi=0.002")
+    m.add_argument("--delay", type=int, dest="delay_periods", metavar="N",
+                   help="measurement delay: the controller sees the state of N control periods ago")
 
 
 def _scenario_from_args(a):
@@ -88,10 +108,13 @@ def _scenario_from_args(a):
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
-              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin"):
+              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin",
+              "delay_periods"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v
+    for k, v in a.noise:
+        base[k] = v
     if a.gain:
         g = dict(base.get("gains") or {})
         g.update(dict(a.gain))

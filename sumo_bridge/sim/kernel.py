@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from controllers.base import N_DIAG, Diag, Nom, Obs
+from controllers.blocks import feedforward_steer_rad
 from vehiclemodel.dynamics import N_X, P, X, disturbance_mps, rk4_step, speed_rate
 from vehiclemodel.path import PathCol, interp_index, path_interp, path_pose
 
@@ -64,6 +65,17 @@ class St(IntEnum):
     N_SAT = 12
     MAX_BETA = 13  # max |v_y| / v_x (= tan of the largest |side-slip|)
     LAST_CMD = 14  # last unclipped steering command [rad]
+    SUM_FB2 = 15  # sum of (delta - delta_ff)^2: the steering the feedback adds to the road's feed-forward
+    SUM_FBR2 = 16  # sum of (d/dt (delta - delta_ff))^2
+    LAST_FB = 17  # delta - delta_ff of the previous period (NaN before the first)
+    N_REV = 18  # reversals of the applied command's direction (chattering switches)
+    LAST_DIR = 19  # sign of the previous non-zero change of the applied command
+    LAST_APPLIED = 20  # the previous applied (clipped) command [rad] (NaN before the first)
+    STEP_MIN = 21  # min / max of the applied command over the current SUMO step [rad]
+    STEP_MAX = 22
+    SUM_P2P = 23  # sum over SUMO steps of that peak-to-peak [rad]
+    N_STEPS = 24  # SUMO steps (kernel calls) summed in SUM_P2P
+    HIST_POS = 25  # write position in the measurement-delay ring buffer
 
 
 N_ST = len(St)
@@ -83,7 +95,14 @@ N_LIM = len(Lim)
 def new_stats() -> np.ndarray:
     st = np.zeros(N_ST)
     st[St.LAST_D] = np.nan
+    st[St.LAST_FB] = np.nan
+    st[St.LAST_APPLIED] = np.nan
     return st
+
+
+N_NOISE = 5
+"""Measured channels that carry sensor noise, in this order: e_y, e_psi, r, v_y, v_x (``noise`` argument
+of the kernel: one row of standard deviations times N(0, 1) draws per control period)."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -146,8 +165,35 @@ def make_advance(ctrl_step):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _update_stats(stats, x, ls, dt):
-    """Running statistics of the state the controller sees at this period (the control rate)."""
+def _measure(obs, noise, k):
+    """Add period k's sensor noise to the measured channels (e_y, e_psi, r, v_y, v_x)."""
+    obs[Obs.E_Y_M] += noise[k, 0]
+    obs[Obs.E_PSI_RAD] += noise[k, 1]
+    obs[Obs.R_RADPS] += noise[k, 2]
+    obs[Obs.VY_MPS] += noise[k, 3]
+    obs[Obs.VX_MPS] += noise[k, 4]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _count_applied(stats, cmd_c):
+    """Chattering statistics of the applied command: direction reversals and the per-step envelope."""
+    last = stats[St.LAST_APPLIED]
+    if last == last:
+        dc = cmd_c - last
+        if abs(dc) > 1e-12:
+            s = 1.0 if dc > 0.0 else -1.0
+            if s * stats[St.LAST_DIR] < 0.0:
+                stats[St.N_REV] += 1.0
+            stats[St.LAST_DIR] = s
+    stats[St.LAST_APPLIED] = cmd_c
+    stats[St.STEP_MIN] = min(stats[St.STEP_MIN], cmd_c)
+    stats[St.STEP_MAX] = max(stats[St.STEP_MAX], cmd_c)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _update_stats(stats, x, ls, dt, dff):
+    """Running statistics of the state the controller sees at this period (the control rate); ``dff``
+    is the feed-forward steering at this period [rad]."""
     ey = x[X.E_Y_M]
     yl = ey + ls * math.sin(x[X.E_PSI_RAD])
     d = x[X.DELTA_RAD]
@@ -164,6 +210,11 @@ def _update_stats(stats, x, ls, dt):
     stats[St.LAST_D] = d
     stats[St.MAX_D] = max(stats[St.MAX_D], abs(d))
     stats[St.SUM_EPSI2] += x[X.E_PSI_RAD] * x[X.E_PSI_RAD]
+    fb = d - dff
+    stats[St.SUM_FB2] += fb * fb
+    if stats[St.LAST_FB] == stats[St.LAST_FB]:
+        stats[St.SUM_FBR2] += ((fb - stats[St.LAST_FB]) / dt) ** 2
+    stats[St.LAST_FB] = fb
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -189,26 +240,43 @@ def _failure(x, grid, ds, closed, lim, stats, tan_beta_max):
 def _build_advance(ctrl_step):
     @njit(cache=False, error_model="numpy")
     def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
-                nom, gains, mem, diag, obs, stats, lim, work):
-        """Run ``n_ctrl`` control periods from time ``t0``. Returns (status, periods_done).
+                nom, gains, mem, diag, obs, stats, lim, work, noise, hist):
+        """Run ``n_ctrl`` control periods from time ``t0`` (one SUMO step). Returns (status, periods_done).
 
         ``work`` is a length-N_X scratch array (the RHS at the start of each RK4 step, for a_y).
-        ``x``, ``mem``, ``diag``, ``stats`` are updated in place. ``diag`` is reset to NaN before each
-        call of the law, so a law writes only the diagnostics it has.
+        ``x``, ``mem``, ``diag``, ``stats``, ``hist`` are updated in place. ``diag`` is reset to NaN before
+        each call of the law, so a law writes only the diagnostics it has. ``noise`` (n_ctrl, N_NOISE) is
+        added to the measured channels (0 rows: no noise); ``hist`` (d + 1, N_OBS) is the ring buffer of
+        the last measurements, so the law sees the one from d periods ago (d = 0: no delay).
         """
         h = dt / n_sub
         dmax = p[P.DELTA_MAX_RAD]
         ls = nom[Nom.LOOKAHEAD_M]
         want_preview = nom[Nom.PREVIEW_BASE_M] > 0.0 or nom[Nom.PREVIEW_TIME_S] > 0.0
         tan_beta_max = math.tan(lim[Lim.BETA_MAX_RAD])
+        noisy = noise.shape[0] > 0
+        n_hist = hist.shape[0]
+        stats[St.STEP_MIN] = np.inf
+        stats[St.STEP_MAX] = -np.inf
         for k in range(n_ctrl):
             t = t0 + k * dt
             fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap)
+            dff = feedforward_steer_rad(obs[Obs.KAPPA_1PM], x[X.VX_MPS], nom)
             if want_preview:
                 fill_preview(obs, x, grid, ds, closed, nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S])
+            if noisy:
+                _measure(obs, noise, k)
+            seen = obs
+            if n_hist > 1:  # measurement delay: store this one, hand the law the oldest
+                w = int(stats[St.HIST_POS])
+                for q in range(obs.shape[0]):
+                    hist[w, q] = obs[q]
+                w = (w + 1) % n_hist
+                stats[St.HIST_POS] = w
+                seen = hist[w]
             for q in range(N_DIAG):
                 diag[q] = np.nan
-            cmd = ctrl_step(obs, nom, gains, mem, diag)
+            cmd = ctrl_step(seen, nom, gains, mem, diag)
             stats[St.LAST_CMD] = cmd
             if not math.isfinite(cmd):
                 return Status.NONFINITE_COMMAND, k
@@ -222,23 +290,33 @@ def _build_advance(ctrl_step):
                 cmd_c = cmd
             if p[P.ACT_RATE] < 0.5:
                 x[X.DELTA_RAD] = cmd_c
+            _count_applied(stats, cmd_c)
             vx0 = x[X.VX_MPS]
             r0 = x[X.R_RADPS]
-            _update_stats(stats, x, ls, dt)
+            _update_stats(stats, x, ls, dt, dff)
             for j in range(n_sub):
                 rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, work)
                 if j == 0:  # work = f(x) at the start of the period: a_y = v_y_dot + v_x r
                     stats[St.MAX_AY] = max(stats[St.MAX_AY], abs(work[X.VY_MPS] + vx0 * r0))
             code = _failure(x, grid, ds, closed, lim, stats, tan_beta_max)
             if code != Status.OK:
+                _close_step(stats)
                 return code, k + 1
+        _close_step(stats)
         return Status.OK, n_ctrl
 
     return advance
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _close_step(stats):
+    if stats[St.STEP_MAX] >= stats[St.STEP_MIN]:
+        stats[St.SUM_P2P] += stats[St.STEP_MAX] - stats[St.STEP_MIN]
+        stats[St.N_STEPS] += 1.0
+
+
 @njit(cache=True, error_model="numpy")
-def record_row(row, x, t, grid, ds, closed, ls, p, diag, stats):
+def record_row(row, x, t, grid, ds, closed, ls, p, diag, stats, nom):
     """The model's columns of one time-series row (layout :class:`~sumo_bridge.sim.results.Col`); the
     SUMO columns stay as they are (the loop fills them from the step's traffic context)."""
     s = x[X.S_M]
@@ -258,6 +336,10 @@ def record_row(row, x, t, grid, ds, closed, ls, p, diag, stats):
     row[Col.KAPPA_1PM] = _lerp(grid, PathCol.KAPPA_1PM, i, j, f)
     row[Col.DELTA_RAD] = x[X.DELTA_RAD]
     row[Col.DELTA_CMD_RAD] = stats[St.LAST_CMD] if stats[St.N] > 0 else np.nan
+    stepped = stats[St.STEP_MAX] >= stats[St.STEP_MIN]
+    row[Col.DELTA_CMD_MIN_RAD] = stats[St.STEP_MIN] if stepped else np.nan
+    row[Col.DELTA_CMD_MAX_RAD] = stats[St.STEP_MAX] if stepped else np.nan
+    row[Col.DELTA_FF_RAD] = feedforward_steer_rad(row[Col.KAPPA_1PM], x[X.VX_MPS], nom)
     row[Col.SIGMA] = diag[Diag.SIGMA]
     row[Col.D_TRUE] = disturbance_mps(t, p)
     row[Col.D_HAT] = diag[Diag.D_HAT]

@@ -24,10 +24,13 @@ from vehiclemodel.path import PathCol, path_pose
 
 from ..errors import UserError
 from .kernel import (
-    FAILURE_REASONS, N_LIM, Lim, St, Status, fill_obs, fill_preview, make_advance, new_stats, record_row,
+    FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, make_advance, new_stats, record_row,
 )
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col
 from .setup import RunSetup
+
+NOISE_STREAM = 0x5E2501
+"""Second seed word of the sensor-noise generator (its own stream: the traffic's draws are unchanged)."""
 
 DRIFT_FAULT_M = 0.01
 """SUMO's pose farther than this from the model's counts as drift (``n_drift_over_1cm``)."""
@@ -124,6 +127,12 @@ class _Episode:
         self.work = np.zeros(N_X)
         self.rows = np.full((self.n_steps + 1, len(TIMESERIES_COLUMNS)), np.nan)
         self.advance = make_advance(setup.spec.step)
+        # sensor noise: its own seeded stream, drawn per SUMO step (the same draws whatever the backend)
+        self.noise_std = np.array(sc.noise_std)
+        self.noise_rng = np.random.default_rng([sc.seed, NOISE_STREAM]) if self.noise_std.any() else None
+        self.no_noise = np.zeros((0, N_NOISE))
+        # measurement delay: a ring buffer of the last delay_periods + 1 observations, all the first one
+        self.hist = np.repeat(self.obs[None, :], sc.delay_periods + 1, axis=0)
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
 
     def pose(self) -> tuple[float, float, float]:
@@ -134,15 +143,18 @@ class _Episode:
         """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s); returns the
         kernel's status and the time reached."""
         su, t0 = self.setup, (i - 1) * self.setup.scenario.sumo_step_s
+        noise = self.no_noise
+        if self.noise_rng is not None:
+            noise = self.noise_rng.standard_normal((self.n_ctrl, N_NOISE)) * self.noise_std
         code, k_done = self.advance(self.x, t0, self.n_ctrl, self.n_sub, self.dt, v_cap, su.plant, self.grid,
                                     self.ds, self.closed, su.nom, su.gains_arr, self.mem, self.diag, self.obs,
-                                    self.stats, self.lim, self.work)
+                                    self.stats, self.lim, self.work, noise, self.hist)
         return Status(code), t0 + k_done * self.dt
 
     def record_state(self, i: int, t: float):
         """Row i from the model state; the SUMO columns are filled by :meth:`record_traffic`."""
         return record_row(self.rows[i], self.x, t, self.grid, self.ds, self.closed,
-                          self.setup.scenario.lookahead_m, self.setup.plant, self.diag, self.stats)
+                          self.setup.scenario.lookahead_m, self.setup.plant, self.diag, self.stats, self.setup.nom)
 
     def record_traffic(self, i: int, ctx: TrafficContext) -> None:
         r = self.rows[i]
@@ -266,6 +278,10 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
         "rms_delta_rate_radps": math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
         "tv_delta_radps": stats[St.TV_D] / max(t_end, 1e-9),
         "saturated_fraction": stats[St.N_SAT] / n,
+        "rms_delta_fb_rad": math.sqrt(stats[St.SUM_FB2] / n),
+        "rms_delta_fb_rate_radps": math.sqrt(stats[St.SUM_FBR2] / max(n - 1, 1.0)),
+        "cmd_reversals_per_s": stats[St.N_REV] / max(t_end, 1e-9),
+        "mean_cmd_p2p_rad": stats[St.SUM_P2P] / max(stats[St.N_STEPS], 1.0),
         "max_abs_ay_mps2": stats[St.MAX_AY],
         "max_abs_beta_rad": math.atan(stats[St.MAX_BETA]),
         "max_lateral_demand_mps2": setup.max_lateral_demand_mps2,

@@ -15,10 +15,15 @@ import numpy as np
 TIMESERIES_COLUMNS: tuple[str, ...] = (
     "t_s", "sumo_time_s", "s_m", "x_m", "y_m", "psi_rad", "vx_mps", "vy_mps", "r_radps",
     "e_y_m", "e_psi_rad", "y_l_m", "kappa_1pm", "delta_rad", "delta_cmd_rad",
+    "delta_cmd_min_rad", "delta_cmd_max_rad", "delta_ff_rad",
     "sigma", "d_true", "d_hat", "theta_norm", "mu", "v_ref_mps", "v_cap_mps",
     "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m",
 )
-"""One row per SUMO step. ``sigma`` [m/s], ``d_true``/``d_hat`` [m/s] (the mismatched disturbance on
+"""One row per SUMO step. ``delta_cmd_rad`` is the law's last (unclipped) command of the step;
+``delta_cmd_min_rad`` / ``delta_cmd_max_rad`` the envelope of the applied (clipped) command over the step's
+control periods, so chattering at the control rate is visible at the SUMO step; ``delta_ff_rad`` the
+feed-forward steering kappa (L + K_v v_x^2) of the nominal model (the part of delta the road demands).
+``sigma`` [m/s], ``d_true``/``d_hat`` [m/s] (the mismatched disturbance on
 e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline run has no such value.
 ``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position)."""
 
@@ -33,13 +38,18 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "completed", "failure_reason", "failure_time_s", "t_end_s",
     "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m", "rms_e_psi_rad",
     "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps",
-    "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
+    "saturated_fraction", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "cmd_reversals_per_s",
+    "mean_cmd_p2p_rad", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
     "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
     "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
-variation per second, the chattering measure."""
+variation per second. Effort beyond what the road demands: ``rms_delta_fb_rad`` and
+``rms_delta_fb_rate_radps`` are the rms of delta - delta_ff and of its rate (delta_ff: the nominal model's
+steady-state steering for the curvature). Chattering: ``cmd_reversals_per_s`` counts reversals of the
+applied command's direction per second (a sign law switching every period reverses at the control rate),
+``mean_cmd_p2p_rad`` is the mean over SUMO steps of the applied command's peak-to-peak within the step."""
 
 RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "status")
 """First columns of a batch's ``runs.csv``. ``status``: ``ok`` (the run produced its results; see

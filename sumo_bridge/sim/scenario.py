@@ -53,6 +53,9 @@ CONFIGS: dict[str, RunConfig] = {
 }
 
 
+NOISE_FIELDS = ("noise_e_y_m", "noise_e_psi_rad", "noise_r_radps", "noise_v_y_mps", "noise_v_x_mps")
+"""Scenario fields of the sensor-noise standard deviations, in the kernel's channel order."""
+
 SEED_MAX = 2**31 - 1  # SUMO's --seed is a 32-bit integer
 SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whole milliseconds
 MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
@@ -91,6 +94,13 @@ class Scenario:
     d_t0_s: float = 10.0
     d_period_s: float = 20.0
     lookahead_m: float = 5.0  # L_s of y_L (model.md 1.2)
+    # sensor noise (standard deviation, white, seeded by ``seed``) on the measured channels; 0 = exact
+    noise_e_y_m: float = 0.0
+    noise_e_psi_rad: float = 0.0
+    noise_r_radps: float = 0.0
+    noise_v_y_mps: float = 0.0
+    noise_v_x_mps: float = 0.0
+    delay_periods: int = 0  # measurement delay in control periods (the law sees the state this many ago)
     dt_control_s: float | None = None  # None = the configuration's
     sumo_step_s: float = 0.01
     # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
@@ -125,6 +135,11 @@ class Scenario:
     @property
     def resolved_tyre(self) -> str:
         return self.tyre or self.run_config.tyre
+
+    @property
+    def noise_std(self) -> tuple[float, ...]:
+        """Sensor-noise standard deviations in the kernel's channel order (e_y, e_psi, r, v_y, v_x)."""
+        return tuple(getattr(self, n) for n in NOISE_FIELDS)
 
     def gains_dict(self) -> dict[str, float]:
         return dict(self.gains)
@@ -208,6 +223,10 @@ def validate(sc: Scenario) -> None:
     _finite("beta_max_rad", sc.beta_max_rad, positive=True, hi=1.5)
     for name in ("d_period_s", "lookahead_m", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name), positive=True)
+    for name in NOISE_FIELDS:
+        _finite(name, getattr(sc, name), nonneg=True)
+    if isinstance(sc.delay_periods, bool) or not isinstance(sc.delay_periods, int) or not 0 <= sc.delay_periods <= 10_000:
+        raise UserError(f"delay_periods must be an integer in 0..10000 (control periods), got {sc.delay_periods!r}")
     if sc.max_e_y_m is not None:
         _finite("max_e_y_m", sc.max_e_y_m, positive=True)
     if sc.dt_control_s is not None:
@@ -241,7 +260,7 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin"):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", *NOISE_FIELDS):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:
