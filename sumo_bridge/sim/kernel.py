@@ -1,7 +1,8 @@
 """The compiled hot path: plant + controller + observer between two SUMO steps.
 
-:func:`make_advance` builds the kernel for one controller law; the kernel runs ``n_ctrl`` control
-periods of ``dt_s``. In each it builds the observation, calls the law (a closure constant, so a new law
+:func:`_build_advance` holds the kernel for one controller law (:mod:`.kernel_cache` compiles it once per
+code version for the registry's laws and keeps it on disk); the kernel runs ``n_ctrl`` control periods of
+``dt_s``. In each it builds the observation, calls the law (a closure constant, so a new law
 needs no change here), applies the steering command and integrates the plant with ``n_sub`` RK4
 sub-steps. It updates running statistics at the control rate (so maxima and RMS are honest at 10
 microseconds, not sampled at SUMO's rate) and stops at the first failure, returning its code. It allocates nothing.
@@ -14,7 +15,6 @@ Pure numerics: this module imports neither SUMO nor any package that does.
 
 from __future__ import annotations
 
-import functools
 import math
 from enum import IntEnum
 
@@ -150,20 +150,6 @@ def fill_preview(obs, x, grid, ds, closed, base_m, time_s):
     obs[Obs.PREVIEW_DIST_M] = ld
 
 
-@functools.cache
-def make_advance(ctrl_step):
-    """The kernel specialised to one controller law (a numba dispatcher), memoised per law.
-
-    The law is a closure constant of the compiled kernel, not an argument: passing a numba function as
-    an argument makes the dispatcher re-derive its type on every call (about 25 us per SUMO step,
-    measured with cProfile), which is a tenth of our whole per-step cost at 1 kHz.
-    Not disk-cached: numba keys a closure's cache entry on the pickled closure variables, and a
-    dispatcher pickles with a per-process id, so every process would add an entry. Compiling costs
-    about a second per controller per process; everything the kernel calls is cached.
-    """
-    return _build_advance(ctrl_step)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _measure(obs, noise, k):
     """Add period k's sensor noise to the measured channels (e_y, e_psi, r, v_y, v_x)."""
@@ -238,6 +224,15 @@ def _failure(x, grid, ds, closed, lim, stats, tan_beta_max):
 
 
 def _build_advance(ctrl_step):
+    """The kernel with the law ``ctrl_step`` as a closure constant, compiled in this process.
+
+    The law is a compile-time constant, not a numba function argument: passing a numba function as an
+    argument makes the dispatcher re-derive its type on every call (about 25 us per SUMO step, measured
+    with cProfile). :mod:`.kernel_cache` generates a module from this function's source for the registry's
+    laws (``advance(law, x, ...)``, the law an integer switch), so that numba's file cache applies; the
+    line ``cmd = ctrl_step(...)`` and the ``def advance(x, t0,`` line are what it rewrites.
+    """
+
     @njit(cache=False, error_model="numpy")
     def advance(x, t0, n_ctrl, n_sub, dt, v_cap, p, grid, ds, closed,
                 nom, gains, mem, diag, obs, stats, lim, work, noise, hist):

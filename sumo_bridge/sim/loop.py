@@ -23,9 +23,8 @@ from vehiclemodel.dynamics import N_X, X
 from vehiclemodel.path import PathCol, path_pose
 
 from ..errors import UserError
-from .kernel import (
-    FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, make_advance, new_stats, record_row,
-)
+from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, new_stats, record_row
+from .kernel_cache import make_advance
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col
 from .setup import RunSetup
 
@@ -134,6 +133,18 @@ class _Episode:
         # measurement delay: a ring buffer of the last delay_periods + 1 observations, all the first one
         self.hist = np.repeat(self.obs[None, :], sc.delay_periods + 1, axis=0)
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
+        self._prime()
+
+    def _prime(self) -> None:
+        """Compile or load the kernel and the row writer now, on scratch copies (zero control periods), so
+        that neither happens inside the run's timed loop."""
+        su = self.setup
+        c = np.copy
+        self.advance.first_call((c(self.x), 0.0, 0, self.n_sub, self.dt, math.inf, su.plant, self.grid, self.ds,
+                                 self.closed, su.nom, su.gains_arr, c(self.mem), c(self.diag), c(self.obs),
+                                 c(self.stats), self.lim, c(self.work), self.no_noise, c(self.hist)))
+        record_row(np.full(len(TIMESERIES_COLUMNS), np.nan), self.x, 0.0, self.grid, self.ds, self.closed,
+                   su.scenario.lookahead_m, su.plant, c(self.diag), c(self.stats), su.nom)
 
     def pose(self) -> tuple[float, float, float]:
         x = self.x
