@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.linalg import expm, solve_discrete_are
 
 from .base import ControllerSpec, Diag, Nom, Obs, gain_index
 from .blocks import understeer_gradient
@@ -73,6 +72,8 @@ def error_model(nom: np.ndarray, v_mps: float) -> tuple[np.ndarray, np.ndarray]:
 
 def discretise(a: np.ndarray, b: np.ndarray, ts_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation via the augmented matrix exponential."""
+    from scipy.linalg import expm  # here, not at import: scipy.linalg costs 0.2-0.4 s of every start-up
+
     n = a.shape[0]
     mtx = np.zeros((n + 1, n + 1))
     mtx[:n, :n] = a * ts_s
@@ -83,6 +84,8 @@ def discretise(a: np.ndarray, b: np.ndarray, ts_s: float) -> tuple[np.ndarray, n
 
 def lqr_gain(nom: np.ndarray, gains_arr: np.ndarray, v_mps: float, ts_s: float):
     """(K, Ad, Bd) of the discrete LQR at speed v and period Ts."""
+    from scipy.linalg import solve_discrete_are
+
     a, b = error_model(nom, v_mps)
     ad, bd = discretise(a, b, ts_s)
     q = np.diag(gains_arr[G.Q_EY:G.Q_EPSI_DOT + 1]) * ts_s

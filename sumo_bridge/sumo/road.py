@@ -11,7 +11,8 @@ from ..errors import UserError
 from ..sim.scenario import Scenario
 from ..sim.setup import Road
 from .autoroute import auto_route
-from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network, route_path, sumo_route_edges
+from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network, sumo_route_edges
+from .pathcache import cached_route_path
 
 
 def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec:
@@ -74,7 +75,7 @@ def road_of(sc: Scenario) -> Road:
     friction = lane_frictions(entry.net_file)
     net = read_net(entry.net_file)
     rspec = resolve_route(entry, sc.route, net)
-    geom, path, lane_idx = route_path(entry, net, rspec, sc.path_tol_m)
+    geom, path, lane_idx = cached_route_path(entry, lambda: net, rspec, sc.path_tol_m)  # by content, on disk
     profile = {}
     if sc.mu_profile != "none":
         prof = mu_profile_of(entry, sc.mu_profile)
