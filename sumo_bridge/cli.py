@@ -334,8 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=_controller_help() + "\n\n" + _config_help())
     _add_scenario_args(r)
     r.add_argument("--out", type=Path, help="output folder (default results/default_run)")
-    r.add_argument("--backend", choices=["libsumo", "traci", "none"], default="libsumo",
-                   help="libsumo (default), traci (socket; enables --gui) or none (offline, no traffic)")
+    r.add_argument("--backend", choices=["libsumo", "traci", "none", "auto"], default="libsumo",
+                   help="libsumo (default), traci (socket; enables --gui), none (offline, no traffic) or auto "
+                        "(offline when the scenario has no traffic, else libsumo)")
     r.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs --backend traci)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")

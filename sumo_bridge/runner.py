@@ -47,6 +47,22 @@ def check_network(sc: Scenario) -> None:
     check(sc)
 
 
+AUTO = "auto"
+"""Backend name: SUMO (libsumo) only if the scenario has traffic, else offline (:func:`backend_for`)."""
+
+
+def backend_for(sc: Scenario, requested: str = AUTO) -> tuple[str, str]:
+    """(backend name, why) for a scenario: ``auto`` runs offline when there is no traffic, since SUMO then
+    only mirrors the ego (the model side, and so every lateral error, is the same to the last bit:
+    ``tests/sumo/test_offline.py``) and the run goes at the kernel's speed (no SUMO step, no ``moveToXY``);
+    any other name is kept as asked."""
+    if requested != AUTO:
+        return requested, f"backend {requested} as asked"
+    if sc.traffic > 0:
+        return "libsumo", f"libsumo: the scenario has {sc.traffic} traffic vehicles"
+    return "none", "offline (no SUMO): the scenario has no traffic, so SUMO would only mirror the ego"
+
+
 def make_backend(name: str, gui: bool = False) -> TrafficBackend:
     """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline)."""
     if name == "none":
@@ -57,7 +73,9 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False):
-    """Prepare and run; returns (setup, timeseries rows, summary)."""
+    """Prepare and run; returns (setup, timeseries rows, summary). ``backend`` ``auto``: see
+    :func:`backend_for`."""
+    backend = backend_for(sc, backend)[0]
     setup = prepare(sc)
     bar = None
     cb = None
