@@ -106,12 +106,35 @@ def controller_gains(sc: Scenario):
     return spec, gains
 
 
+_MEMO_MAX = 8
+_PROFILE_MEMO: dict = {}
+
+
+def _memo_key(v):
+    if isinstance(v, np.ndarray):
+        import hashlib
+
+        return ("ndarray", v.dtype.str, v.shape, hashlib.sha1(np.ascontiguousarray(v).tobytes()).hexdigest())
+    return (type(v).__name__, repr(v))
+
+
+def _speed_profile(*args, **kwargs) -> np.ndarray:
+    """:func:`vehiclemodel.profile.speed_profile`, memoised by the content of its arguments in this
+    process (it is pure; a batch worker runs many scenarios on one road, ~50 ms each); a copy is returned."""
+    key = (tuple(_memo_key(a) for a in args), tuple(sorted((k, _memo_key(v)) for k, v in kwargs.items())))
+    if key not in _PROFILE_MEMO:
+        if len(_PROFILE_MEMO) >= _MEMO_MAX:
+            _PROFILE_MEMO.pop(next(iter(_PROFILE_MEMO)))
+        _PROFILE_MEMO[key] = np.array(speed_profile(*args, **kwargs))
+    return _PROFILE_MEMO[key].copy()
+
+
 def finish_path(path: ReferencePath, sc: Scenario) -> ReferencePath:
     """Fill friction (scenario override) and the speed profile (lane limits -> feasible/as-stated)."""
     g = path.grid.copy()
     if sc.mu is not None:
         g[PathCol.MU] = sc.mu
-    v = speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
+    v = _speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
                       sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, ay_frac=sc.friction_margin, closed=path.closed)
     g[PathCol.VREF_MPS] = v
     g[PathCol.DVREF_DS_1PS] = np.gradient(v, path.ds_m)

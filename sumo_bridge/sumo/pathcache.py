@@ -122,12 +122,13 @@ def _unpack(key: str, data) -> tuple:
 
 
 def _copy(result: tuple) -> tuple:
-    """A copy the caller may change without touching the memo."""
-    import copy
+    """A copy the caller may change without touching the memo (arrays and lists copied, not shared)."""
+    import dataclasses
 
     geom, path, lane_idx = result
-    return (copy.deepcopy(geom), ReferencePath(path.ds_m, path.grid.copy(), path.closed, copy.deepcopy(path.info)),
-            lane_idx.copy())
+    geom = dataclasses.replace(geom, **{k: np.array(getattr(geom, k)) for k in _GEOM_ARRAYS},
+                               **{k: list(getattr(geom, k)) for k in _GEOM_LISTS if k != "route_edges"})
+    return geom, ReferencePath(path.ds_m, path.grid.copy(), path.closed, dict(path.info)), lane_idx.copy()
 
 
 def _save(file: Path, payload: dict) -> None:
