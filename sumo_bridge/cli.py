@@ -321,6 +321,13 @@ def cmd_reproduce(a) -> int:
     return 0
 
 
+def cmd_warmup(a) -> int:
+    from .sim.warmup import warm_up
+
+    warm_up()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="lateral-study",
@@ -350,6 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="M", help="SUMO sublane resolution [m] for every figure (default 0.8; 0 = sublane "
                                      "model off)")
     b.set_defaults(func=lambda a: __import__("sumo_bridge.bench", fromlist=["main_bench"]).main_bench(a))
+    w = sub.add_parser("warmup", help="compile the simulation kernel (every controller law) and the other "
+                                      "compiled code once, into the user cache; later runs compile nothing")
+    w.set_defaults(func=cmd_warmup)
     n = sub.add_parser("networks", help="list the network catalogue, show a route's geometry, or rebuild the paper track")
     n.add_argument("net_cmd", choices=["list", "show", "build"])
     n.add_argument("name", nargs="?", default="paper_track",
