@@ -106,8 +106,10 @@ class SumoBackend:
             i = self.edges.index(cur, max(self.route_pos, 0))
         except ValueError:
             return
+        # the next edge always (issue 19): with only an edge longer than the horizon on its route, moveToXY
+        # kept the ego at that edge's end in SUMO (position right, lane and edge wrong) for the rest of the run
         j, length = i + 1, self.edge_len[i]
-        while j < len(self.edges) and length < self.ROUTE_HORIZON_M:
+        while j < len(self.edges) and (j == i + 1 or length < self.ROUTE_HORIZON_M):
             length += self.edge_len[j]
             j += 1
         api.vehicle.setRoute(EGO, self.edges[i:j])
