@@ -1,40 +1,59 @@
-"""``lateral-study bench``: what one co-simulated run costs, against SUMO's own step cost.
+"""``lateral-study bench``: where users wait, measured side by side in one run, against goals.
 
-Six figures, each a median over repeats, measured side by side in one process:
+Every figure is a median over repeats (``--repeats``, default 3; ``--quick`` 1), SUMO start-up excluded
+from the per-step figures:
 
-1. the floor: SUMO alone stepping the paper track with the same traffic, the ego driven by SUMO;
-2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same
-   traffic, through libsumo; its ratio to (1);
-3. the same run through TraCI (socket, with subscriptions); its ratio to (2); beside it both backends
-   without traffic, TraCI also without subscriptions;
-4. a ``paper``-configuration run (10 microseconds, 100 000 control steps per simulated second) without
-   traffic, as control steps per second and real-time factor;
-5. the plant + controller kernel alone (no SUMO) in control steps per second, against the same kernel
-   interpreted by Python (numba disabled, in a subprocess);
-6. the cost per SUMO step against the traffic count, for (1) and (2).
+1. the floor: SUMO alone stepping the paper track for 90 s with 50 vehicles, the ego driven by SUMO;
+2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same traffic,
+   through libsumo. Goal: (2)/(1) <= 1.5;
+3. the same run through TraCI (a socket, per-step reads subscribed): its per-step cost and its ratio to
+   (2), reported with no goal (with traffic, SUMO's own step dominates both backends);
+4. the paper-literal run: ``paper`` configuration (10 us: 9 M plant and controller steps in 90 s),
+   asmc-dob, no traffic. Goal: <= 4 s;
+5. the plant + controller kernel alone against the same code interpreted by Python (numba disabled, in a
+   subprocess). Goal: >= 20x;
+6. start-up: the whole process ``lateral-study run --duration 1 --traffic 0 --no-plot --quiet`` against a
+   bare script that imports libsumo, starts SUMO on the same network and steps it 100 times.
+   Goal: <= 3x;
+7. batch: ``lateral-study batch`` of 40 runs of 10 s with 5 vehicles on 2 workers (the whole command).
+   Goal: wall <= 1.3 x (sum of the runs' own loop times ``wall_loop_s``) / 2 + 2 s (starting the workers);
+8. the co-simulated per-SUMO-step cost of the 90 s realistic run without traffic, and of our loop alone
+   (the same run offline). Goal: <= 50 us;
+9. the cold-cache compile: ``lateral-study warmup`` in a fresh process with an empty cache folder
+   (reported, no goal; skipped with ``--quick``);
+10. the per-step cost against the traffic count, for (1) and (2).
 
-``--sumo-lateral-resolution 0`` runs all of it with SUMO's sublane model off.
-
-Compilation is excluded: every configuration is run once before it is timed.
+``--sumo-lateral-resolution 0`` runs (1)-(3), (8) and (10) with SUMO's sublane model off. The bench
+prints the machine's load average before and after: the project's machine is shared, and figures move
+by 10-20 % between runs.
 """
 
 from __future__ import annotations
 
 import functools
 import json
-import math
 import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 from .errors import UserError
 
+GOALS = {  # name: (operator, bound, what)
+    "coupling_ratio": ("<=", 1.5, "(2)/(1) co-simulated / SUMO alone, 50 vehicles"),
+    "paper_run_s": ("<=", 4.0, "(4) paper-literal 90 s run [s]"),
+    "kernel_speedup": (">=", 20.0, "(5) kernel / plain Python"),
+    "startup_ratio": ("<=", 3.0, "(6) start-up / bare libsumo script"),
+    "batch_margin": ("<=", 1.0, "(7) batch wall / (1.3 sum(wall_loop_s)/2 + 2 s)"),
+    "no_traffic_step_us": ("<=", 50.0, "(8) co-simulated step without traffic [us]"),
+}
 
-def _median_time(fn, repeats: int) -> float:
+
+def _median(fn, repeats: int) -> float:
     return statistics.median(fn() for _ in range(repeats))
 
 
@@ -47,19 +66,26 @@ def floor_run_s(sc, setup, counts: list | None = None) -> float:
 
 @functools.cache
 def _prepared(sc):
-    """prepare(sc), once per scenario: a run reads its set-up and never writes it (0.5 s saved a run)."""
+    """prepare(sc), once per scenario: a run reads its set-up and never writes it."""
     from .runner import prepare
 
     return prepare(sc)
 
 
 def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:
+    """Wall time of the stepping loop of one co-simulated run (SUMO start-up excluded) and its summary."""
     from .sim.loop import run_episode
     from .sumo.backend import SumoBackend
 
-    setup = _prepared(sc)
-    _rows, summ = run_episode(setup, SumoBackend(api_name=backend, subscriptions=subscriptions))
-    return summ["wall_loop_s"], summ  # the stepping loop, as for the floor: SUMO start-up excluded
+    _rows, summ = run_episode(_prepared(sc), SumoBackend(api_name=backend, subscriptions=subscriptions))
+    return summ["wall_loop_s"], summ
+
+
+def offline_run_s(sc) -> float:
+    """Wall time of the loop of the same run without SUMO (kernel + Python loop)."""
+    from .sim.loop import NullBackend, run_episode
+
+    return run_episode(_prepared(sc), NullBackend())[1]["wall_loop_s"]
 
 
 def kernel_steps_per_s(sc, n_periods: int) -> float:
@@ -68,14 +94,11 @@ def kernel_steps_per_s(sc, n_periods: int) -> float:
     from .sim.loop import NullBackend, run_episode
 
     setup = prepare(replace(sc, duration_s=n_periods * sc.resolved_dt_control_s))
-    t0 = time.perf_counter()
-    run_episode(setup, NullBackend())
-    return n_periods / (time.perf_counter() - t0)
+    return n_periods / run_episode(setup, NullBackend())[1]["wall_loop_s"]
 
 
 _PLAIN_SNIPPET = """
-import json, sys, time
-from dataclasses import replace
+import json, sys
 from sumo_bridge.sim.scenario import Scenario
 from sumo_bridge.bench import kernel_steps_per_s
 sc = Scenario(**json.loads(sys.argv[1]))
@@ -83,14 +106,112 @@ print(json.dumps(kernel_steps_per_s(sc, int(sys.argv[2]))))
 """
 
 
+def _subprocess_env(**extra) -> dict:
+    env = dict(os.environ, **extra)
+    root = str(Path(__file__).resolve().parent.parent)  # this checkout, whatever the caller's path
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
 def plain_python_steps_per_s(sc_kwargs: dict, n_periods: int) -> float:
     """The same kernel interpreted by Python (NUMBA_DISABLE_JIT=1), in a fresh process."""
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     r = subprocess.run([sys.executable, "-c", _PLAIN_SNIPPET, json.dumps(sc_kwargs), str(n_periods)],
-                       capture_output=True, text=True, env=env, timeout=600)
+                       capture_output=True, text=True, env=_subprocess_env(NUMBA_DISABLE_JIT="1"), timeout=600)
     if r.returncode != 0:
         raise UserError(f"plain-Python reference failed: {r.stderr.strip().splitlines()[-1:]}")
     return float(r.stdout.strip().splitlines()[-1])
+
+
+_BARE_SNIPPET = """
+import json, sys
+import libsumo
+libsumo.start(json.loads(sys.argv[1]))
+for _ in range(100):
+    libsumo.simulationStep()
+libsumo.close()
+"""
+
+
+def _timed_process(cmd: list[str], cwd: Path, env: dict | None = None, timeout: float = 900.0) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env or _subprocess_env(),
+                       timeout=timeout)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise UserError(f"bench: {' '.join(cmd[:4])} ... failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
+    return dt
+
+
+def startup_s(work: Path, net_file: Path, repeats: int, lateral_resolution_m: float) -> tuple[float, float]:
+    """(whole-process ``run --duration 1 --traffic 0 --no-plot --quiet`` [s], bare libsumo script [s]),
+    medians over interleaved repeats (after one untimed run of each, so both find warm OS caches)."""
+    from .sumo.session import sumo_command
+
+    bare = [sys.executable, "-c", _BARE_SNIPPET,
+            json.dumps(sumo_command(net_file, 0.01, 0, lateral_resolution_m=lateral_resolution_m))]
+    run = [sys.executable, "-m", "sumo_bridge.cli", "run", "--duration", "1", "--traffic", "0", "--no-plot",
+           "--quiet", "--out", str(work / "startup_run"),
+           "--sumo-lateral-resolution", repr(float(lateral_resolution_m))]
+    _timed_process(bare, work)
+    _timed_process(run, work)
+    t_bare, t_run = [], []
+    for _ in range(repeats):
+        t_bare.append(_timed_process(bare, work))
+        t_run.append(_timed_process(run, work))
+    return statistics.median(t_run), statistics.median(t_bare)
+
+
+def batch_figures(work: Path, n_runs: int, duration_s: float, traffic: int, workers: int = 2) -> dict:
+    """``lateral-study batch`` of ``n_runs`` seeds on the paper track, timed as a whole command; the sum
+    of the runs' own loop times from their records."""
+    spec = work / "bench_batch.toml"
+    spec.write_text(
+        '[study]\nname = "bench_batch"\n\n[scenario]\nnetwork = "paper_track"\ncontroller = "st-smc"\n'
+        f'config = "realistic"\nduration_s = {float(duration_s)!r}\ntraffic = {int(traffic)}\n\n'
+        f"[sweep]\nseed = {list(range(n_runs))}\n")
+    out = work / "bench_batch"
+    wall = _timed_process([sys.executable, "-m", "sumo_bridge.cli", "batch", str(spec), "--out", str(out),
+                           "--workers", str(workers), "--quiet"], work)
+    recs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+    ok = [r for r in recs if r.get("status") == "ok"]
+    if len(ok) != n_runs:
+        raise UserError(f"bench: batch recorded {len(ok)} of {n_runs} runs")
+    loop = sum(r["summary"]["wall_loop_s"] for r in ok)
+    bound = 1.3 * loop / workers + 2.0
+    return {"runs": n_runs, "duration_s": duration_s, "traffic": traffic, "workers": workers, "wall_s": wall,
+            "sum_wall_loop_s": loop, "bound_s": bound, "margin": wall / bound}
+
+
+def cold_compile_s(work: Path) -> dict:
+    """``lateral-study warmup`` in a fresh process with an empty cache folder: the whole command [s] and
+    its kernel stage [s] (parsed from its output)."""
+    cache = work / "cold_cache"
+    env = _subprocess_env(LATERAL_STUDY_CACHE_DIR=str(cache))
+    env.pop("NUMBA_CACHE_DIR", None)
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "warmup"], cwd=work, capture_output=True,
+                       text=True, env=env, timeout=1800)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise UserError(f"bench: cold warm-up failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
+    kernel = float("nan")
+    for line in r.stdout.splitlines():
+        if "simulation kernel" in line and " in " in line:
+            kernel = float(line.rsplit(" in ", 1)[1].split()[0])
+    return {"warmup_s": wall, "kernel_s": kernel}
+
+
+def _check(name: str, value: float) -> dict:
+    op, bound, what = GOALS[name]
+    met = value <= bound if op == "<=" else value >= bound
+    return {"goal": name, "what": what, "value": value, "op": op, "bound": bound, "met": bool(met)}
+
+
+def _load() -> list[float]:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:  # pragma: no cover
+        return []
 
 
 def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
@@ -98,101 +219,130 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     from .sim.scenario import Scenario
 
     reps = repeats or (1 if quick else 3)
+    r2 = max(1, reps - 1)
     dur = 5.0 if quick else 90.0
     levels = (0, 50) if quick else (0, 50, 200, 500)
     level_dur = 1.0 if quick else 1.5  # 150 SUMO steps: a stable per-step cost; 500 vehicles cost 14 ms a step
     base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=dur,
                     traffic=traffic, seed=0, sumo_lateral_resolution_m=lateral_resolution_m)
     res: dict = {"quick": quick, "repeats": reps, "duration_s": dur, "traffic": traffic,
-                 "sumo_lateral_resolution_m": lateral_resolution_m,
-                 "controller": base.controller, "cpu_count": os.cpu_count()}
+                 "sumo_lateral_resolution_m": lateral_resolution_m, "controller": base.controller,
+                 "cpu_count": os.cpu_count(), "load_average_before": _load()}
+    progress(f"lateral-study bench: medians of {reps} repeat(s); {os.cpu_count()} CPUs, load average "
+             f"{' '.join(map(str, res['load_average_before']))} (1, 5, 15 min)")
     if lateral_resolution_m != 0.8:
         progress(f"SUMO sublane resolution {lateral_resolution_m:g} m" if lateral_resolution_m > 0
                  else "SUMO sublane model off")
     n_sumo = int(round(dur / base.sumo_step_s))
+    paper = replace(base, config="paper", traffic=0, controller="asmc-dob", duration_s=dur)
+    empty = replace(base, traffic=0)
 
-    progress("warming up (numba compile, SUMO start) ...")
+    progress("warming up (compiled code from the cache, SUMO start) ...")
     cosim_run_s(replace(base, duration_s=0.5), "libsumo")
-    cosim_run_s(replace(base, config="paper", traffic=0, duration_s=0.05, controller="asmc-dob"), "libsumo")
+    cosim_run_s(replace(paper, duration_s=0.05), "libsumo")
     setup = _prepared(base)
+    goals = []
 
     counts: list = []
-    t1 = _median_time(lambda: floor_run_s(base, setup, counts), reps)
-    mean_n = statistics.fmean(counts)
+    t1 = _median(lambda: floor_run_s(base, setup, counts), reps)
     res["1_floor_s"] = t1
     res["1_floor_us_per_step"] = t1 / n_sumo * 1e6
-    res["1_mean_vehicles"] = mean_n
-    progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:            {t1:8.3f} s  ({t1 / n_sumo * 1e6:.0f} us/step;"
-             f" {mean_n:.1f} vehicles on average)")
+    res["1_mean_vehicles"] = statistics.fmean(counts)
+    progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:              {t1:8.3f} s  "
+             f"({t1 / n_sumo * 1e6:.0f} us/step; {res['1_mean_vehicles']:.1f} vehicles on average)")
 
-    t2 = _median_time(lambda: cosim_run_s(base, "libsumo")[0], reps)
+    t2 = _median(lambda: cosim_run_s(base, "libsumo")[0], reps)
     res["2_cosim_libsumo_s"] = t2
     res["2_over_1"] = t2 / t1
-    progress(f"(2) co-simulated, realistic, libsumo:           {t2:8.3f} s  ratio (2)/(1) = {t2 / t1:.2f}")
+    goals.append(_check("coupling_ratio", t2 / t1))
+    progress(f"(2) co-simulated, realistic, libsumo:             {t2:8.3f} s  ({t2 / n_sumo * 1e6:.0f} us/step)  "
+             f"(2)/(1) = {t2 / t1:.2f}")
 
-    r3 = max(1, reps - 1)
-    t3 = _median_time(lambda: cosim_run_s(base, "traci")[0], r3)
+    t3 = _median(lambda: cosim_run_s(base, "traci")[0], r2)
     res["3_cosim_traci_s"] = t3
     res["3_over_2"] = t3 / t2
-    progress(f"(3) co-simulated, realistic, TraCI:             {t3:8.3f} s  ratio (3)/(2) = {t3 / t2:.2f}")
-    # where the time goes, per SUMO step: our work on top of SUMO's (2)-(1), TraCI's socket cost (3)-(2)
-    ours = (t2 - t1) / n_sumo * 1e6
-    sock = (t3 - t2) / n_sumo * 1e6
-    # our loop alone: the same configuration offline (kernel + Python loop, no SUMO)
-    per_sumo = round(base.sumo_step_s / base.resolved_dt_control_s)
-    kern = statistics.median(per_sumo / kernel_steps_per_s(base, 2_000 if quick else 20_000) * 1e6
-                             for _ in range(reps))
-    res["3_per_step_us"] = {"sumo": t1 / n_sumo * 1e6, "ours_over_sumo": ours, "loop_without_sumo": kern,
-                            "traci_over_libsumo": sock}
-    progress(f"    per SUMO step: SUMO alone {t1 / n_sumo * 1e6:.0f} us; (2)-(1) {ours:.0f} us; our loop without SUMO "
-             f"{kern:.0f} us; (3)-(2), TraCI's cost, {sock:.0f} us")
+    res["3_traci_us_per_step"] = t3 / n_sumo * 1e6
+    res["3_traci_extra_us_per_step"] = (t3 - t2) / n_sumo * 1e6
+    progress(f"(3) co-simulated, realistic, TraCI:               {t3:8.3f} s  ({t3 / n_sumo * 1e6:.0f} us/step, "
+             f"{(t3 - t2) / n_sumo * 1e6:.0f} us more than libsumo)  TraCI/libsumo = {t3 / t2:.2f}  [no goal]")
 
-    # without traffic SUMO's stepping does not dominate either run: the ratio shows TraCI's own cost,
-    # with subscriptions and as a client without them pays it (one socket round trip per read)
-    empty = replace(base, traffic=0)
-    t2e = _median_time(lambda: cosim_run_s(empty, "libsumo")[0], r3)
-    t3e = _median_time(lambda: cosim_run_s(empty, "traci")[0], 1)
-    t3p = _median_time(lambda: cosim_run_s(empty, "traci", subscriptions=False)[0], 1)
-    res["3_no_traffic_libsumo_s"] = t2e
-    res["3_no_traffic_traci_s"] = t3e
-    res["3_no_traffic_ratio"] = t3e / t2e
-    res["3_no_traffic_traci_plain_calls_s"] = t3p
-    res["3_no_traffic_plain_calls_ratio"] = t3p / t2e
-    progress(f"(3) without traffic: libsumo {t2e:.3f} s, TraCI {t3e:.3f} s (ratio {t3e / t2e:.2f}), TraCI without "
-             f"subscriptions {t3p:.3f} s (ratio {t3p / t2e:.2f})")
-
-    paper = replace(base, config="paper", traffic=0, controller="asmc-dob")
-    t4 = _median_time(lambda: cosim_run_s(paper, "libsumo")[0], reps)
+    t4 = _median(lambda: cosim_run_s(paper, "libsumo")[0], reps)
     n4 = dur / paper.resolved_dt_control_s
     res["4_paper_s"] = t4
     res["4_paper_steps_per_s"] = n4 / t4
     res["4_paper_realtime_factor"] = dur / t4
-    progress(f"(4) paper config (10 us), asmc-dob, no traffic: {t4:8.3f} s  {n4 / t4 / 1e6:.2f} M steps/s, "
-             f"{dur / t4:.1f}x real time")
+    if not quick:
+        goals.append(_check("paper_run_s", t4))
+    progress(f"(4) paper config (10 us), asmc-dob, no traffic:   {t4:8.3f} s  ({n4 / 1e6:.1f} M steps, "
+             f"{n4 / t4 / 1e6:.2f} M steps/s, {dur / t4:.1f}x real time)")
 
     n5 = 200_000 if quick else 1_000_000
-    k5 = statistics.median(kernel_steps_per_s(paper, n5) for _ in range(reps))
-    n_plain = 3_000 if quick else 20_000
+    k5 = _median(lambda: kernel_steps_per_s(paper, n5), reps)
     p5 = plain_python_steps_per_s({"network": "paper_track", "controller": "asmc-dob", "config": "paper",
-                                   "traffic": 0}, n_plain)
+                                   "traffic": 0}, 3_000 if quick else 20_000)
     res["5_kernel_steps_per_s"] = k5
     res["5_plain_python_steps_per_s"] = p5
     res["5_speedup"] = k5 / p5
-    progress(f"(5) plant+controller alone: compiled {k5 / 1e6:.2f} M steps/s, plain Python {p5 / 1e3:.1f} k steps/s,"
-             f" {k5 / p5:.0f}x")
+    goals.append(_check("kernel_speedup", k5 / p5))
+    progress(f"(5) plant+controller alone: compiled {k5 / 1e6:.2f} M steps/s, plain Python {p5 / 1e3:.1f} k "
+             f"steps/s: {k5 / p5:.0f}x")
 
-    res["6_levels"] = []
+    with tempfile.TemporaryDirectory(prefix="lateral-bench-") as tmp:
+        work = Path(tmp)
+        t_run, t_bare = startup_s(work, setup.net_file, reps, lateral_resolution_m)
+        res["6_startup_run_s"] = t_run
+        res["6_startup_bare_s"] = t_bare
+        res["6_startup_ratio"] = t_run / t_bare
+        goals.append(_check("startup_ratio", t_run / t_bare))
+        progress(f"(6) start-up: `run --duration 1 --traffic 0 --no-plot --quiet` {t_run:.2f} s; bare libsumo "
+                 f"script (start, 100 steps) {t_bare:.2f} s: {t_run / t_bare:.2f}x")
+
+        b = batch_figures(work, 6 if quick else 40, 2.0 if quick else 10.0, 5)
+        res["7_batch"] = b
+        if not quick:
+            goals.append(_check("batch_margin", b["margin"]))
+        progress(f"(7) batch: {b['runs']} runs of {b['duration_s']:g} s, traffic {b['traffic']}, {b['workers']} "
+                 f"workers: {b['wall_s']:.1f} s; sum of wall_loop_s {b['sum_wall_loop_s']:.1f} s, bound "
+                 f"1.3 x {b['sum_wall_loop_s']:.1f}/{b['workers']} + 2 = {b['bound_s']:.1f} s "
+                 f"(wall/bound {b['margin']:.2f})")
+
+        t8 = _median(lambda: cosim_run_s(empty, "libsumo")[0], reps)
+        t8_off = _median(lambda: offline_run_s(empty), reps)
+        res["8_no_traffic_us_per_step"] = t8 / n_sumo * 1e6
+        res["8_offline_us_per_step"] = t8_off / n_sumo * 1e6
+        res["8_sumo_side_us_per_step"] = (t8 - t8_off) / n_sumo * 1e6
+        goals.append(_check("no_traffic_step_us", res["8_no_traffic_us_per_step"]))
+        progress(f"(8) no traffic, {dur:g} s: co-simulated {t8 / n_sumo * 1e6:.0f} us/step = our loop "
+                 f"{t8_off / n_sumo * 1e6:.0f} us (offline) + SUMO's side {(t8 - t8_off) / n_sumo * 1e6:.0f} us")
+
+        if quick:
+            progress("(9) cold-cache compile: skipped with --quick")
+        else:
+            c = cold_compile_s(work)
+            res["9_cold"] = c
+            progress(f"(9) cold-cache compile: `lateral-study warmup` with an empty cache {c['warmup_s']:.1f} s "
+                     f"(the kernel for every law, with the helpers it calls: {c['kernel_s']:.1f} s)  [no goal]")
+
+    res["10_levels"] = []
     for n in levels:
         sc = replace(base, traffic=n, duration_s=level_dur)
         ns = int(round(level_dur / sc.sumo_step_s))
         st = _prepared(sc)
-        f = statistics.median(floor_run_s(sc, st) for _ in range(max(1, reps - 1)))
-        c = statistics.median(cosim_run_s(sc, "libsumo")[0] for _ in range(max(1, reps - 1)))
-        row = {"traffic": n, "floor_us_per_step": f / ns * 1e6, "cosim_us_per_step": c / ns * 1e6,
-               "ratio": c / f}
-        res["6_levels"].append(row)
-        progress(f"(6) traffic {n:4d}: SUMO alone {row['floor_us_per_step']:7.0f} us/step, co-simulated "
+        f = _median(lambda: floor_run_s(sc, st), r2)
+        c = _median(lambda: cosim_run_s(sc, "libsumo")[0], r2)
+        row = {"traffic": n, "floor_us_per_step": f / ns * 1e6, "cosim_us_per_step": c / ns * 1e6, "ratio": c / f}
+        res["10_levels"].append(row)
+        progress(f"(10) traffic {n:4d}: SUMO alone {row['floor_us_per_step']:7.0f} us/step, co-simulated "
                  f"{row['cosim_us_per_step']:7.0f} us/step, ratio {row['ratio']:.2f}")
+
+    res["goals"] = goals
+    res["load_average_after"] = _load()
+    progress("goals:")
+    for g in goals:
+        progress(f"  {'met    ' if g['met'] else 'NOT MET'}  {g['what']}: {g['value']:.3g} {g['op']} {g['bound']:g}")
+    if quick:
+        progress("  (--quick: (4) is a 5 s run, so its 90 s goal is not checked; (7) is a 6-run batch)")
+    progress(f"load average after: {' '.join(map(str, res['load_average_after']))}")
     return res
 
 
@@ -210,4 +360,4 @@ def main_bench(a) -> int:
     return 0
 
 
-__all__ = ["run_bench", "main_bench", "math"]
+__all__ = ["run_bench", "main_bench", "GOALS"]

@@ -348,8 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
-    b = sub.add_parser("bench", help="time a co-simulated run against SUMO's own step cost (six figures)")
-    b.add_argument("--quick", action="store_true", help="short version (under 30 s)")
+    b = sub.add_parser("bench", help="time where users wait (coupling, paper run, start-up, batch, no-traffic "
+                                     "step, compile) against the goals")
+    b.add_argument("--quick", action="store_true", help="short version (about a minute; some goals not checked)")
     b.add_argument("--repeats", type=int, help="repeats per figure (default 3, quick 1); medians are reported")
     b.add_argument("--traffic", type=int, default=50, help="traffic vehicles for figures 1-3 (default 50)")
     b.add_argument("--json", help="also write the figures to this JSON file")

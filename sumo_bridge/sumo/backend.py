@@ -95,7 +95,9 @@ class SumoBackend:
         self.route_pos = -1
         self._trim_route(api.vehicle.getRoadID(EGO))
 
-    ROUTE_HORIZON_M = 500.0
+    ROUTE_HORIZON_M = 200.0  # issue 19: 500 -> 200 m, -15 % CPU per step without traffic on the paper track
+    # (moveToXY scans every lane of the route; the next edge is always kept, see _trim_route); still beyond
+    # a car's braking distance from 40 m/s, so the junctions the ego approaches are on its route
 
     def _trim_route(self, cur: str) -> None:
         """setRoute(ego, the route from its edge ``cur`` to ROUTE_HORIZON_M ahead) when it changed edge."""
