@@ -1,24 +1,37 @@
-"""`lateral-study bench --quick` runs and prints all six figures (timings are reported, not asserted)."""
+"""`lateral-study bench --quick` runs and prints every figure and the goals (timings are reported, not
+asserted: the machine is shared; the figures' consistency is)."""
 
 import json
 import subprocess
 import sys
 
 
-def test_bench_quick_prints_all_six_figures(tmp_path):
+def test_bench_quick_prints_every_figure_and_the_goals(tmp_path):
     out = tmp_path / "bench.json"
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "bench", "--quick", "--json", str(out)],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    for k in range(1, 7):
+    for k in range(1, 11):
         assert f"({k})" in r.stdout, r.stdout
+    assert "goals:" in r.stdout and "load average" in r.stdout
     res = json.loads(out.read_text())
-    for key in ("1_floor_s", "2_cosim_libsumo_s", "2_over_1", "3_cosim_traci_s", "3_over_2", "4_paper_s",
-                "4_paper_steps_per_s", "4_paper_realtime_factor", "5_kernel_steps_per_s",
-                "5_plain_python_steps_per_s", "5_speedup", "3_no_traffic_traci_plain_calls_s", "3_no_traffic_ratio"):
+    for key in ("1_floor_s", "2_cosim_libsumo_s", "2_over_1", "3_cosim_traci_s", "3_over_2", "3_traci_us_per_step",
+                "4_paper_s", "4_paper_steps_per_s", "5_kernel_steps_per_s", "5_plain_python_steps_per_s",
+                "5_speedup", "6_startup_run_s", "6_startup_bare_s", "6_startup_ratio", "8_no_traffic_us_per_step",
+                "8_offline_us_per_step"):
         assert res[key] > 0, key
+    assert res["2_over_1"] == res["2_cosim_libsumo_s"] / res["1_floor_s"]
+    assert res["6_startup_ratio"] == res["6_startup_run_s"] / res["6_startup_bare_s"]
     assert 0 < res["1_mean_vehicles"] <= 51  # the ego and at most the 50 background vehicles
-    assert res["3_per_step_us"]["loop_without_sumo"] > 0 and res["3_per_step_us"]["sumo"] > 0
-    assert [row["traffic"] for row in res["6_levels"]] == [0, 50]
-    assert all(row["floor_us_per_step"] > 0 and row["cosim_us_per_step"] > 0 for row in res["6_levels"])
+    b = res["7_batch"]
+    assert b["runs"] == 6 and b["workers"] == 2 and b["sum_wall_loop_s"] > 0
+    assert b["bound_s"] == 1.3 * b["sum_wall_loop_s"] / 2 + 2.0 and b["wall_s"] > 0
+    assert "9_cold" not in res  # skipped with --quick
+    assert [row["traffic"] for row in res["10_levels"]] == [0, 50]
+    assert all(row["floor_us_per_step"] > 0 and row["cosim_us_per_step"] > 0 for row in res["10_levels"])
+    goals = {g["goal"]: g for g in res["goals"]}
+    assert set(goals) == {"coupling_ratio", "kernel_speedup", "startup_ratio", "no_traffic_step_us"}
+    for g in goals.values():  # the verdict is the comparison it prints
+        assert g["met"] == (g["value"] <= g["bound"] if g["op"] == "<=" else g["value"] >= g["bound"])
+        assert ("met    " if g["met"] else "NOT MET") in r.stdout
     assert "Retrying" not in r.stdout  # TraCI's connection chatter is kept out of the report
