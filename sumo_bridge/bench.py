@@ -88,6 +88,49 @@ def offline_run_s(sc) -> float:
     return run_episode(_prepared(sc), NullBackend())[1]["wall_loop_s"]
 
 
+class _CallTimer:
+    """Wraps the SUMO API module (and its ``vehicle``/``simulation`` domains): each call's wall time is
+    added to ``sink[name]``."""
+
+    def __init__(self, target, sink: dict, prefix: str = ""):
+        self._target, self._sink, self._prefix = target, sink, prefix
+
+    def __getattr__(self, name):
+        attr = getattr(self._target, name)
+        if name in ("vehicle", "simulation"):
+            return _CallTimer(attr, self._sink, name + ".")
+        if not callable(attr):
+            return attr
+        key, sink = self._prefix + name, self._sink
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return attr(*a, **k)
+            finally:
+                sink[key] = sink.get(key, 0.0) + time.perf_counter() - t0
+
+        return timed
+
+
+def sumo_call_costs(sc) -> dict:
+    """Wall time per SUMO step of each libsumo call the backend makes in the stepping loop [us] (one run;
+    the proxy adds ~0.3 us per call, so the parts sum to a little more than the plain run)."""
+    from .sim.loop import run_episode
+    from .sumo.backend import SumoBackend
+
+    sink: dict = {}
+
+    class Timed(SumoBackend):
+        def start(self, setup, pose0):
+            super().start(setup, pose0)
+            self.api = _CallTimer(self.api, sink)
+
+    _rows, summ = run_episode(_prepared(sc), Timed())
+    n = int(round(sc.duration_s / sc.sumo_step_s))
+    return {k: v / n * 1e6 for k, v in sorted(sink.items(), key=lambda kv: -kv[1])}
+
+
 def kernel_steps_per_s(sc, n_periods: int) -> float:
     """Control steps per second of the compiled kernel alone (offline, no SUMO)."""
     from .runner import prepare
@@ -314,6 +357,12 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
         goals.append(_check("no_traffic_step_us", res["8_no_traffic_us_per_step"]))
         progress(f"(8) no traffic, {dur:g} s: co-simulated {t8 / n_sumo * 1e6:.0f} us/step = our loop "
                  f"{t8_off / n_sumo * 1e6:.0f} us (offline) + SUMO's side {(t8 - t8_off) / n_sumo * 1e6:.0f} us")
+        calls = sumo_call_costs(empty)
+        res["8_sumo_calls_us_per_step"] = calls
+        top = [(k, v) for k, v in calls.items() if v >= 0.5]
+        rest = sum(v for k, v in calls.items() if v < 0.5)
+        progress("    SUMO's side per step: " + ", ".join(f"{k} {v:.1f} us" for k, v in top)
+                 + f", {len(calls) - len(top)} other calls {rest:.1f} us")
 
         if quick:
             progress("(9) cold-cache compile: skipped with --quick")

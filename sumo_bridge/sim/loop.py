@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable, NamedTuple, Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -35,13 +35,13 @@ DRIFT_FAULT_M = 0.01
 """SUMO's pose farther than this from the model's counts as drift (``n_drift_over_1cm``)."""
 
 
-class TrafficContext(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class TrafficContext:
     """What the traffic side reports after one SUMO step. Names match the results columns.
 
     ``v_cap_mps``: SUMO's car-following speed behind the ego's leader when it is below the ego's speed
     (inf: no constraint); ``collisions``: collisions of the ego this step; ``fault``: a SUMO-side fault
-    ("" if none), ``fatal``: the run cannot go on (the ego is gone). Immutable; a NamedTuple rather than a
-    frozen dataclass because one is made every SUMO step (1.4 against 3.2 us to construct, measured).
+    ("" if none), ``fatal``: the run cannot go on (the ego is gone).
     """
 
     sumo_time_s: float = math.nan

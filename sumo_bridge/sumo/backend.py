@@ -72,6 +72,9 @@ class SumoBackend:
             api.lane.setFriction(lid, float(fr))
         self._add_traffic(setup, edges)
         self.refill = TrafficRefill.for_scenario(api, sc, edges)
+        # issue 19: with no other vehicle loaded and none to come (no refill) the ego stays alone in SUMO
+        # and has no leader; its leader query (a search along its lanes, 3-5 us a step) is skipped
+        self.alone = self.refill is None and api.simulation.getMinExpectedNumber() == 0
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
                         departLane="0")
         api.vehicle.setSpeedMode(EGO, 0)
@@ -84,7 +87,8 @@ class SumoBackend:
             import traci.constants as tc
 
             api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID])
-            api.vehicle.subscribeLeader(EGO, self.leader_range_m)
+            if not self.alone:
+                api.vehicle.subscribeLeader(EGO, self.leader_range_m)
             api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
                                       tc.VAR_COLLIDING_VEHICLES_NUMBER, tc.VAR_ARRIVED_VEHICLES_IDS])
             self._tc = tc
@@ -192,7 +196,8 @@ class SumoBackend:
         except Exception:
             return t, None, "", (), None, 0, ()
         return (t, pos, api.vehicle.getRoadID(EGO), api.simulation.getStartingTeleportIDList(),
-                api.vehicle.getLeader(EGO, self.leader_range_m), api.simulation.getCollidingVehiclesNumber(),
+                None if self.alone else api.vehicle.getLeader(EGO, self.leader_range_m),
+                api.simulation.getCollidingVehiclesNumber(),
                 api.simulation.getArrivedIDList() if refill else ())
 
     def close(self) -> None:
