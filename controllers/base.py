@@ -192,6 +192,9 @@ class ControllerSpec:
     init_memory: Callable = no_memory
     in_paper: bool = True
     preview: Callable | None = None  # gains -> (base_m, time_s) of the path preview the law needs
+    # (gains, dt_s, b1_plant, b1_nominal) -> the linearised loop gain of the law's boundary layer over one
+    # control period; discrete-time stable below 2 (None: the law has no such bound)
+    loop_gain: Callable | None = None
 
     def default_gains(self, config: str):
         """The law's gains dataclass for a configuration (``realistic`` when it lists none for it)."""

@@ -87,9 +87,16 @@ SPEC = ControllerSpec(
     gains={"paper": SMCGains(), "realistic": SMCGains()},
 )
 
+def boundary_layer_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nominal: float = 1.0) -> float:
+    """(k / phi) Ts b/b_hat: inside the boundary layer sigma_dot = -(k/phi)(b/b_hat) sigma, so the forward-Euler
+    loop over one control period Ts is stable below 2 (model.md 3.1: k/phi Ts = 0.06 at 1 kHz)."""
+    return gains.k_mps2 / gains.phi_mps * dt_s * (b1_plant / b1_nominal)
+
+
 SPEC_SAT = ControllerSpec(
     name="smc-sat",
     summary="conventional SMC with boundary layer sat(sigma/phi) (eq. 33, Fig. 7)",
+    loop_gain=boundary_layer_loop_gain,
     step=smc_sat_step,
     gains={"paper": SMCSatGains(), "realistic": SMCSatGains()},
 )

@@ -279,6 +279,7 @@ SPEC_ASMC = ControllerSpec(
     summary="DOB + double hyperbolic reaching law, nominal model (eqs. 2, 6, 9, 10 corrected)",
     step=asmc_dob_step,
     init_memory=asmc_dob_init,
+    loop_gain=reaching_loop_gain,
     gains={"paper": ASMCDOBGains(), "realistic": ASMCDOBGains(**_REALISTIC_COMMON)},
 )
 
@@ -287,6 +288,7 @@ SPEC_AFSMC = ControllerSpec(
     summary="adaptive fuzzy SMC + DOB-FS, double hyperbolic reaching law (eqs. 2-10, 20 corrected)",
     step=afsmc_dob_step,
     init_memory=afsmc_dob_init,
+    loop_gain=reaching_loop_gain,
     gains={
         "paper": AFSMCDOBGains(),
         "realistic": AFSMCDOBGains(

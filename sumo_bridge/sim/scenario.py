@@ -117,6 +117,10 @@ class Scenario:
     gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
     on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
     vehicle: tuple = ()  # ((name, value), ...) overrides of VehicleParams (plant and nominal model alike)
+    # ((name, factor), ...) the plant only: VehicleParams fields scaled by these factors after
+    # ``uncertainty`` (the controller keeps the nominal model; Monte Carlo draws live here)
+    plant: tuple = ()
+    actuator_tau_s: float | None = None  # steering lag tau of the rate-limited actuator; None = the configuration's
 
     def __post_init__(self) -> None:
         validate(self)
@@ -150,11 +154,23 @@ class Scenario:
     def asdict(self) -> dict:
         d = dataclasses.asdict(self)
         d["gains"] = dict(self.gains)
-        if self.vehicle:
-            d["vehicle"] = dict(self.vehicle)
-        else:  # omitted when unused, so the run ids of studies written before the field existed stay valid
-            del d["vehicle"]
+        for table in ("vehicle", "plant"):
+            if getattr(self, table):
+                d[table] = dict(getattr(self, table))
+            else:  # omitted when unused, so the run ids of studies written before the field existed stay valid
+                del d[table]
         return d
+
+    def plant_dict(self) -> dict[str, float]:
+        return dict(self.plant)
+
+    @property
+    def actuator(self) -> ActuatorParams:
+        """The steering actuator: the configuration's, with ``actuator_tau_s`` if given."""
+        act = self.run_config.actuator
+        if self.actuator_tau_s is None:
+            return act
+        return dataclasses.replace(act, tau_s=self.actuator_tau_s)
 
 
 def _finite(name, v, *, positive=False, nonneg=False, lo=None, hi=None):
@@ -242,6 +258,15 @@ def validate(sc: Scenario) -> None:
         if k not in known:
             raise UserError(f"unknown vehicle parameter {k!r}; known: {', '.join(known)}")
         _finite(f"vehicle {k}", v, positive=True)
+    for k, v in sc.plant:
+        if k not in known:
+            raise UserError(f"unknown plant parameter {k!r}; known: {', '.join(known)}")
+        _finite(f"plant {k} (a factor)", v, positive=True, hi=10.0)
+    if sc.actuator_tau_s is not None:
+        _finite("actuator_tau_s", sc.actuator_tau_s, positive=True, hi=1.0)
+        if sc.run_config.actuator.mode != "rate":
+            raise UserError(f"actuator_tau_s needs a rate-limited actuator; configuration {sc.config!r} "
+                            "applies the command directly")
 
 
 SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
@@ -255,12 +280,12 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
     if unknown:
         raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
     kw = dict(d)
-    for table in ("gains", "vehicle"):
+    for table in SCENARIO_TABLES:
         if table in kw:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", *NOISE_FIELDS):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "actuator_tau_s", *NOISE_FIELDS):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:
@@ -303,8 +328,8 @@ def read_toml(path: Path, what: str) -> tuple[dict, str]:
 
 
 def load_scenario_toml(path: Path) -> Scenario:
-    """A scenario TOML: keys at the top level or in ``[scenario]``; vehicle overrides in ``[vehicle]``
-    (or ``[scenario.vehicle]``)."""
+    """A scenario TOML: keys at the top level or in ``[scenario]``; the gains, vehicle and plant tables
+    as ``[gains]``, ``[vehicle]``, ``[plant]`` (or ``[scenario.gains]``, ...)."""
     path = Path(path)
     doc, _text = read_toml(path, "scenario file")
     if not doc:
@@ -313,12 +338,18 @@ def load_scenario_toml(path: Path) -> Scenario:
     if not isinstance(mapping, dict):
         raise UserError(f"{path}: scenario must be a table of key = value, got {mapping!r}")
     if mapping is not doc:
-        extra = sorted(set(doc) - {"scenario", "vehicle"})
+        extra = sorted(set(doc) - {"scenario", *SCENARIO_TABLES})
         if extra:
-            raise UserError(f"{path}: unknown top-level table(s) {extra}; expected [scenario] and [vehicle]")
-        if "vehicle" in doc:
-            if "vehicle" in mapping:
-                raise UserError(f"{path}: give the vehicle table once ([vehicle] or [scenario.vehicle])")
-            mapping = {**mapping, "vehicle": doc["vehicle"]}
+            raise UserError(f"{path}: unknown top-level table(s) {extra}; expected [scenario] and "
+                            f"{', '.join(f'[{t}]' for t in SCENARIO_TABLES)}")
+        for table in SCENARIO_TABLES:
+            if table in doc:
+                if table in mapping:
+                    raise UserError(f"{path}: give the {table} table once ([{table}] or [scenario.{table}])")
+                mapping = {**mapping, table: doc[table]}
     return scenario_from_mapping(mapping, where=str(path))
+
+
+SCENARIO_TABLES = ("gains", "vehicle", "plant")
+"""The name = number tables of a scenario, at the top level of a scenario TOML or inside [scenario]."""
 

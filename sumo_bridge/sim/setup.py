@@ -141,27 +141,48 @@ def b1_of(v: VehicleParams, lookahead_m: float) -> float:
     return float(input_gain_b1(v.mass_kg, v.yaw_inertia_kgm2, v.lf_m, v.cf_n_per_rad, lookahead_m))
 
 
-def loop_gain_e4(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> float:
-    """Errata E4: k1 alpha Ts (1 + l2) b/b_hat of a reaching-law controller, with the plant's true b
-    against the nominal b_hat (NaN for a law without the double hyperbolic reaching law)."""
-    if not (hasattr(gains, "k1_mps2") and hasattr(gains, "alpha")):
+def discrete_loop_gain(sc: Scenario, spec: ControllerSpec, gains, nominal: VehicleParams,
+                       plant: VehicleParams) -> float:
+    """The law's linearised boundary-layer loop gain over one control period (``spec.loop_gain``), with
+    the plant's true b1 against the nominal one; stable below 2 (NaN for a law without such a bound)."""
+    if spec.loop_gain is None:
         return float("nan")
+    return float(spec.loop_gain(gains, sc.resolved_dt_control_s, b1_of(plant, sc.lookahead_m),
+                                b1_of(nominal, sc.lookahead_m)))
+
+
+def loop_gain_e4(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> float:
+    """Errata E4: k1 alpha Ts (1 + l2) b/b_hat of a double-hyperbolic reaching-law controller (NaN for
+    any other law)."""
     from controllers.smc_dob_fuzzy import reaching_loop_gain
 
+    if not (hasattr(gains, "k1_mps2") and hasattr(gains, "alpha")):
+        return float("nan")
     return reaching_loop_gain(gains, sc.resolved_dt_control_s, b1_of(plant, sc.lookahead_m),
                               b1_of(nominal, sc.lookahead_m))
 
 
-def stability_warnings(sc: Scenario, gains, nominal: VehicleParams, plant: VehicleParams) -> list[str]:
-    """Errata E4: the reaching law's boundary layer is discrete-time stable only if
-    k1 alpha Ts (1 + l2) b/b_hat < 2."""
-    g = loop_gain_e4(sc, gains, nominal, plant)
+def stability_warnings(sc: Scenario, spec: ControllerSpec, gains, nominal: VehicleParams,
+                       plant: VehicleParams) -> list[str]:
+    """The law's discrete-time bound (errata E4 for the reaching law: k1 alpha Ts (1 + l2) b/b_hat < 2)."""
+    g = discrete_loop_gain(sc, spec, gains, nominal, plant)
     if not g >= 2.0:
         return []
     ratio = b1_of(plant, sc.lookahead_m) / b1_of(nominal, sc.lookahead_m)
-    return [f"discrete stability bound violated: k1 alpha Ts (1 + l2) b/b_hat = {g:.3g} >= 2 "
-            f"(k1 = {gains.k1_mps2:g}, alpha = {gains.alpha:g}, Ts = {sc.resolved_dt_control_s:g} s, "
-            f"l2 = {gains.l2:g}, b/b_hat = {ratio:.3f}); expect a chattering limit cycle (errata E4)"]
+    if hasattr(gains, "k1_mps2"):
+        what = (f"k1 alpha Ts (1 + l2) b/b_hat = {g:.3g} >= 2 (k1 = {gains.k1_mps2:g}, alpha = {gains.alpha:g}, "
+                f"l2 = {gains.l2:g}")
+    else:
+        what = f"(k/phi) Ts b/b_hat = {g:.3g} >= 2 (k = {gains.k_mps2:g}, phi = {gains.phi_mps:g}"
+    return [f"discrete stability bound violated: {what}, Ts = {sc.resolved_dt_control_s:g} s, "
+            f"b/b_hat = {ratio:.3f}): expect a chattering limit cycle (errata E4)"]
+
+
+def scaled(v: VehicleParams, factors: dict[str, float]) -> VehicleParams:
+    """``v`` with fields multiplied by ``factors`` (a Scenario's ``plant`` table)."""
+    if not factors:
+        return v
+    return dataclasses.replace(v, **{k: getattr(v, k) * f for k, f in factors.items()})
 
 
 def prepare(sc: Scenario, road: Road) -> RunSetup:
@@ -175,8 +196,8 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
         raise UserError(f"vehicle: {exc}") from None
     path = finish_path(road.path, sc)
     demand, feasible = feasibility(path, road.start_s_m, sc.duration_s)
-    plant_vehicle = vehicle.perturbed(sc.uncertainty)
-    plant = plant_array(plant_vehicle, rc.actuator, tyre=sc.resolved_tyre,
+    plant_vehicle = scaled(vehicle.perturbed(sc.uncertainty), sc.plant_dict())
+    plant = plant_array(plant_vehicle, sc.actuator, tyre=sc.resolved_tyre,
                         a_acc_mps2=max(sc.a_acc_mps2, 0.1), a_dec_mps2=max(sc.a_dec_mps2, 0.1) * 2.0,
                         disturbance=sc.disturbance, d_amp_mps=sc.d_amp_mps, d_t0_s=sc.d_t0_s,
                         d_period_s=sc.d_period_s, kv_cap_1ps=1.0 / sc.sumo_step_s)
@@ -184,7 +205,7 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
     if spec.preview is not None:
         nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
     return RunSetup(sc, road, path, vehicle, plant_vehicle, plant, nom, spec, gains, gains_to_array(gains),
-                    demand, feasible, tuple(stability_warnings(sc, gains, vehicle, plant_vehicle)))
+                    demand, feasible, tuple(stability_warnings(sc, spec, gains, vehicle, plant_vehicle)))
 
 
 __all__ = ["Road", "RunSetup", "prepare", "controller_gains", "finish_path", "feasibility", "reachable",
