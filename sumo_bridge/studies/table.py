@@ -1,30 +1,41 @@
 """Grouped statistics of a batch: ``lateral-study table DIR --by controller,mu``.
 
-Reads ``DIR/runs.csv`` and writes, for each group of the ``--by`` columns, the number of runs, the
-completion rate (``completed`` over every recorded run, crashed ones included) and the mean, median, 95th
-percentile and maximum of the lateral-error metrics over the runs that produced results
-(``status = ok``; a run that left the road keeps its metrics up to the failure, so it counts, with its
-large error):
+Reads ``DIR/runs.csv`` and writes, for each group of the ``--by`` columns (in the order the groups first
+appear in ``runs.csv``, i.e. the spec's order), the number of runs, the number that did not complete and,
+for every metric of :data:`TABLE_METRICS` (lateral error, effort, chattering), the mean, standard
+deviation, median, a seeded bootstrap 95 % interval of the mean, the 95th percentile and the maximum over
+the runs that produced results (``status = ok``; a run that left the road keeps its metrics up to the
+failure, so it counts, with its large error, and the ``n_failed`` column says how many did):
 
 - ``DIR/table_<by>.csv`` (one row per group; columns ``<metric>_<stat>``),
-- ``DIR/table_<by>.md`` (the same as a markdown table, also printed),
-- ``DIR/figures/max_abs_e_y_<by>.png`` (box plots of max |e_y| per group).
+- ``DIR/table_<by>.md`` (a terminal-wide markdown table of the ``--columns`` metrics, also printed),
+- ``DIR/figures/<metric>_<by>.png`` (box plots of ``--metric`` per group),
+- with ``--paired A,B``: ``DIR/paired_<A>_vs_<B>_<metric>.{csv,md}``, the matched comparison of two values
+  of the first ``--by`` column (:func:`sumo_bridge.studies.stats.paired`).
 
-The figure is drawn from the saved table only, never from inside a run.
+Figures are drawn from the saved table only, never from inside a run.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ..errors import UserError
 from ..sim.results import atomic_write_text, csv_text
+from .stats import LEVEL, describe, paired
 
 LATERAL_METRICS: tuple[str, ...] = ("max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m")
-STATS: tuple[str, ...] = ("mean", "median", "p95", "max")
+EFFORT_METRICS: tuple[str, ...] = ("rms_delta_rad", "rms_delta_rate_radps", "rms_delta_fb_rad",
+                                   "rms_delta_fb_rate_radps", "tv_delta_radps", "saturated_fraction")
+CHATTER_METRICS: tuple[str, ...] = ("cmd_reversals_per_s", "mean_cmd_p2p_rad")
+TABLE_METRICS: tuple[str, ...] = LATERAL_METRICS + EFFORT_METRICS + CHATTER_METRICS
+STATS: tuple[str, ...] = ("mean", "std", "median", "ci_lo", "ci_hi", "p95", "max")
+DEFAULT_COLUMNS: tuple[str, ...] = ("rms_y_l_m", "max_abs_e_y_m", "rms_delta_fb_rate_radps")
 
 
-def _read_runs(d: Path):
+def read_runs(d: Path):
+    """``DIR/runs.csv`` as a DataFrame (``completed`` as bool); a missing or empty table is a UserError."""
     import pandas as pd
 
     p = Path(d) / "runs.csv"
@@ -40,43 +51,75 @@ def _read_runs(d: Path):
     return df
 
 
-def group_stats(df, by: list[str], metrics=LATERAL_METRICS):
-    """One row per group: ``by`` values, ``n_runs``, ``completion_rate``, ``<metric>_<stat>``."""
-    import numpy as np
-
-    missing = [c for c in [*by, *metrics] if c not in df.columns]
+def _check_columns(df, cols) -> None:
+    missing = [c for c in cols if c not in df.columns]
     if missing:
         raise UserError(f"runs.csv has no column(s) {missing}; available: {', '.join(df.columns)}")
+
+
+def groups_in_order(df, by: list[str]):
+    """[(key tuple, sub-frame)] in the order each group first appears in the table."""
+    out = []
+    for key, g in df.groupby(by, dropna=False, sort=False):
+        out.append((key if isinstance(key, tuple) else (key,), g))
+    return out
+
+
+def group_stats(df, by: list[str], metrics=TABLE_METRICS, seed: int = 0):
+    """(columns, rows): per group ``by`` values, ``n_runs``, ``n_failed``, ``completion_rate`` and
+    ``<metric>_<stat>`` for every metric present in the table."""
+    import numpy as np
+
+    _check_columns(df, by)
+    metrics = [m for m in metrics if m in df.columns]
     rows = []
-    for key, g in df.groupby(by, dropna=False, sort=True):
-        key = key if isinstance(key, tuple) else (key,)
+    for key, g in groups_in_order(df, by):
         ok = g[g["status"] == "ok"] if "status" in g.columns else g
-        row = [*key, len(g), float(g["completed"].mean())]
+        row = [*key, len(g), int((~g["completed"]).sum()), float(g["completed"].mean())]
         for m in metrics:
             v = ok[m].to_numpy(dtype=float)
             v = v[np.isfinite(v)]
-            if v.size == 0:
-                row += [float("nan")] * len(STATS)
-            else:
-                row += [float(v.mean()), float(np.median(v)), float(np.percentile(v, 95)), float(v.max())]
+            d = describe(v, seed=seed)
+            p95 = float(np.percentile(v, 95)) if v.size else math.nan
+            mx = float(v.max()) if v.size else math.nan
+            row += [d["mean"], d["std"], d["median"], d["ci_lo"], d["ci_hi"], p95, mx]
         rows.append(row)
-    cols = [*by, "n_runs", "completion_rate", *(f"{m}_{s}" for m in metrics for s in STATS)]
+    cols = [*by, "n_runs", "n_failed", "completion_rate", *(f"{m}_{s}" for m in metrics for s in STATS)]
     return cols, rows
 
 
-def markdown(cols, rows) -> str:
-    def f(v):
-        if isinstance(v, float):
-            return "nan" if v != v else f"{v:.4g}"
-        return str(v)
+def _g(v) -> str:
+    if isinstance(v, float):
+        return "nan" if v != v else f"{v:.3g}"
+    return str(v)
 
+
+def markdown(cols, rows) -> str:
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(f(v) for v in r) + " |" for r in rows]
+    lines += ["| " + " | ".join(_g(v) for v in r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
+def compact_markdown(cols, rows, by: list[str], columns) -> str:
+    """The chosen metrics as ``mean ± std [95 % CI]`` cells, so the table fits a terminal."""
+    ix = {c: i for i, c in enumerate(cols)}
+    head = [*by, "n", "failed", *columns]
+    out = []
+    for r in rows:
+        cells = [_g(r[ix[b]]) for b in by] + [str(r[ix["n_runs"]]), str(r[ix["n_failed"]])]
+        for m in columns:
+            if f"{m}_mean" not in ix:
+                cells.append("-")
+                continue
+            mean, std, lo, hi = (r[ix[f"{m}_{s}"]] for s in ("mean", "std", "ci_lo", "ci_hi"))
+            cells.append(f"{_g(mean)} ± {_g(std)} [{_g(lo)}, {_g(hi)}]")
+        out.append(cells)
+    note = f"\nmean ± std [{LEVEL:.0%} bootstrap interval of the mean] over the runs with results.\n"
+    return markdown(head, out) + note
+
+
 def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") -> Path:
-    """Box plots of ``metric`` per group (status ok runs), one box per group."""
+    """Box plots of ``metric`` per group (status ok runs), one box per group, in table order."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,16 +128,17 @@ def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") ->
 
     ok = df[df["status"] == "ok"] if "status" in df.columns else df
     labels, data = [], []
-    for key, g in ok.groupby(by, dropna=False, sort=True):
-        key = key if isinstance(key, tuple) else (key,)
+    for key, g in groups_in_order(ok, by):
         v = g[metric].to_numpy(dtype=float)
         labels.append("\n".join(f"{b}={k}" for b, k in zip(by, key)))
         data.append(v[np.isfinite(v)])
     fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(data) + 2.0), 4.0), constrained_layout=True)
     ax.boxplot(data, showmeans=True)
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
-    ax.set_ylabel(f"{metric.replace('_m', '')} [m]")
+    ax.set_ylabel(metric)
     ax.set_title(f"{metric} per {', '.join(by)} ({len(ok)} runs)")
+    if all(v.size and np.all(v > 0) for v in data) and max(v.max() for v in data) > 30 * min(v.min() for v in data):
+        ax.set_yscale("log")  # mm-level and m-level groups both readable
     ax.grid(True, axis="y", alpha=0.3)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -102,19 +146,80 @@ def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") ->
     return path
 
 
-def make_table(d: Path, by: list[str], plot: bool = True) -> dict:
+PAIR_EXCLUDE = ("run_id", "status", "completed", "failure_reason", "failure_time_s", "sumo_faults",
+                "warnings", "end_reason")
+
+
+def pair_key(df, col: str, a, b, metrics) -> list[str]:
+    """The columns that identify a matched pair of A and B runs: every non-metric column whose set of
+    values is the same in A's and B's runs (scenario, draw, seed, noise, road, ...); columns that differ
+    between the two groups as a whole (the controller, its gains) are not part of the key."""
+    ga, gb = df[df[col] == a], df[df[col] == b]
+    out = []
+    for c in df.columns:
+        if c == col or c in metrics or c in PAIR_EXCLUDE:
+            continue
+        if set(ga[c].astype(str)) == set(gb[c].astype(str)):
+            out.append(c)
+    return out
+
+
+def paired_table(df, col: str, a: str, b: str, metric: str, seed: int = 0, on: list[str] | None = None) -> dict:
+    """Matched comparison of ``col == a`` against ``col == b`` on ``metric`` (see the module docstring)."""
+    from ..sim.results import SUMMARY_METRICS
+
+    _check_columns(df, [col, metric])
+    values = set(df[col].astype(str))
+    for v in (a, b):
+        if v not in values:
+            raise UserError(f"--paired: {col} has no value {v!r}; values: {', '.join(sorted(values))}")
+    df = df.assign(**{col: df[col].astype(str)})
+    key = on if on is not None else pair_key(df, col, a, b, set(SUMMARY_METRICS))
+    _check_columns(df, key)
+    ga = df[df[col] == a].set_index(key)[metric] if key else df[df[col] == a][metric].reset_index(drop=True)
+    gb = df[df[col] == b].set_index(key)[metric] if key else df[df[col] == b][metric].reset_index(drop=True)
+    if key and (not ga.index.is_unique or not gb.index.is_unique):
+        raise UserError(f"--paired: the columns {key} do not identify one run of {a} and one of {b}; "
+                        "give them with --pair-on")
+    joined = ga.to_frame("a").join(gb.to_frame("b"), how="inner")
+    res = paired(joined["a"].to_numpy(), joined["b"].to_numpy(), seed=seed)
+    return {"a": a, "b": b, "column": col, "metric": metric, "pair_on": key, **res}
+
+
+def make_table(d: Path, by: list[str], plot: bool = True, metric: str = "max_abs_e_y_m", columns=None,
+               paired_with: tuple[str, str] | None = None, pair_on: list[str] | None = None,
+               seed: int = 0) -> dict:
     """Compute and write the grouped table of batch folder ``d``; returns the paths and the markdown."""
     d = Path(d)
     by = [b.strip() for b in by if b.strip()]
     if not by:
         raise UserError("--by needs at least one column, e.g. --by controller,mu")
-    df = _read_runs(d)
-    cols, rows = group_stats(df, by)
+    df = read_runs(d)
+    columns = list(columns) if columns else list(DEFAULT_COLUMNS)
+    _check_columns(df, [metric, *columns])
+    cols, rows = group_stats(df, by, seed=seed)
     tag = "_".join(by)
-    md = markdown(cols, rows)
+    md = compact_markdown(cols, rows, by, columns)
     out = {"csv": d / f"table_{tag}.csv", "md": d / f"table_{tag}.md", "markdown": md}
     atomic_write_text(out["csv"], csv_text(cols, rows))
     atomic_write_text(out["md"], md)
     if plot:
-        out["png"] = plot_groups(df, by, d / "figures" / f"max_abs_e_y_{tag}.png")
+        out["png"] = plot_groups(df, by, d / "figures" / f"{metric}_{tag}.png", metric)
+    if paired_with:
+        a, b = paired_with
+        res = paired_table(df, by[0], a, b, metric, seed=seed, on=pair_on)
+        keys = list(res)
+        vals = [";".join(res[k]) if isinstance(res[k], list) else res[k] for k in keys]
+        name = f"paired_{a}_vs_{b}_{metric}".replace("/", "_")
+        atomic_write_text(d / f"{name}.csv", csv_text(keys, [vals]))
+        pmd = paired_markdown(res)
+        atomic_write_text(d / f"{name}.md", pmd)
+        out.update(paired=res, paired_md=pmd, paired_csv=d / f"{name}.csv")
     return out
+
+
+def paired_markdown(res: dict) -> str:
+    return (f"{res['a']} against {res['b']} on {res['metric']} over {res['n_pairs']} matched runs "
+            f"(matched on {', '.join(res['pair_on']) or 'row order'}): median ratio {_g(res['median_ratio'])} "
+            f"[{LEVEL:.0%} CI {_g(res['ratio_ci_lo'])}, {_g(res['ratio_ci_hi'])}], {res['a']} smaller in "
+            f"{_g(100 * res['a_smaller_fraction'])} % of pairs, Wilcoxon signed-rank p = {_g(res['wilcoxon_p'])}\n")
