@@ -333,6 +333,29 @@ def cmd_reproduce(a) -> int:
     return 0
 
 
+def cmd_tune(a) -> int:
+    from .studies.tune import load_tune_spec, run_tune
+
+    spec = load_tune_spec(a.spec)
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    ctrls = [c.strip() for c in a.controllers.split(",") if c.strip()] if a.controllers else None
+    out = _check_out_dir(a.out if a.out else REPO_RESULTS / f"{spec.name}_tune")
+    res = run_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
+                   progress=not a.quiet)
+    m = res["measure"]
+    offline = all(int({**spec.base, **o}.get("traffic", 20)) == 0 for _n, o in spec.train)
+    print(f"tuned {len(res['results'])} controller(s) on {len(spec.train)} training scenario(s), measure "
+          f"{m.name}: mean {m.metric} <= {m.budget:g}" + (" (runs offline: no traffic, no SUMO)" if offline else ""))
+    for c, r in res["results"].items():
+        b = r["best"]
+        print(f"  {c:<13} J = {b['cost']:.4g} m (default {r['default_cost']:.4g} m), effort {b['effort']:.4g} "
+              f"({b['effort'] / m.budget:.0%} of budget), {r['n_evals']} candidates; gains "
+              + ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items()))
+    print(f"wrote {res['dir']}/gains/*.toml, evaluations.csv, tuned.csv, convergence.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="lateral-study",
@@ -401,6 +424,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
     t.add_argument("--no-plot", action="store_true", help="skip the figure")
     t.set_defaults(func=cmd_table)
+    tu = sub.add_parser("tune", help="tune controllers to one effort budget on a training set (differential "
+                                     "evolution): gains TOML per controller, evaluations.csv, convergence plot",
+                        description="Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of "
+                                    "the spec's [tune] table, minimise the training cost subject to the budget of "
+                                    "one effort measure ([[tune.measure]]) and the law's discrete-time bound.")
+    tu.add_argument("spec", type=Path, help="spec TOML with [scenario] and [tune], e.g. "
+                                            "networks/studies/fair_comparison.toml")
+    tu.add_argument("--out", type=Path, help="output folder (default results/<study>_tune); the measure's "
+                                             "results go to OUT/<measure>/")
+    tu.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
+    tu.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
+    tu.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    tu.add_argument("--resume", action="store_true", help="continue OUT/<measure>/ from its journal")
+    tu.add_argument("--quiet", action="store_true", help="no progress bar")
+    tu.set_defaults(func=cmd_tune)
     rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
                                           "table.csv, runs/, figures/, report.md",
                         description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "

@@ -28,9 +28,36 @@ def prepare(sc: Scenario, path: ReferencePath | None = None, start_s_m: float = 
     """The run set-up of a scenario: on its SUMO network, or offline on ``path`` when one is given."""
     if path is not None:
         return prepare_on(sc, Road.offline(path, start_s_m))
-    from .sumo.road import road_of
+    return prepare_on(sc, road(sc))
 
-    return prepare_on(sc, road_of(sc))
+
+ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s")
+"""The Scenario fields a Road depends on (``sumo_bridge.sumo.road.road_of``)."""
+
+
+def road(sc: Scenario) -> Road:
+    """The scenario's Road, memoised in this process by the fields it depends on: a worker that runs many
+    scenarios on one road (a tuner, a Monte Carlo study) builds its reference path once. A network file
+    given by path is keyed on its modification time too, so an edited file is read again."""
+    key = tuple(getattr(sc, f) for f in ROAD_KEY_FIELDS)
+    p = Path(sc.network)
+    stamp = p.stat().st_mtime_ns if p.is_file() else None
+    return _road_cached(key + (stamp,), sc)
+
+
+def _road_cached(key: tuple, sc: Scenario) -> Road:
+    hit = _ROADS.get(key)
+    if hit is None:
+        from .sumo.road import road_of
+
+        hit = road_of(sc)
+        if len(_ROADS) >= 16:  # a few roads per worker at most; drop the oldest
+            _ROADS.pop(next(iter(_ROADS)))
+        _ROADS[key] = hit
+    return hit
+
+
+_ROADS: dict[tuple, Road] = {}
 
 
 def sumo_version() -> str:
@@ -116,11 +143,14 @@ def execute_task(task: dict) -> dict:
     """Run one scenario in *this* process (libsumo: one simulation per process at a time).
 
     ``task``: ``run_id``, ``scenario`` (a Scenario), ``attempt``, ``ts_path`` (write the time series
-    there) or None (return the rows in the result instead, for remote workers).
+    there) or None (return the rows in the result instead, for remote workers); optional ``sumo``
+    (``libsumo``, the default, or ``auto``: offline when the scenario has no traffic, see
+    :func:`backend_for`) and ``rows`` (False: keep only the summary).
     """
     t0 = time.perf_counter()
     try:
-        _setup, rows, summary = run_scenario(task["scenario"], backend="libsumo")
+        sc = task["scenario"]
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.get("sumo", "libsumo")))
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         return {"run_id": task["run_id"], "status": "error", "error": f"{type(exc).__name__}: {msg}",
@@ -129,6 +159,15 @@ def execute_task(task: dict) -> dict:
            "wall_s": summary.get("wall_s", time.perf_counter() - t0), "worker": worker_name(), "rows": None}
     if task.get("ts_path"):
         write_timeseries(Path(task["ts_path"]), rows)
-    else:
+    elif task.get("rows", True):
         res["rows"] = rows
     return res
+
+
+def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
+    """The backend a run uses: ``sumo`` as given, except ``auto``, which runs a scenario without traffic
+    offline (``none``: the kernel alone; SUMO would only add the traffic, so the lateral errors are the
+    same) and one with traffic through libsumo."""
+    if sumo == "auto":
+        return "none" if sc.traffic == 0 else "libsumo"
+    return sumo

@@ -84,8 +84,9 @@ def make_record(run: Run, result: dict, attempts: int) -> dict:
     return _json_roundtrip(rec)
 
 
-def load_valid_record(out: Path, run: Run) -> dict | None:
-    """The stored record of ``run`` if it and its time series are complete and consistent, else None."""
+def load_valid_record(out: Path, run: Run, timeseries: bool = True) -> dict | None:
+    """The stored record of ``run`` if it and (``timeseries``) its time series are complete and
+    consistent, else None."""
     jp, cp = out / "runs" / f"{run.run_id}.json", out / "runs" / f"{run.run_id}.csv"
     try:
         rec = json.loads(jp.read_text())
@@ -95,6 +96,8 @@ def load_valid_record(out: Path, run: Run) -> dict | None:
             return None
         if any(m not in rec["summary"] for m in RUNS_METRICS):
             return None
+        if not timeseries:
+            return rec
         data = cp.read_bytes()
     except (OSError, ValueError, AttributeError):
         return None
@@ -205,12 +208,14 @@ def existing_batch(out: Path) -> bool:
 
 def run_batch(study: Study, out: Path, workers: int | None = None, backend: str = "process",
               scheduler=None, resume: bool = False, progress: bool = True, argv=None,
-              _kill_on: dict | None = None) -> BatchOutcome:
+              _kill_on: dict | None = None, sumo: str = "libsumo", timeseries: bool = True) -> BatchOutcome:
     """Run every run of ``study`` into ``out`` (see the module docstring); returns the counts.
 
     ``backend``: ``process`` (``workers`` spawned processes on this machine) or ``dask`` (the Dask
-    scheduler at ``scheduler``, an address or ``"local"``). ``_kill_on`` is the tests' fault injection
-    (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
+    scheduler at ``scheduler``, an address or ``"local"``). ``sumo``: ``libsumo`` or ``auto`` (runs without
+    traffic offline, :func:`sumo_bridge.runner.backend_for`). ``timeseries`` False keeps only the records
+    and tables (a large study). ``_kill_on`` is the tests' fault injection (see
+    :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
     """
     out = Path(out)
     workers = max(1, int(workers or os.cpu_count() or 1))
@@ -222,14 +227,14 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         raise UserError(f"{out} already holds a batch (runs.csv or runs/*.json); pass --resume to continue "
                         "it, or choose another --out")
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    b = _Batch(study, out, resume)
+    b = _Batch(study, out, resume, timeseries)
     todo = [r for r in study.runs if r.run_id not in b.records]
     b.session.update(argv=list(argv) if argv else None, backend=backend, workers=workers,
                      scheduler=str(scheduler) if scheduler else None, to_run=len(todo))
     b.write_manifest()
     b.write_tables()
-    tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1,
-              "ts_path": str(out / "runs" / f"{r.run_id}.csv") if backend == "process" else None}
+    tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1, "sumo": sumo, "rows": timeseries,
+              "ts_path": str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None}
              for r in todo]
     if progress:
         from tqdm import tqdm
@@ -258,13 +263,13 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
 class _Batch:
     """The parent's side of a batch: the records, the tables and manifest, the retry policy."""
 
-    def __init__(self, study: Study, out: Path, resume: bool):
+    def __init__(self, study: Study, out: Path, resume: bool, timeseries: bool = True):
         self.study, self.out = study, out
         self.by_id = {r.run_id: r for r in study.runs}
         self.records: dict[str, dict] = {}
         if resume:
             for r in study.runs:
-                rec = load_valid_record(out, r)
+                rec = load_valid_record(out, r, timeseries)
                 if rec is not None:
                     self.records[r.run_id] = rec
         self.n_skipped = len(self.records)

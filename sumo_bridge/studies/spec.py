@@ -221,7 +221,10 @@ def _check_networks(f: str, runs) -> None:
 
 
 def param_value(run: Run, key: str):
-    """The run's value of a spec parameter (resolved from the scenario, so defaults are filled in)."""
+    """The run's value of a spec parameter (resolved from the scenario, so defaults are filled in; a
+    parameter that is no Scenario field, such as a Monte Carlo draw or a test's name, from the run)."""
+    if key not in SCENARIO_FIELDS:
+        return run.params[key]
     v = getattr(run.scenario, key)
     if key == "gains":
         return ";".join(f"{k}={x:g}" for k, x in v)
