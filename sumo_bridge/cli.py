@@ -356,6 +356,31 @@ def cmd_tune(a) -> int:
     return 0
 
 
+def cmd_fair(a) -> int:
+    from .studies.fair import STAGES, load_fair_spec, run_fair
+
+    spec = load_fair_spec(a.spec)
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    stages = tuple(s.strip() for s in a.stages.split(",")) if a.stages else STAGES
+    bad = [s for s in stages if s not in STAGES]
+    if bad:
+        raise UserError(f"--stages: unknown stage(s) {bad}; stages: {', '.join(STAGES)}")
+    out = _check_out_dir(a.out if a.out else REPO_RESULTS / spec.name)
+    res = run_fair(spec, out, workers=a.workers, resume=a.resume, progress=not a.quiet, stages=stages,
+                   argv=sys.argv)
+    for stage in ("test", "monte_carlo", "ablations"):
+        if stage in res:
+            r = res[stage]
+            print(f"{stage}: {r.n_runs - r.n_missing} of {r.n_runs} runs recorded ({r.n_failed} not completed)")
+            if r.interrupted:
+                print("error: interrupted; continue with --resume", file=sys.stderr)
+                return 130
+    if "report" in res:
+        print(f"wrote {res['report']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="lateral-study",
@@ -439,6 +464,19 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--resume", action="store_true", help="continue OUT/<measure>/ from its journal")
     tu.add_argument("--quiet", action="store_true", help="no progress bar")
     tu.set_defaults(func=cmd_tune)
+    fa = sub.add_parser("fair", help="a fair comparison in one command: tune every law to one effort budget, "
+                                     "evaluate on held-back scenarios, Monte Carlo, ablations, report.md",
+                        description="Fair controller comparison (sumo_bridge/studies/fair.py): the stages tune, "
+                                    "test, monte_carlo, ablations and report of a spec such as "
+                                    "networks/studies/fair_comparison.toml; each stage resumable.")
+    fa.add_argument("spec", type=Path, help="fair-comparison spec TOML")
+    fa.add_argument("--out", type=Path, help="output folder (default results/<study name>)")
+    fa.add_argument("--stages", help="comma-separated stages to run (default all: tune,test,monte_carlo,"
+                                     "ablations,report)")
+    fa.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    fa.add_argument("--resume", action="store_true", help="continue OUT: finished runs and candidates are kept")
+    fa.add_argument("--quiet", action="store_true", help="no progress bars")
+    fa.set_defaults(func=cmd_fair)
     rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
                                           "table.csv, runs/, figures/, report.md",
                         description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "

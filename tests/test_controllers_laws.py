@@ -40,7 +40,6 @@ from controllers.base import (
 from controllers.blocks import lookahead_states, nominal_a_b1_b2
 from controllers.smc_dob_fuzzy import (
     M,
-    AFSMCDOBGains,
     reaching_loop_gain,
     reaching_term,
 )

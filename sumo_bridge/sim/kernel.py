@@ -135,12 +135,14 @@ def fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap):
 
 
 @njit(cache=True, error_model="numpy")
-def fill_preview(obs, x, grid, ds, closed, base_m, time_s):
+def fill_preview(obs, grid, ds, closed, base_m, time_s):
     """Path point l_d = base + time v_x ahead (along the path from the CG projection), in the vehicle
-    frame: the geometric input of pure pursuit."""
-    ld = base_m + time_s * x[X.VX_MPS]
-    xc, yc, psi = path_pose(grid, ds, closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
-    xa, ya, _ = path_pose(grid, ds, closed, x[X.S_M] + ld, 0.0, 0.0)
+    frame: the geometric input of pure pursuit. From the *measured* pose and speed in ``obs`` (with
+    sensor noise on, the preview sees the same pose error as every other law)."""
+    ld = base_m + time_s * obs[Obs.VX_MPS]
+    s0 = obs[Obs.S_M]
+    xc, yc, psi = path_pose(grid, ds, closed, s0, obs[Obs.E_Y_M], obs[Obs.E_PSI_RAD])
+    xa, ya, _ = path_pose(grid, ds, closed, s0 + ld, 0.0, 0.0)
     dx = xa - xc
     dy = ya - yc
     c = math.cos(psi)
@@ -262,10 +264,10 @@ def _build_advance(ctrl_step):
             t = t0 + k * dt
             fill_obs(obs, x, t, dt, p, grid, ds, closed, v_cap)
             dff = feedforward_steer_rad(obs[Obs.KAPPA_1PM], x[X.VX_MPS], nom)
-            if want_preview:
-                fill_preview(obs, x, grid, ds, closed, nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S])
             if noisy:
                 _measure(obs, noise, k)
+            if want_preview:
+                fill_preview(obs, grid, ds, closed, nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S])
             seen = obs
             if n_hist > 1:  # measurement delay: store this one, hand the law the oldest
                 w = int(stats[St.HIST_POS])

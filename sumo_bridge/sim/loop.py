@@ -115,7 +115,7 @@ class _Episode:
         self.obs = np.zeros(N_OBS)
         fill_obs(self.obs, x, 0.0, self.dt, setup.plant, self.grid, self.ds, self.closed, math.inf)
         if nom[Nom.PREVIEW_BASE_M] > 0 or nom[Nom.PREVIEW_TIME_S] > 0:
-            fill_preview(self.obs, x, self.grid, self.ds, self.closed, nom[Nom.PREVIEW_BASE_M],
+            fill_preview(self.obs, self.grid, self.ds, self.closed, nom[Nom.PREVIEW_BASE_M],
                          nom[Nom.PREVIEW_TIME_S])
         self.mem = np.asarray(setup.spec.init_memory(setup.gains_arr, nom, self.obs), dtype=np.float64)
         self.diag = np.full(N_DIAG, np.nan)

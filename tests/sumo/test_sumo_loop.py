@@ -10,7 +10,6 @@ import pandas as pd
 import pytest
 
 from netgen import circle_arc_net, straight_net
-from sumo_bridge.sumo import autoroute
 from sumo_bridge.sumo import network as N
 from sumo_bridge.sumo.road import resolve_route
 from sumo_bridge.sumo.ego import from_sumo_angle_deg, to_sumo_angle_deg
