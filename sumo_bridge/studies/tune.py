@@ -49,7 +49,8 @@ from ..sim.scenario import Scenario, read_toml, scenario_from_mapping
 PENALTY_M = 10.0  # P: cost per 100 % over a budget [m]
 KEEP = ("completed", "failure_reason", "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
         "rms_delta_rad", "rms_delta_rate_radps", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "tv_delta_radps",
-        "saturated_fraction", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "t_end_s")
+        "saturated_fraction", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "t_end_s", "max_sumo_drift_m",
+        "collisions")
 
 
 @dataclass(frozen=True)

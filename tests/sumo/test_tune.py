@@ -1,0 +1,169 @@
+"""Equal-effort tuning (lateral-study tune) and the fair-comparison pipeline on short scenarios."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sumo_bridge.runner import execute_task
+from sumo_bridge.sim.scenario import scenario_from_mapping
+from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, run_tune, train_scenarios
+
+REPO = Path(__file__).resolve().parents[2]
+
+SPEC = """
+[study]
+name = "t"
+[scenario]
+network = "paper_track"
+traffic = 0
+duration_s = {dur}
+[tune]
+controllers = {ctrls}
+seed = 3
+maxiter = {maxiter}
+popsize = {popsize}
+[[tune.measure]]
+name = "fb"
+metric = "rms_delta_fb_rate_radps"
+budget = {budget}
+[tune.bounds.smc-sat]
+k_mps2 = [0.3, 100.0]
+phi_mps = [0.005, 1.0]
+[tune.bounds.stanley]
+k = [0.1, 30.0]
+[[tune.train]]
+name = "a"
+uncertainty = 0.15
+mu = 0.9
+{extra}
+"""
+
+
+def _spec(tmp_path, name="spec.toml", dur=12.0, ctrls='["smc-sat"]', maxiter=8, popsize=6, budget=0.01, extra=""):
+    p = tmp_path / name
+    p.write_text(SPEC.format(dur=dur, ctrls=ctrls, maxiter=maxiter, popsize=popsize, budget=budget, extra=extra))
+    return p
+
+
+def _grid_cost(spec, k, phi):
+    m = spec.measures[0]
+    scs = train_scenarios(spec, m, "smc-sat", {"k_mps2": k, "phi_mps": phi})
+    summ = []
+    for sc in scs:
+        res = execute_task({"run_id": "g", "scenario": sc, "sumo": "auto", "rows": False})
+        summ.append({key: res["summary"][key] for key in KEEP})
+    return candidate_cost(spec, m, summ, math.nan)["cost"]
+
+
+def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
+    """smc-sat (k, phi) on 12 s of the paper track (the first turn) under a binding effort budget: the
+    tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 93 % of
+    it; effort grows with k/phi, the error falls with it)."""
+    spec = load_tune_spec(_spec(tmp_path))
+    grid = [(k, phi, _grid_cost(spec, k, phi)) for k in np.geomspace(0.3, 100.0, 12)
+            for phi in np.geomspace(0.005, 1.0, 12)]
+    best_grid = min(c for _k, _p, c in grid)
+    res = run_tune(spec, tmp_path / "out", workers=2, progress=False)
+    best = res["results"]["smc-sat"]["best"]
+    assert best["cost"] <= 1.1 * best_grid, (best, best_grid)
+    budget = spec.measures[0].budget
+    assert 0.8 * budget <= best["effort"] <= 1.01 * budget  # more gain would help: the budget binds
+    assert (tmp_path / "out" / "fb" / "gains" / "smc-sat.toml").is_file()
+    sc_file = tmp_path / "out" / "fb" / "gains" / "smc-sat.toml"
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--scenario", str(sc_file), "--traffic", "0",
+                        "--duration", "2", "--out", str(tmp_path / "run"), "--quiet", "--no-plot"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr  # run --scenario accepts the tuned gains file
+    assert "smc-sat" in r.stdout
+
+
+def _tune_cli(spec, out, *extra):
+    return subprocess.Popen([sys.executable, "-m", "sumo_bridge.cli", "tune", str(spec), "--out", str(out),
+                             "--workers", "2", "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def test_a_resumed_tune_equals_an_uninterrupted_one(tmp_path):
+    spec = _spec(tmp_path, dur=6.0, ctrls='["smc-sat", "stanley"]', maxiter=3, popsize=3)
+    full = _tune_cli(spec, tmp_path / "full")
+    assert full.wait(timeout=300) == 0, full.stderr.read()
+    p = _tune_cli(spec, tmp_path / "cut")
+    journal = tmp_path / "cut" / "fb" / "runs.jsonl"
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 200:
+        if journal.exists() and journal.read_text().count("\n") >= 12:
+            break
+        time.sleep(0.05)
+    os.kill(p.pid, signal.SIGKILL)  # as a crash or the OOM killer would: no clean-up
+    p.wait(timeout=30)
+    assert not (tmp_path / "cut" / "fb" / "gains" / "stanley.toml").exists()  # it was cut before the end
+    again = _tune_cli(spec, tmp_path / "cut")
+    assert again.wait(timeout=300) != 0  # the folder holds a tune: refused without --resume
+    resumed = _tune_cli(spec, tmp_path / "cut", "--resume")
+    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
+    for f in ("evaluations.csv", "tuned.csv", "gains/smc-sat.toml", "gains/stanley.toml"):
+        assert (tmp_path / "cut" / "fb" / f).read_bytes() == (tmp_path / "full" / "fb" / f).read_bytes(), f
+
+
+def test_tune_with_traffic_runs_through_sumo(tmp_path):
+    """A training scenario with traffic runs co-simulated (libsumo), not offline."""
+    spec = load_tune_spec(_spec(tmp_path, dur=3.0, ctrls='["stanley"]', maxiter=1, popsize=2, budget=0.5,
+                                extra="traffic = 2"))
+    res = run_tune(spec, tmp_path / "out", workers=1, progress=False)
+    best = res["results"]["stanley"]["best"]
+    assert best["n_failed"] == 0 and best["effort"] < 0.5
+    sc = scenario_from_mapping({**spec.base, **spec.train[0][1], "controller": "stanley"})
+    assert sc.traffic == 2  # so execute_task used libsumo for it (backend_for: traffic > 0)
+    tuned = (tmp_path / "out" / "fb" / "tuned.csv").read_text()
+    assert tuned.endswith(",false\n")  # the offline_runs column says the training runs were not offline
+    import json
+
+    drifts = [json.loads(line)["summary"]["max_sumo_drift_m"]
+              for line in (tmp_path / "out" / "fb" / "runs.jsonl").read_text().splitlines()]
+    assert drifts and all(0.0 <= d < 0.01 for d in drifts)  # SUMO ran (offline runs have no drift: NaN)
+
+
+def test_bad_tune_specs_are_one_line(tmp_path):
+    bad = {
+        "budget = 0.01": "budget = -1",
+        'controllers = ["smc-sat"]': 'controllers = ["nope"]',
+        "k_mps2 = [0.3, 100.0]": "k_mps2 = [100.0, 0.3]",
+        "phi_mps = [0.005, 1.0]": "phi = [0.005, 1.0]",
+    }
+    for old, new in bad.items():
+        p = _spec(tmp_path)
+        p.write_text(p.read_text().replace(old, new))
+        r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "tune", str(p), "--out", str(tmp_path / "o")],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr, (new, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_fair_pipeline_quick(tmp_path):
+    """The whole pipeline on a shortened copy of the committed spec: every stage writes its table and the
+    report names a winner for each measure."""
+    src = (REPO / "networks" / "studies" / "fair_comparison.toml").read_text()
+    quick = (src.replace("maxiter = 12", "maxiter = 1").replace("popsize = 5", "popsize = 1")
+             .replace("n = 30", "n = 2").replace("duration_s = 90.0", "duration_s = 4.0")
+             .replace("duration_s = 45.0", "duration_s = 4.0")
+             .replace('controllers = ["afsmc-dob", "asmc-dob", "st-smc", "smc-sat", "smc", "stanley", '
+                      '"pure-pursuit", "lqr"]', 'controllers = ["afsmc-dob", "asmc-dob"]'))
+    spec = tmp_path / "quick.toml"
+    spec.write_text(quick)
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "fair", str(spec), "--out", str(tmp_path / "f"),
+                        "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    for stage in ("test", "monte_carlo", "ablations"):
+        assert (tmp_path / "f" / stage / "runs.csv").is_file(), stage
+    rep = (tmp_path / "f" / "report.md").read_text()
+    assert "## Verdict" in rep and rep.count("the lowest median") >= 2
+    assert "DOB off" in rep and "held-back" in rep
