@@ -55,6 +55,14 @@ def _parse_noise(text: str) -> tuple[str, float]:
     return NOISE_CHANNELS[k], v
 
 
+def _parse_trace(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--trace expects START,DURATION in seconds, got {text!r}") from None
+    return a, b
+
+
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from controllers.registry import CONTROLLERS
 
@@ -100,6 +108,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "e.g. --noise e_y=0.02 --noise e_psi=0.002")
     m.add_argument("--delay", type=int, dest="delay_periods", metavar="N",
                    help="measurement delay: the controller sees the state of N control periods ago")
+    m.add_argument("--trace", metavar="START,DURATION", type=_parse_trace,
+                   help="also write trace.csv: the steering command at the control rate over [START, START + "
+                        "DURATION) s (the time series is per SUMO step and aliases chattering)")
 
 
 def _scenario_from_args(a):
@@ -115,6 +126,8 @@ def _scenario_from_args(a):
             base[k] = v
     for k, v in a.noise:
         base[k] = v
+    if getattr(a, "trace", None):
+        base["trace_start_s"], base["trace_duration_s"] = a.trace
     if a.gain:
         g = dict(base.get("gains") or {})
         g.update(dict(a.gain))

@@ -83,8 +83,10 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
     return SumoBackend(api_name=name, gui=gui)
 
 
-def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False):
-    """Prepare and run; returns (setup, timeseries rows, summary)."""
+def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
+                 trace: list | None = None):
+    """Prepare and run; returns (setup, timeseries rows, summary). ``trace``: a list that receives the
+    control-rate trace of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`)."""
     setup = prepare(sc)
     bar = None
     cb = None
@@ -100,7 +102,8 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.refresh()
 
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb)
+        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
+                                    trace=trace)
     finally:
         if bar is not None:
             bar.close()
@@ -124,8 +127,14 @@ def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = Fa
                plot: bool = True) -> dict:
     """Run a scenario into the folder ``out``; returns the summary."""
     out = Path(out)
-    setup, rows, summary = run_scenario(sc, backend, gui, progress)
+    trace: list = []
+    setup, rows, summary = run_scenario(sc, backend, gui, progress, trace=trace)
     write_timeseries(out / "timeseries.csv", rows)
+    if sc.trace_duration_s > 0:
+        from .sim.loop import TRACE_COLUMNS
+        from .sim.results import atomic_write_text, csv_text
+
+        atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace))
     write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
     write_json(out / "summary.json", summary)
     if plot:

@@ -84,3 +84,27 @@ def test_sign_smc_chatters_at_the_control_rate_with_2k_over_b1():
     assert s["mean_cmd_p2p_rad"] == pytest.approx(float(np.mean(env)), rel=1e-9)  # the summary's mean
     _, s_sat = _run(duration_s=1.0, controller="smc-sat", config="paper", tyre="linear")
     assert s_sat["mean_cmd_p2p_rad"] < 0.05 * s["mean_cmd_p2p_rad"]
+
+
+def test_a_control_rate_trace_changes_nothing_and_shows_the_sign_law_switching():
+    """The trace window runs the same periods one kernel call at a time: the time series and the summary
+    are bit-identical to a run without it, and the trace holds every control period of the window."""
+    from sumo_bridge.sim.loop import run_episode as run
+
+    kw = dict(controller="smc", config="paper", tyre="linear", duration_s=1.0)
+    rows0, s0 = _run(**kw)
+    sc = Scenario(traffic=0, trace_start_s=0.6, trace_duration_s=0.01, **kw)
+    setup = prepare(sc, path=circle_path(80.0, 600.0).with_column(PathCol.VREF_MPS, 15.0))
+    trace: list = []
+    rows1, s1 = run(setup, NullBackend(), trace=trace)
+    assert np.array_equal(rows0, rows1, equal_nan=True)
+    assert {k: v for k, v in s0.items() if not k.startswith("wall")} == \
+        {k: v for k, v in s1.items() if not k.startswith("wall")}
+    tr = np.array(trace)
+    dt = sc.resolved_dt_control_s
+    assert len(tr) == round(0.01 / dt)  # every period of the window
+    np.testing.assert_allclose(np.diff(tr[:, 0]), dt, rtol=1e-6)
+    jumps = np.abs(np.diff(tr[:, 1]))
+    v = VehicleParams()
+    b1 = input_gain_b1(v.mass_kg, v.yaw_inertia_kgm2, v.lf_m, v.cf_n_per_rad, 5.0)
+    assert np.median(jumps) == pytest.approx(2 * 3.0 / b1, rel=0.05)  # it switches every period by 2k/b1

@@ -133,6 +133,9 @@ class _Episode:
         self.no_noise = np.zeros((0, N_NOISE))
         # measurement delay: a ring buffer of the last delay_periods + 1 observations, all the first one
         self.hist = np.repeat(self.obs[None, :], sc.delay_periods + 1, axis=0)
+        # control-rate trace of the steering over [trace_start_s, trace_start_s + trace_duration_s)
+        self.trace: list | None = [] if sc.trace_duration_s > 0 else None
+        self.trace_t0, self.trace_t1 = sc.trace_start_s, sc.trace_start_s + sc.trace_duration_s
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
 
     def pose(self) -> tuple[float, float, float]:
@@ -146,10 +149,36 @@ class _Episode:
         noise = self.no_noise
         if self.noise_rng is not None:
             noise = self.noise_rng.standard_normal((self.n_ctrl, N_NOISE)) * self.noise_std
-        code, k_done = self.advance(self.x, t0, self.n_ctrl, self.n_sub, self.dt, v_cap, su.plant, self.grid,
-                                    self.ds, self.closed, su.nom, su.gains_arr, self.mem, self.diag, self.obs,
-                                    self.stats, self.lim, self.work, noise, self.hist)
+        if self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s and t0 < self.trace_t1:
+            return self._traced_segment(t0, v_cap, noise)
+        code, k_done = self._advance(t0, self.n_ctrl, v_cap, noise)
         return Status(code), t0 + k_done * self.dt
+
+    def _advance(self, t0: float, n: int, v_cap: float, noise: np.ndarray):
+        su = self.setup
+        return self.advance(self.x, t0, n, self.n_sub, self.dt, v_cap, su.plant, self.grid, self.ds, self.closed,
+                            su.nom, su.gains_arr, self.mem, self.diag, self.obs, self.stats, self.lim, self.work,
+                            noise, self.hist)
+
+    def _traced_segment(self, t0: float, v_cap: float, noise: np.ndarray) -> tuple[Status, float]:
+        """The same SUMO step one control period at a time, recording the applied command and the
+        road-wheel angle at the control rate (the per-step envelope and statistics as for one call)."""
+        st = self.stats
+        p2p, n_steps = st[St.SUM_P2P], st[St.N_STEPS]
+        lo, hi = np.inf, -np.inf
+        code, n_done = Status.OK, 0
+        for k in range(self.n_ctrl):
+            t = t0 + k * self.dt  # the kernel's own t0 + k dt: the same floating-point times
+            code, done = self._advance(t, 1, v_cap, noise[k:k + 1] if noise.shape[0] else noise)
+            lo, hi = min(lo, st[St.STEP_MIN]), max(hi, st[St.STEP_MAX])
+            if done and self.trace_t0 <= t < self.trace_t1:
+                self.trace.append((t, st[St.LAST_APPLIED], self.x[X.DELTA_RAD]))
+            n_done += done
+            if code != Status.OK:
+                break
+        st[St.STEP_MIN], st[St.STEP_MAX] = lo, hi
+        st[St.SUM_P2P], st[St.N_STEPS] = p2p + (hi - lo if hi >= lo else 0.0), n_steps + (1 if hi >= lo else 0)
+        return Status(code), t0 + n_done * self.dt
 
     def record_state(self, i: int, t: float):
         """Row i from the model state; the SUMO columns are filled by :meth:`record_traffic`."""
@@ -210,9 +239,18 @@ def _start_backend(backend: TrafficBackend, setup: RunSetup, pose0) -> None:
         raise UserError(f"SUMO could not set up the run on {setup.net_file}: {one_line(exc)}") from None
 
 
+TRACE_COLUMNS: tuple[str, ...] = ("t_s", "delta_cmd_applied_rad", "delta_rad")
+"""The control-rate trace of a run (``trace_duration_s`` > 0): the applied (clipped) command held over the
+period that starts at ``t_s`` and the road-wheel angle at its end."""
+
+
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
-                progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, dict]:
-    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run."""
+                progress: Callable[[int, int], None] | None = None,
+                trace: list | None = None) -> tuple[np.ndarray, dict]:
+    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
+
+    With ``trace`` (a list) and the scenario's ``trace_duration_s`` > 0, the list receives the
+    control-rate rows of :data:`TRACE_COLUMNS` over the trace window."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
@@ -251,6 +289,8 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     finally:
         backend.close()
     rows = ep.rows[: i_last + 1]
+    if trace is not None and ep.trace is not None:
+        trace.extend(ep.trace)
     summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
     summary["wall_s"] = time.perf_counter() - wall0
     summary["wall_loop_s"] = time.perf_counter() - loop0

@@ -101,6 +101,10 @@ class Scenario:
     noise_v_y_mps: float = 0.0
     noise_v_x_mps: float = 0.0
     delay_periods: int = 0  # measurement delay in control periods (the law sees the state this many ago)
+    # a control-rate trace of the steering command over [trace_start_s, + trace_duration_s) (0: none),
+    # written beside the time series: chattering at its true frequency (the time series is per SUMO step)
+    trace_start_s: float = 0.0
+    trace_duration_s: float = 0.0
     dt_control_s: float | None = None  # None = the configuration's
     sumo_step_s: float = 0.01
     # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
@@ -241,6 +245,8 @@ def validate(sc: Scenario) -> None:
         _finite(name, getattr(sc, name), positive=True)
     for name in NOISE_FIELDS:
         _finite(name, getattr(sc, name), nonneg=True)
+    _finite("trace_start_s", sc.trace_start_s, nonneg=True)
+    _finite("trace_duration_s", sc.trace_duration_s, nonneg=True, hi=10.0)
     if isinstance(sc.delay_periods, bool) or not isinstance(sc.delay_periods, int) or not 0 <= sc.delay_periods <= 10_000:
         raise UserError(f"delay_periods must be an integer in 0..10000 (control periods), got {sc.delay_periods!r}")
     if sc.max_e_y_m is not None:
@@ -285,7 +291,8 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "actuator_tau_s", *NOISE_FIELDS):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "actuator_tau_s", "trace_start_s",
+                 "trace_duration_s", *NOISE_FIELDS):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:
