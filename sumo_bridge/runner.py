@@ -28,9 +28,36 @@ def prepare(sc: Scenario, path: ReferencePath | None = None, start_s_m: float = 
     """The run set-up of a scenario: on its SUMO network, or offline on ``path`` when one is given."""
     if path is not None:
         return prepare_on(sc, Road.offline(path, start_s_m))
-    from .sumo.road import road_of
+    return prepare_on(sc, road(sc))
 
-    return prepare_on(sc, road_of(sc))
+
+ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s")
+"""The Scenario fields a Road depends on (``sumo_bridge.sumo.road.road_of``)."""
+
+
+def road(sc: Scenario) -> Road:
+    """The scenario's Road, memoised in this process by the fields it depends on: a worker that runs many
+    scenarios on one road (a tuner, a Monte Carlo study) builds its reference path once. A network file
+    given by path is keyed on its modification time too, so an edited file is read again."""
+    key = tuple(getattr(sc, f) for f in ROAD_KEY_FIELDS)
+    p = Path(sc.network)
+    stamp = p.stat().st_mtime_ns if p.is_file() else None
+    return _road_cached(key + (stamp,), sc)
+
+
+def _road_cached(key: tuple, sc: Scenario) -> Road:
+    hit = _ROADS.get(key)
+    if hit is None:
+        from .sumo.road import road_of
+
+        hit = road_of(sc)
+        if len(_ROADS) >= 16:  # a few roads per worker at most; drop the oldest
+            _ROADS.pop(next(iter(_ROADS)))
+        _ROADS[key] = hit
+    return hit
+
+
+_ROADS: dict[tuple, Road] = {}
 
 
 def sumo_version() -> str:
@@ -47,22 +74,6 @@ def check_network(sc: Scenario) -> None:
     check(sc)
 
 
-AUTO = "auto"
-"""Backend name: SUMO (libsumo) only if the scenario has traffic, else offline (:func:`backend_for`)."""
-
-
-def backend_for(sc: Scenario, requested: str = AUTO) -> tuple[str, str]:
-    """(backend name, why) for a scenario: ``auto`` runs offline when there is no traffic, since SUMO then
-    only mirrors the ego (the model side, and so every lateral error, is the same to the last bit:
-    ``tests/sumo/test_offline.py``) and the run goes at the kernel's speed (no SUMO step, no ``moveToXY``);
-    any other name is kept as asked."""
-    if requested != AUTO:
-        return requested, f"backend {requested} as asked"
-    if sc.traffic > 0:
-        return "libsumo", f"libsumo: the scenario has {sc.traffic} traffic vehicles"
-    return "none", "offline (no SUMO): the scenario has no traffic, so SUMO would only mirror the ego"
-
-
 def make_backend(name: str, gui: bool = False) -> TrafficBackend:
     """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline)."""
     if name == "none":
@@ -72,10 +83,12 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
     return SumoBackend(api_name=name, gui=gui)
 
 
-def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False):
-    """Prepare and run; returns (setup, timeseries rows, summary). ``backend`` ``auto``: see
-    :func:`backend_for`."""
-    backend = backend_for(sc, backend)[0]
+def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
+                 trace: list | None = None):
+    """Prepare and run; returns (setup, timeseries rows, summary). ``backend`` ``auto``: offline without
+    traffic (:func:`backend_for`). ``trace``: a list that receives the control-rate trace of the
+    scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`)."""
+    backend = backend_for(sc, backend)
     setup = prepare(sc)
     bar = None
     cb = None
@@ -91,7 +104,8 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.refresh()
 
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb)
+        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
+                                    trace=trace)
     finally:
         if bar is not None:
             bar.close()
@@ -115,8 +129,14 @@ def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = Fa
                plot: bool = True) -> dict:
     """Run a scenario into the folder ``out``; returns the summary."""
     out = Path(out)
-    setup, rows, summary = run_scenario(sc, backend, gui, progress)
+    trace: list = []
+    setup, rows, summary = run_scenario(sc, backend, gui, progress, trace=trace)
     write_timeseries(out / "timeseries.csv", rows)
+    if sc.trace_duration_s > 0:
+        from .sim.loop import TRACE_COLUMNS
+        from .sim.results import atomic_write_text, csv_text
+
+        atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace))
     write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
     write_json(out / "summary.json", summary)
     if plot:
@@ -134,11 +154,14 @@ def execute_task(task: dict) -> dict:
     """Run one scenario in *this* process (libsumo: one simulation per process at a time).
 
     ``task``: ``run_id``, ``scenario`` (a Scenario), ``attempt``, ``ts_path`` (write the time series
-    there) or None (return the rows in the result instead, for remote workers).
+    there) or None (return the rows in the result instead, for remote workers); optional ``sumo``
+    (``libsumo``, the default, or ``auto``: offline when the scenario has no traffic, see
+    :func:`backend_for`) and ``rows`` (False: keep only the summary).
     """
     t0 = time.perf_counter()
     try:
-        _setup, rows, summary = run_scenario(task["scenario"], backend="libsumo")
+        sc = task["scenario"]
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.get("sumo", "libsumo")))
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         return {"run_id": task["run_id"], "status": "error", "error": f"{type(exc).__name__}: {msg}",
@@ -147,6 +170,15 @@ def execute_task(task: dict) -> dict:
            "wall_s": summary.get("wall_s", time.perf_counter() - t0), "worker": worker_name(), "rows": None}
     if task.get("ts_path"):
         write_timeseries(Path(task["ts_path"]), rows)
-    else:
+    elif task.get("rows", True):
         res["rows"] = rows
     return res
+
+
+def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
+    """The backend a run uses: ``sumo`` as given, except ``auto``, which runs a scenario without traffic
+    offline (``none``: the kernel alone; SUMO would only add the traffic, so the lateral errors are the
+    same) and one with traffic through libsumo."""
+    if sumo == "auto":
+        return "none" if sc.traffic == 0 else "libsumo"
+    return sumo

@@ -36,8 +36,10 @@ def test_offline_and_sumo_give_the_same_lateral_errors_without_traffic(arc_net, 
         assert s_sumo[k] == s_off[k]
 
 
-def test_auto_runs_offline_only_without_traffic():
-    name, why = backend_for(Scenario(traffic=0))
-    assert name == "none" and "no traffic" in why
-    assert backend_for(Scenario(traffic=5))[0] == "libsumo"
-    assert backend_for(Scenario(traffic=0), "traci")[0] == "traci"
+def test_auto_runs_offline_only_without_traffic(arc_net):
+    assert backend_for(Scenario(traffic=0), "auto") == "none"
+    assert backend_for(Scenario(traffic=5), "auto") == "libsumo"
+    assert backend_for(Scenario(traffic=0), "traci") == "traci"
+    sc = Scenario(network=str(arc_net), route="e0,e1,e2,e3", traffic=0, duration_s=0.5)
+    _, _, summ = run_scenario(sc, backend="auto")  # as `lateral-study run --backend auto`
+    assert summ["completed"] and summ["max_sumo_drift_m"] != summ["max_sumo_drift_m"]  # NaN: no SUMO
