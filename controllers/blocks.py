@@ -1,6 +1,6 @@
 """Shared pure pieces of the sliding-mode family (numba-compiled, scalar in, scalar out).
 
-Control-oriented model (model.md section 2; the paper's eq. 1 with g2 = [1, 0]'):
+Control-oriented model (docs/model.md section 2; the paper's eq. 1 with g2 = [1, 0]'):
 
     x1 = y_L = e_y + L_s sin(e_psi)                                              (P6)
     x2 = v_x sin(e_psi) + v_y cos(e_psi) + L_s cos(e_psi) (r - rho s_dot)        (2.1)
@@ -20,7 +20,7 @@ from .base import Nom, Obs
 
 @njit(cache=True, inline="always", error_model="numpy")
 def sign(z):
-    """sign with sign(0) = 0 (model.md 3.0)."""
+    """sign with sign(0) = 0 (docs/model.md 3.0)."""
     if z > 0.0:
         return 1.0
     if z < 0.0:
@@ -49,7 +49,7 @@ def clip(z, lo, hi):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def sgnpow(z, q):
-    """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (model.md 3.4).
+    """sign(z) |z|^q: identical to z^q for odd integer q, safe for any q (docs/model.md 3.4).
 
     Integer q up to 32 is computed by repeated squaring (exact to rounding, and far cheaper than pow on
     the 10-microsecond hot path); other q use pow."""

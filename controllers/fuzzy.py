@@ -1,4 +1,4 @@
-"""Wang-type fuzzy basis functions for the adaptive estimate of a(x), the paper's eq. (3) (model.md 3.5).
+"""Wang-type fuzzy basis functions for the adaptive estimate of a(x), the paper's eq. (3) (docs/model.md 3.5).
 
 Singleton consequents, product inference, centre-average defuzzifier, Gaussian memberships::
 
@@ -9,7 +9,7 @@ Singleton consequents, product inference, centre-average defuzzifier, Gaussian m
 Two inputs x 5 sets = 25 rules; rule l = 5 i + j pairs set i of z1 with set j of z2. Every input is clipped
 to its outer centres first, so the denominator is at least exp(-16) > 0 and xi is always finite.
 
-Input options (model.md 3.5; the choice is a gains field of the law, see smc_dob_fuzzy):
+Input options (docs/model.md 3.5; the choice is a gains field of the law, see smc_dob_fuzzy):
 
 - ``FUZZY_INPUT_X1X2 = 0``, option A, seed-literal z = (x1, x2):
   x1 centres {-0.4, -0.2, 0, 0.2, 0.4} m, w = 0.2 m; x2 centres {-1, -0.5, 0, 0.5, 1} m/s, w = 0.5 m/s.
@@ -18,7 +18,7 @@ Input options (model.md 3.5; the choice is a gains field of the law, see smc_dob
   w = 0.4 rad/s.
 
 In both options the 5 centres are evenly spaced with spacing equal to the width: c^i = -R + i R/2, w = R/2,
-R the outer centre. The partition is fixed by model.md; the constants below are its only copy.
+R the outer centre. The partition is fixed by docs/model.md; the constants below are its only copy.
 
 Product inference separates: xi_{5i+j} = mu_1^i mu_2^j / (sum_i mu_1^i)(sum_j mu_2^j), which needs 10
 exponentials instead of 25. :func:`fuzzy_basis` writes xi into ``out[off:off+25]`` (a preallocated segment

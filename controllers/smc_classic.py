@@ -1,16 +1,16 @@
-"""Conventional sliding-mode control, the paper's eq. (33) (model.md 3.1), and its boundary-layer variant.
+"""Conventional sliding-mode control, the paper's eq. (33) (docs/model.md 3.1), and its boundary-layer variant.
 
-    sigma = x2 + c x1                                                             [m/s]   (model.md 3.1)
+    sigma = x2 + c x1                                                             [m/s]   (docs/model.md 3.1)
     delta = -(1/b1) ( a_nom + b2 rho + c x2 + k sign(sigma) )                     [rad]   (33)
     delta = -(1/b1) ( a_nom + b2 rho + c x2 + k sat(sigma / phi) )                [rad]   (33), Fig. 7
 
 - x1 = y_L [m], x2 [m/s], a_nom [m/s^2], b1 [(m/s^2)/rad], b2 rho [m/s^2] from :mod:`controllers.blocks`
   (the nominal Table-1 model; eq. 33 writes a(x), b1(x): the controller can only use the nominal ones).
 - The paper states no sliding surface for this law; sigma = x2 + c x1 (no d_hat) is the standard one
-  [model.md 3.1, I]. No typo fix applies to eq. (33); sign(0) = 0.
+  [docs/model.md 3.1, I]. No typo fix applies to eq. (33); sign(0) = 0.
 - ``smc`` uses sign (chatters +-k/b1 = +-0.0058 rad at L_s = 5 m); ``smc-sat`` replaces sign(sigma) by
-  sat(sigma/phi), sat(z) = clip(z, -1, 1), phi = 0.05 m/s [model.md 3.1, A] (k/phi Ts = 0.06 at 1 kHz).
-- Table 2: c = 5 1/s, k = 3 m/s^2 in both configurations (model.md 3.6 (ii) gives no other values).
+  sat(sigma/phi), sat(z) = clip(z, -1, 1), phi = 0.05 m/s [docs/model.md 3.1, A] (k/phi Ts = 0.06 at 1 kHz).
+- Table 2: c = 5 1/s, k = 3 m/s^2 in both configurations (docs/model.md 3.6 (ii) gives no other values).
 - Memoryless: ``mem`` has length 0. The returned command is *not* clipped (the loop applies the steering
   limit, as for every law).
 
@@ -42,7 +42,7 @@ class SMCSatGains:
 
     c_1ps: float = 5.0  # sliding-surface slope c [1/s]
     k_mps2: float = 3.0  # switching gain k [m/s^2]
-    phi_mps: float = 0.05  # boundary-layer width phi [m/s] (not in the paper, model.md 3.1 [A])
+    phi_mps: float = 0.05  # boundary-layer width phi [m/s] (not in the paper, docs/model.md 3.1 [A])
 
 
 G = gain_index(SMCGains)
@@ -89,7 +89,7 @@ SPEC = ControllerSpec(
 
 def boundary_layer_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nominal: float = 1.0) -> float:
     """(k / phi) Ts b/b_hat: inside the boundary layer sigma_dot = -(k/phi)(b/b_hat) sigma, so the forward-Euler
-    loop over one control period Ts is stable below 2 (model.md 3.1: k/phi Ts = 0.06 at 1 kHz)."""
+    loop over one control period Ts is stable below 2 (docs/model.md 3.1: k/phi Ts = 0.06 at 1 kHz)."""
     return gains.k_mps2 / gains.phi_mps * dt_s * (b1_plant / b1_nominal)
 
 

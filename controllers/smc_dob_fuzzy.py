@@ -1,13 +1,13 @@
 """DOB-based sliding-mode control with the double hyperbolic reaching law: ``asmc-dob`` and ``afsmc-dob``.
 
-Common part (model.md 3.3-3.5)::
+Common part (docs/model.md 3.3-3.5)::
 
     d_hat = p + l1 x1 + l2 x2                                          [m/s]    (2)
     sigma = x2 + c x1 + d_hat                                          [m/s]    (9)
     R(sigma) = k1 tanh(alpha sigma) + k2 |sigma| asinh(eta sgnpow(sigma, q))   [m/s^2]   (6)
     delta = -(1/b1) ( a_hat + b2 rho + c (x2 + d_hat) + R(sigma) )    [rad]    (10), corrected
 
-Typo fixes (model.md 3.7):
+Typo fixes (docs/model.md 3.7):
 
 - #2, eq. (10): the spurious "+ d_hat" is dropped (it leaves -d_hat uncancelled in sigma_dot, eq. 13; read
   as a lost dot, and Assumption 4 sets d_hat_dot = 0) and the vehicle's b2 rho is added, as in Yang et al.
@@ -17,34 +17,34 @@ Typo fixes (model.md 3.7):
 - #4, eq. (20): printed theta_tilde_dot = +(1/gamma1) sigma xi doubles the sigma theta_tilde' xi term of
   eq. (19) instead of cancelling it; with theta_tilde = theta* - theta_hat (eq. 16) the correct law is
   theta_tilde_dot = -(1/gamma1) sigma xi, i.e. theta_hat_dot = +(1/gamma1) sigma xi.
-- (3.3 with l2 = 0) d_hat_dot = l1 e_d, hence the (c + l1) e_d above (model.md 3.7 #5).
+- (3.3 with l2 = 0) d_hat_dot = l1 e_d, hence the (c + l1) e_d above (docs/model.md 3.7 #5).
 - #7: sigma^q is coded as sgnpow(sigma, q) = sign(sigma) |sigma|^q (identical for odd q = 9).
 - Remark 2: b_hat = b1 (nominal, constant), so eq. (21) and gamma2 are not used.
 
-``asmc-dob`` (model.md 3.4): a_hat = a_nom (the nominal Table-1 model,
+``asmc-dob`` (docs/model.md 3.4): a_hat = a_nom (the nominal Table-1 model,
 :func:`controllers.blocks.nominal_a_b1_b2`) and the standard DOB (f2 = a_nom + b2 rho). No adaptation
-("ASMC" performs none, model.md 3.7 #14).
+("ASMC" performs none, docs/model.md 3.7 #14).
 
-``afsmc-dob`` (model.md 3.5): the fuzzy correction form
+``afsmc-dob`` (docs/model.md 3.5): the fuzzy correction form
 
-    a_hat = a_nom + theta' xi(z),   theta(0) = 0                                  (3), model.md 3.5
+    a_hat = a_nom + theta' xi(z),   theta(0) = 0                                  (3), docs/model.md 3.5
     theta_dot = (1/gamma1) ( sigma xi(z) - kappa theta )                          (20) sign-corrected,
                                                                                   sigma-modification kappa
     optional projection |theta_i| <= theta_max (clip after each step)
 
-- fuzzy inputs z: ``fuzzy_inputs`` = 0: (x1, x2) (seed eq. 3), 1: (beta, r) (model.md 3.5 option B);
+- fuzzy inputs z: ``fuzzy_inputs`` = 0: (x1, x2) (seed eq. 3), 1: (beta, r) (docs/model.md 3.5 option B);
   see :mod:`controllers.fuzzy` for the 5 x 5 Gaussian partition.
 - observer: ``observer`` = 0: standard DOB (f2 = a_nom + b2 rho), 1: DOB-FS (f2 = a_hat + b2 rho). With
-  l2 = 0 both are identical (model.md 3.7 #6); l2 != 0 is supported.
-- freeze (anti-windup, model.md 3.5 [A]): with ``freeze_on_saturation`` = 1, theta is not updated in a
+  l2 = 0 both are identical (docs/model.md 3.7 #6); l2 != 0 is supported.
+- freeze (anti-windup, docs/model.md 3.5 [A]): with ``freeze_on_saturation`` = 1, theta is not updated in a
   period where |delta_cmd| > delta_max (``Nom.DELTA_MAX_RAD``) and the update would move the command further
   out (the same directional rule as st-smc's z). During saturation sigma_dot is not the designed one, so
   the gradient sigma xi would otherwise integrate the actuator limit into theta.
 - With kappa = 0 and no projection/freeze, V = sigma^2/2 + (gamma1/2) |theta* - theta|^2 (eq. 11 without
-  the b-part) satisfies V_dot = sigma ((c + l1) e_d + w) - sigma R(sigma) (model.md 3.7 #3-#5), i.e. V
+  the b-part) satisfies V_dot = sigma ((c + l1) e_d + w) - sigma R(sigma) (docs/model.md 3.7 #3-#5), i.e. V
   decreases wherever k1 tanh(alpha |sigma|) > |w + (c + l1) e_d|.
 
-Discrete implementation (model.md 3.6): zero-order hold at the control period Ts = ``obs[Obs.DT_S]``; p and
+Discrete implementation (docs/model.md 3.6): zero-order hold at the control period Ts = ``obs[Obs.DT_S]``; p and
 theta by forward Euler at Ts, *after* computing the command from the values at t_k. The DOB is fed the
 command clipped to +-delta_max (the loop applies that clip; the actual road-wheel angle obs[DELTA_RAD] is
 the *previous* period's) unless ``dob_u_measured`` = 1. The returned command is not clipped.
@@ -113,7 +113,7 @@ class AFSMCDOBGains:
     kappa_sigma_s: float = 0.0  # sigma-modification kappa [s] (0: off, as in the paper)
     projection: float = 0.0  # 1: clip every theta_i to +-theta_max_mps2
     theta_max_mps2: float = 50.0  # projection bound [m/s^2]
-    fuzzy_inputs: float = 0.0  # 0: z = (x1, x2) (seed eq. 3), 1: z = (beta, r) (model.md 3.5 B)
+    fuzzy_inputs: float = 0.0  # 0: z = (x1, x2) (seed eq. 3), 1: z = (beta, r) (docs/model.md 3.5 B)
     observer: float = 1.0  # 0: standard DOB (a_nom), 1: DOB-FS (a_hat)
     freeze_on_saturation: float = 1.0  # 1: no adaptation step that drives a saturated command further
 
@@ -195,7 +195,7 @@ def afsmc_dob_step(obs, nom, gains, mem, diag):
     a_fz = 0.0
     for i in range(N_RULES):
         a_fz += mem[M.THETA + i] * mem[M.XI + i]
-    a_hat = a_nom + a_fz  # model.md 3.5
+    a_hat = a_nom + a_fz  # docs/model.md 3.5
     reach = reaching_term(sigma, gains[G.K1_MPS2], gains[G.ALPHA], gains[G.K2_MPS2], gains[G.ETA], gains[G.Q])
     delta = -(a_hat + b2rho + c * (x2 + d_hat) + reach) / b1  # (10) corrected, 3.7 #2
     dmax = nom[Nom.DELTA_MAX_RAD]
@@ -269,7 +269,7 @@ def reaching_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nominal: fl
     return gains.k1_mps2 * gains.alpha * dt_s * ((1.0 + gains.l2) * b1_plant / b1_nominal)
 
 
-# model.md 3.6 (ii)
+# docs/model.md 3.6 (ii)
 _REALISTIC_COMMON = dict(
     c_1ps=5.0, k1_mps2=15.0, k2_mps2=5.0, alpha=15.0, eta=10.0, q=9.0, l1_1ps=6.0, l2=0.0
 )

@@ -1,4 +1,4 @@
-"""Super-twisting sliding-mode control, the paper's eq. (32) with its sign corrected (model.md 3.2, 3.7 #1).
+"""Super-twisting sliding-mode control, the paper's eq. (32) with its sign corrected (docs/model.md 3.2, 3.7 #1).
 
     sigma = x2 + c x1                                                         [m/s]
     delta = -(1/b1) ( a_nom + b2 rho + c x2 + alpha1 |sigma|^(1/2) sign(sigma) + z )
@@ -6,7 +6,7 @@
 
 The super-twisting terms sit inside b1^-1, giving Levant's form
 sigma_dot = -alpha1 |sigma|^(1/2) sign(sigma) - z + phi(t). Anti-windup: z is frozen while the
-unsaturated command exceeds the steering limit and z would push it further (model.md 3.2 [A]).
+unsaturated command exceeds the steering limit and z would push it further (docs/model.md 3.2 [A]).
 Diagnostics: ``Diag.AUX`` holds z [m/s^2].
 """
 

@@ -334,13 +334,16 @@ def cmd_reproduce(a) -> int:
     if a.runs_every < 1:
         raise UserError(f"--runs-every must be >= 1, got {a.runs_every}")
     out = _check_out_dir(a.out if a.out else REPO_RESULTS / "paper_reproduction")
+    if a.fair is not None and not (a.fair / "test" / "runs.csv").exists():
+        raise UserError(f"--fair {a.fair}: no fair comparison there (test/runs.csv); run `lateral-study fair` first")
     if a.report_only:
         if not (out / "table.csv").exists():
             raise UserError(f"{out}/table.csv does not exist; run without --report-only first")
-        res = rep.report(out)
+        res = rep.report(out, fair=a.fair)
         print(f"wrote {res['report']} and {len(res['figures'])} figures")
         return 0
-    res = rep.reproduce(out, quick=a.quick, workers=a.workers, progress=not a.quiet, runs_every=a.runs_every)
+    res = rep.reproduce(out, quick=a.quick, workers=a.workers, progress=not a.quiet, runs_every=a.runs_every,
+                        fair=a.fair)
     print(f"{res['n_runs']} runs ({res['n_failed']} not completed) on {res['workers']} workers in "
           f"{res['wall_s']:.0f} s; wrote {out}/table.csv, runs/, figures/, report.md")
     return 0
@@ -492,14 +495,17 @@ def build_parser() -> argparse.ArgumentParser:
     fa.set_defaults(func=cmd_fair)
     rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
                                           "table.csv, runs/, figures/, report.md",
-                        description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "
+                        description="Reproduce the paper's Section 4 tests (docs/model.md 5.2): feasibility check, "
                                     "as-stated and feasible variants, paper and realistic configurations, "
                                     "one SUMO per worker process; traffic 0, seed 0.")
     rp.add_argument("--out", type=Path, help="output folder (default results/paper_reproduction)")
     rp.add_argument("--quick", action="store_true", help="shortened runs (3 s) of every test, for CI")
     rp.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
-    rp.add_argument("--runs-every", type=int, default=1, dest="runs_every",
-                    help="keep every N-th SUMO step in runs/<name>.csv (default 1: all)")
+    rp.add_argument("--runs-every", type=int, default=10, dest="runs_every",
+                    help="keep every N-th SUMO step in runs/<name>.csv (default 10: 0.1 s; the steering "
+                         "envelope keeps every step's min and max)")
+    rp.add_argument("--fair", type=Path, help="the fair comparison's folder, for the ranking at equal effort "
+                                              "(default: a sibling folder fair_comparison of --out, if present)")
     rp.add_argument("--report-only", action="store_true", dest="report_only",
                     help="redraw figures and report.md from DIR's CSVs; runs nothing")
     rp.add_argument("--quiet", action="store_true", help="no progress bar")

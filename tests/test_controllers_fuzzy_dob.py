@@ -110,7 +110,7 @@ def _run_dob(d, l1, l2, a_bias, b_obs, t_end=2.0, dt=1e-4, x0=(0.3, -0.2), p0=No
 
 
 def test_dob_is_first_order_filter_of_constant_d():
-    """l = [l1, 0]: d_hat(t) = d (1 - exp(-l1 t)) whatever the model error in a and b (model.md 3.3)."""
+    """l = [l1, 0]: d_hat(t) = d (1 - exp(-l1 t)) whatever the model error in a and b (docs/model.md 3.3)."""
     d, l1 = 0.7, 6.0
     t, dh = _run_dob(d, l1, 0.0, a_bias=3.0, b_obs=400.0)  # a and b deliberately wrong
     ref = d * (1.0 - np.exp(-l1 * t))
@@ -130,7 +130,7 @@ def test_dob_rate_scales_with_l1():
 
 
 def test_dob_with_l2_leaks_model_error():
-    """l2 != 0: d_hat -> d + (l2/l1) (a - a_obs) (model.md 3.3)."""
+    """l2 != 0: d_hat -> d + (l2/l1) (a - a_obs) (docs/model.md 3.3)."""
     d, l1, l2, bias = 0.5, 6.0, 0.2, 1.5
     _, dh = _run_dob(d, l1, l2, a_bias=bias, b_obs=518.0, t_end=3.0)
     assert dh[-1] == pytest.approx(d + l2 / l1 * bias, rel=2e-3)

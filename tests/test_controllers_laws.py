@@ -1,7 +1,7 @@
 """Closed-loop and property tests of the sliding-mode laws on a nominal *linear* plant. No SUMO.
 
 Plant (defined here, independent of ``vehiclemodel``): linear single-track model (linear tyres, cos delta = 1)
-with the exact Frenet kinematics of model.md (P3)-(P5) and the mismatched disturbance d on e_y_dot (P4)::
+with the exact Frenet kinematics of docs/model.md (P3)-(P5) and the mismatched disturbance d on e_y_dot (P4)::
 
     vy_dot = (Fyf + Fyr)/m - vx r,   r_dot = (lf Fyf - lr Fyr)/Iz
     Fyf = Cf (delta - (vy + lf r)/vx),   Fyr = Cr (lr r - vy)/vx
@@ -190,7 +190,7 @@ def test_paper_gains_are_table_2():
     assert (r.c_1ps, r.k1_mps2, r.k2_mps2, r.alpha, r.eta, r.q, r.l1_1ps, r.gamma1) == (
         5.0, 15.0, 5.0, 15.0, 10.0, 9.0, 6.0, 0.05)
     assert r.kappa_sigma_s == 0.01  # sigma-modification on by default (Errata E8)
-    # model.md 3.6 (ii): k1 alpha Ts <= 0.5 at 1 kHz; Errata E4: the paper gains need Ts < 1.3e-5 s
+    # docs/model.md 3.6 (ii): k1 alpha Ts <= 0.5 at 1 kHz; Errata E4: the paper gains need Ts < 1.3e-5 s
     assert reaching_loop_gain(r, 1e-3) <= 0.5
     assert reaching_loop_gain(g["afsmc-dob"], 1e-5) < 2.0 < reaching_loop_gain(g["afsmc-dob"], 1.4e-5)
 
@@ -243,14 +243,14 @@ def test_closed_loop_realistic_setting(name):
     assert np.max(np.abs(ey)) < 1.0
     late = t > 4.0
     assert np.max(np.abs(yl[late])) < 5e-3
-    # CG offset in a steady turn: e_y ~ L_s beta_ss (model.md P6 warning), a few tens of cm at most
+    # CG offset in a steady turn: e_y ~ L_s beta_ss (docs/model.md P6 warning), a few tens of cm at most
     assert np.max(np.abs(ey[late])) < 0.3
     assert np.max(np.abs(delta[late])) < 0.5
 
 
 def test_closed_loop_rejects_mismatched_disturbance_only_with_dob():
-    """Constant d = 0.5 m/s on e_y_dot: on sigma = x2 + c x1 = 0, x1 -> d/c (model.md 3.2); the DOB laws
-    estimate d as a first-order filter at l1 and keep y_L at 0 (model.md 3.3-3.5)."""
+    """Constant d = 0.5 m/s on e_y_dot: on sigma = x2 + c x1 = 0, x1 -> d/c (docs/model.md 3.2); the DOB laws
+    estimate d as a first-order filter at l1 and keep y_L at 0 (docs/model.md 3.3-3.5)."""
     d, c, l1 = 0.5, 5.0, 6.0
     for name in NAMES:
         out, _ = run(name, "realistic", dt=1e-3, n_sub=10, t_end=8.0, vx=20.0, rho=0.01, d=d, rate_max=0.7)
@@ -338,7 +338,7 @@ def _lyapunov_gains(option):
 def test_adaptive_law_decreases_lyapunov_function(option):
     """True a = a_nom + da with da = 8 m/s^2 = theta*' xi for theta* = da (1, ..., 1) (sum xi = 1). Along the
     closed loop V = sigma^2/2 + gamma1/2 |theta* - theta|^2 (eq. 11) never increases, and theta' xi moves
-    towards da (the printed eq. 20 sign would move it away, model.md 3.7 #4)."""
+    towards da (the printed eq. 20 sign would move it away, docs/model.md 3.7 #4)."""
     spec = registry.get("afsmc-dob")
     g = _lyapunov_gains(option)
     ga = gains_to_array(g)
@@ -376,7 +376,7 @@ def test_adaptive_law_decreases_lyapunov_function(option):
 def test_lyapunov_derivative_identity_at_sampled_states(option):
     """At random states, with the law's own rates theta_dot = (theta_new - theta)/Ts, p_dot likewise:
     V_dot = sigma sigma_dot - gamma1 (theta* - theta)' theta_dot = -sigma R(sigma) - sigma (c + l1) d_hat
-    (d = 0, b = b_hat; model.md 3.7 #3-#4), negative whenever d_hat = 0 and sigma != 0."""
+    (d = 0, b = b_hat; docs/model.md 3.7 #3-#4), negative whenever d_hat = 0 and sigma != 0."""
     rng = np.random.default_rng(1)
     spec = registry.get("afsmc-dob")
     g = _lyapunov_gains(option)
@@ -453,7 +453,7 @@ def test_sigma_modification_projection_and_freeze():
 
 
 def test_asmc_and_afsmc_coincide_while_theta_is_zero_and_gamma_is_huge():
-    """theta(0) = 0 and no adaptation (gamma1 -> inf): AFSMC-DOB is ASMC-DOB (model.md 3.5)."""
+    """theta(0) = 0 and no adaptation (gamma1 -> inf): AFSMC-DOB is ASMC-DOB (docs/model.md 3.5)."""
     g_f = replace_gains(registry.get("afsmc-dob").gains["realistic"], {"gamma1": 1e300})
     out_f, _ = run("afsmc-dob", gains=g_f, dt=1e-3, t_end=2.0, rho=0.02, x0=(0, 0, 0.3, 0))
     out_a, _ = run("asmc-dob", "realistic", dt=1e-3, t_end=2.0, rho=0.02, x0=(0, 0, 0.3, 0))
@@ -461,7 +461,7 @@ def test_asmc_and_afsmc_coincide_while_theta_is_zero_and_gamma_is_huge():
 
 
 def test_dob_fs_differs_from_dob_only_with_l2():
-    """model.md 3.7 #6: with l2 = 0 the observer choice has no effect; with l2 != 0 it does."""
+    """docs/model.md 3.7 #6: with l2 = 0 the observer choice has no effect; with l2 != 0 it does."""
     res = {}
     for l2 in (0.0, 0.2):
         for obsv in (0.0, 1.0):

@@ -72,7 +72,7 @@ def test_feedforward_is_the_road_demand_and_feedback_effort_is_small_on_a_linear
 
 def test_sign_smc_chatters_at_the_control_rate_with_2k_over_b1():
     """Conventional SMC with sign (paper configuration, 10 us): the applied command reverses about every
-    period and its peak-to-peak within a SUMO step is 2 k / b1 (model.md 5.3: +-k/b1 = +-0.0058 rad)."""
+    period and its peak-to-peak within a SUMO step is 2 k / b1 (docs/model.md 5.3: +-k/b1 = +-0.0058 rad)."""
     rows, s = _run(duration_s=1.0, controller="smc", config="paper", tyre="linear")
     v = VehicleParams()
     b1 = input_gain_b1(v.mass_kg, v.yaw_inertia_kgm2, v.lf_m, v.cf_n_per_rad, 5.0)

@@ -1,4 +1,4 @@
-"""Nonlinear single-track plant in path (Frenet) coordinates, model.md section 1.2.
+"""Nonlinear single-track plant in path (Frenet) coordinates, docs/model.md section 1.2.
 
 State ``x`` (layout :class:`X`): s, e_y, e_psi, v_y, r, v_x, delta.
 
@@ -15,7 +15,7 @@ leader). On the profile: the feed-forward d v_ref/ds s_dot and a proportional te
 profile's accel/decel limits; below the cap: gain 1/(SUMO step), braking up to the emergency limit.
 
 Steering: in ``direct`` actuator mode delta is a held state set by the loop each control period; in
-``rate`` mode delta_dot = clip((delta_cmd - delta)/tau, +-rate_max) (model.md 4.1, errata E6).
+``rate`` mode delta_dot = clip((delta_cmd - delta)/tau, +-rate_max) (docs/model.md 4.1, errata E6).
 
 The global pose is not integrated: it follows from the path, X = x_p(s) - e_y sin psi_p(s), ...
 (:func:`vehiclemodel.path.path_pose`), so the pose written to SUMO and the errors can never disagree.
@@ -134,7 +134,7 @@ def plant_array(
 
 @njit(cache=True, inline="always", error_model="numpy")
 def disturbance_mps(t, p):
-    """Mismatched disturbance d(t) entering e_y_dot (model.md 4.2) [m/s].
+    """Mismatched disturbance d(t) entering e_y_dot (docs/model.md 4.2) [m/s].
 
     sine: d = A sin(2 pi (t - t0)/T) for t >= t0; steps: +-A switching every T/2 after t0 with 1 s
     raised-cosine ramps.

@@ -6,19 +6,19 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-G_MPS2 = 9.81  # gravitational acceleration used throughout (model.md 1.1)
+G_MPS2 = 9.81  # gravitational acceleration used throughout (docs/model.md 1.1)
 
 TYRE_MODELS = ("linear", "linear-mu", "dugoff")
 """``linear``: F = C alpha (mu ignored); ``linear-mu``: F = mu C alpha (the reading under which the
-paper's millimetre errors at mu = 0.1 are possible, model.md errata); ``dugoff``: pure-slip Dugoff with
-friction mu (model.md 1.3)."""
+paper's millimetre errors at mu = 0.1 are possible, docs/model.md errata); ``dugoff``: pure-slip Dugoff with
+friction mu (docs/model.md 1.3)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class VehicleParams:
-    """Nonlinear single-track plant, Table 1 of the paper (model.md 1.1).
+    """Nonlinear single-track plant, Table 1 of the paper (docs/model.md 1.1).
 
-    Cornering stiffnesses are *axle* values (model.md 1.1: C_f / F_zf = 22 /rad is plausible per axle).
+    Cornering stiffnesses are *axle* values (docs/model.md 1.1: C_f / F_zf = 22 /rad is plausible per axle).
     """
 
     mass_kg: float = 1421.0
@@ -52,7 +52,7 @@ class VehicleParams:
         return w * self.lr_m, w * self.lf_m
 
     def perturbed(self, p: float) -> "VehicleParams":
-        """Plant with m, C_f, C_r scaled by (1 + p) (model.md 1.4); I_z stays nominal."""
+        """Plant with m, C_f, C_r scaled by (1 + p) (docs/model.md 1.4); I_z stays nominal."""
         if not (math.isfinite(p) and p > -1.0):
             raise ValueError(f"uncertainty must be > -1 (a fraction, e.g. 0.15), got {p!r}")
         return dataclasses.replace(
@@ -65,7 +65,7 @@ class VehicleParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ActuatorParams:
-    """Steering actuator (model.md 4.1, errata E3/E6).
+    """Steering actuator (docs/model.md 4.1, errata E3/E6).
 
     ``direct``: delta = clip(delta_cmd, +-delta_max) held over the control period (the paper's
     configuration, E3). ``rate``: delta_dot = clip((clip(cmd) - delta)/tau, +-rate_max) (E6: tau <= 5 ms).

@@ -1,7 +1,7 @@
 """Speed profiles along a path: lane limits, the friction-feasible curve speed, accel/decel limits.
 
     v_cap(s) = v_limit(s)                                       ('as-stated': lane limits only)
-    v_cap(s) = min(v_limit(s), sqrt(ay_frac mu(s) g / |kappa(s)|))   ('feasible', model.md errata E2)
+    v_cap(s) = min(v_limit(s), sqrt(ay_frac mu(s) g / |kappa(s)|))   ('feasible', docs/model.md errata E2)
 
 followed by a forward pass (v_{i+1} <= sqrt(v_i^2 + 2 a_acc ds)) and a backward pass
 (v_i <= sqrt(v_{i+1}^2 + 2 a_dec ds)), so the profile brakes *before* a curve and accelerates after it.

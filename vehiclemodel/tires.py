@@ -1,4 +1,4 @@
-"""Pure lateral tyre-force laws (model.md 1.3). Slip angle alpha [rad] -> lateral force [N].
+"""Pure lateral tyre-force laws (docs/model.md 1.3). Slip angle alpha [rad] -> lateral force [N].
 
 Positive alpha gives positive force. All laws have initial slope C (the axle cornering stiffness).
 """
@@ -14,7 +14,7 @@ LINEAR, LINEAR_MU, DUGOFF = 0, 1, 2
 
 @njit(cache=True, inline="always", error_model="numpy")
 def dugoff_force_n(alpha_rad, c_n_per_rad, fz_n, mu):
-    """Dugoff, pure lateral slip (model.md 1.3):
+    """Dugoff, pure lateral slip (docs/model.md 1.3):
 
         t = tan(alpha); lambda = mu F_z / (2 C |t|); f = lambda (2 - lambda) if lambda < 1 else 1;
         F_y = C t f

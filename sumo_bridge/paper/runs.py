@@ -34,14 +34,15 @@ from vehiclemodel.params import G_MPS2
 from vehiclemodel.path import PathCol, ReferencePath
 
 from ..runner import prepare, run_scenario, summary_header
-from ..sim.loop import NullBackend, run_episode
-from ..sim.results import Col, atomic_write_text, csv_text, write_timeseries
+from ..sim.loop import TRACE_COLUMNS, NullBackend, run_episode
+from ..sim.results import Col, atomic_write_text, csv_text
 from ..sim.scenario import Scenario
 from ..sim.setup import feasibility, loop_gain_e4, reachable
 from ..studies.pool import run_process_pool
 from .report import report
 from .specs import (
-    CONFIG_ORDER, FEAS_COLUMNS, KAPPA_CHECK, QUICK_DURATION_S, TABLE_COLUMNS, TESTS, WINDOWS, Entry, TestSpec,
+    CONFIG_ORDER, FEAS_COLUMNS, KAPPA_CHECK, QUICK_DURATION_S, RUN_COLUMNS, SENS_COLUMNS, SENSITIVITY_TAU_S,
+    SENSITIVITY_TS_S, TABLE_COLUMNS, TESTS, TRACE_WINDOW, TRACED, WINDOWS, Entry, TestSpec,
 )
 from .track import DEFAULT_SPEC, s_ref_m
 
@@ -110,11 +111,85 @@ def build_jobs(duration_s: float, feas: dict[str, dict]) -> list[Job]:
                         kw = scenario_kwargs(test, entry, "as-stated", config, duration_s)
                     else:
                         kw = scenario_kwargs(test, entry, variant, config, duration_s)
+                    t0, dur = TRACE_WINDOW[config]
+                    if test.name == "1" and variant == "feasible" and entry.label in TRACED and t0 < duration_s:
+                        kw.update(trace_start_s=t0, trace_duration_s=dur)
                     name = _safe(f"t{test.name}_{variant}_{config}_{entry.label}")
                     unc = kw.get("uncertainty", 0.0)
                     cost = (1.0 if config == "realistic" else 4.0 * (2.0 if unc >= 0.3 - 1e-12 else 1.0))
                     jobs.append(Job(len(jobs), name, test.name, variant, config, entry.label, kw, cost, extra))
     return jobs
+
+
+def sensitivity_jobs(duration_s: float, start: int) -> list[Job]:
+    """The literal-gain sensitivity runs (specs.SENSITIVITY_TS_S, SENSITIVITY_TAU_S), numbered from ``start``."""
+    test = TESTS[0]
+    jobs: list[Job] = []
+    paper = (("c_1ps", 5.0), ("k1_mps2", 1e4), ("k2_mps2", 1e4), ("alpha", 15.0))  # Table 2
+    for ts in SENSITIVITY_TS_S:
+        kw = scenario_kwargs(test, Entry("afsmc-dob", "afsmc-dob"), "feasible", "paper", duration_s)
+        kw["dt_control_s"] = ts
+        name = _safe(f"sens_ts_{ts:g}_afsmc-dob")
+        jobs.append(Job(start + len(jobs), name, "sens", "ts", "paper", "afsmc-dob", kw,
+                        cost=min(8.0, 1e-5 / ts * 4.0), extra={"sweep": "ts"}))
+    for tau in SENSITIVITY_TAU_S:
+        for ctrl in ("afsmc-dob", "st-smc"):
+            gains = paper if ctrl == "afsmc-dob" else ()
+            kw = scenario_kwargs(test, Entry(ctrl, ctrl, gains), "feasible", "realistic", min(duration_s, 20.0))
+            kw.update(dt_control_s=1e-5, actuator_tau_s=tau)
+            name = _safe(f"sens_tau_{tau:g}_{ctrl}")
+            jobs.append(Job(start + len(jobs), name, "sens", "tau", "realistic", ctrl, kw, cost=8.0,
+                            extra={"sweep": "tau"}))
+    return jobs
+
+
+def decimate(rows: np.ndarray, every: int) -> np.ndarray:
+    """Every ``every``-th row (and the last) in the columns of specs.RUN_COLUMNS; the command's envelope
+    columns hold the min / max over the rows each kept row stands for."""
+    n = len(rows)
+    idx = list(range(0, n, every))
+    if n and (n - 1) % every:
+        idx.append(n - 1)
+    cols = [int(Col[c.upper()]) for c in RUN_COLUMNS]
+    out = rows[idx][:, cols]
+    lo, hi = RUN_COLUMNS.index("delta_cmd_min_rad"), RUN_COLUMNS.index("delta_cmd_max_rad")
+    for k in range(1, len(idx)):
+        block = rows[idx[k - 1] + 1: idx[k] + 1]
+        with np.errstate(all="ignore"):
+            out[k, lo] = np.nanmin(block[:, Col.DELTA_CMD_MIN_RAD]) if np.any(np.isfinite(block[:, Col.DELTA_CMD_MIN_RAD])) else np.nan
+            out[k, hi] = np.nanmax(block[:, Col.DELTA_CMD_MAX_RAD]) if np.any(np.isfinite(block[:, Col.DELTA_CMD_MAX_RAD])) else np.nan
+    return out
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float:
+    m = np.isfinite(a) & np.isfinite(b)
+    if m.sum() < 3 or np.std(a[m]) == 0 or np.std(b[m]) == 0:
+        return math.nan
+    return float(np.corrcoef(a[m], b[m])[0, 1])
+
+
+def series_metrics(rows: np.ndarray, sc: Scenario) -> dict:
+    """The table's metrics that come from the time series (see specs.TABLE_COLUMNS)."""
+    out = {}
+    cs, cy, ce = Col.S_M, Col.Y_L_M, Col.E_Y_M
+    win = _window_s(sc.duration_s)
+    for w, col in (("50kmh", cy), ("155kmh", cy), ("turn", cy), ("early", cy), ("late", cy)):
+        out[f"max_abs_y_l_{w}_m"] = _max_in(rows, cs, col, *win[w])
+    out["max_abs_e_y_155kmh_m"] = _max_in(rows, cs, ce, *win["155kmh"])
+    out["max_abs_e_y_turn_m"] = _max_in(rows, cs, ce, *win["turn"])
+    r = rows[1:]
+    out["corr_delta_kappa"] = _corr(r[:, Col.DELTA_RAD], r[:, Col.KAPPA_1PM])
+    d, dh = rows[:, Col.D_TRUE], rows[:, Col.D_HAT]
+    fin = np.isfinite(d)
+    out["rms_d_mps"] = float(np.sqrt(np.mean(d[fin] ** 2))) if fin.any() else math.nan
+    dhf = dh[np.isfinite(dh)]
+    out["max_abs_d_hat_mps"] = float(np.max(np.abs(dhf))) if dhf.size else math.nan
+    derr = (d - dh)[np.isfinite(d - dh)]
+    out["rms_d_err_mps"] = float(np.sqrt(np.mean(derr**2))) if derr.size else math.nan
+    out["max_abs_d_err_mps"] = float(np.max(np.abs(derr))) if derr.size else math.nan
+    after = rows[:, Col.T_S] >= sc.d_t0_s
+    out["corr_y_l_d"] = _corr(rows[after, cy], d[after]) if sc.disturbance != "none" else math.nan
+    return out
 
 
 def _window_s(duration_s: float) -> dict[str, tuple[float, float]]:
@@ -175,30 +250,25 @@ def _run_job_once(job, out_dir, runs_every) -> tuple[int, dict, dict]:
                  "uncertainty": job.scenario.get("uncertainty", 0.0)}
     try:
         sc = Scenario(**job.scenario)
+        trace: list = []
         if job.extra.get("kappa_scale"):
             setup, rows, summ = _run_kappa_scaled(sc, job.extra["kappa_scale"])
         else:
-            setup, rows, summ = run_scenario(sc, backend="libsumo")
-        for k in TABLE_COLUMNS:
+            setup, rows, summ = run_scenario(sc, backend="libsumo", trace=trace)
+        cols = SENS_COLUMNS if job.test == "sens" else TABLE_COLUMNS
+        for k in cols:
             if k in summ and k not in row:
                 row[k] = summ[k]
         row["mu"] = sc.mu if sc.mu is not None else sc.mu_profile
         row["loop_gain_e4"] = _loop_gain(setup)
-        cs, cy, ce = Col.S_M, Col.Y_L_M, Col.E_Y_M
-        win = _window_s(sc.duration_s)
-        row["max_abs_y_l_50kmh_m"] = _max_in(rows, cs, cy, *win["50kmh"])
-        row["max_abs_y_l_155kmh_m"] = _max_in(rows, cs, cy, *win["155kmh"])
-        row["max_abs_e_y_155kmh_m"] = _max_in(rows, cs, ce, *win["155kmh"])
-        row["max_abs_y_l_turn_m"] = _max_in(rows, cs, cy, *win["turn"])
-        row["max_abs_e_y_turn_m"] = _max_in(rows, cs, ce, *win["turn"])
-        derr = rows[:, Col.D_TRUE] - rows[:, Col.D_HAT]
-        derr = derr[np.isfinite(derr)]
-        row["rms_d_err_mps"] = float(np.sqrt(np.mean(derr**2))) if derr.size else math.nan
-        row["max_abs_d_err_mps"] = float(np.max(np.abs(derr))) if derr.size else math.nan
-        keep = rows[::runs_every]
-        if len(rows) and (len(rows) - 1) % runs_every:
-            keep = np.vstack([keep, rows[-1:]])
-        write_timeseries(Path(out_dir) / "runs" / f"{job.name}.csv", keep)
+        if job.test == "sens":
+            row.update(sweep=job.extra["sweep"], actuator_tau_s=sc.actuator.tau_s if sc.actuator.mode == "rate"
+                       else math.nan)
+        else:
+            row.update(series_metrics(rows, sc))
+            write_csv(Path(out_dir) / "runs" / f"{job.name}.csv", RUN_COLUMNS, decimate(rows, runs_every))
+            if sc.trace_duration_s > 0:
+                write_csv(Path(out_dir) / "runs" / f"{job.name}.trace.csv", TRACE_COLUMNS, trace)
     except Exception as exc:  # a broken run is a row of the table, not a crash of the reproduction
         row.update(completed=False, failure_reason=f"error: {type(exc).__name__}: {exc}".replace("\n", " "),
                    failure_time_s=math.nan)
@@ -218,7 +288,7 @@ def write_road(out: Path, duration_s: float) -> None:
 
 
 def reproduce(out: Path, quick: bool = False, workers: int | None = None, progress: bool = True,
-              runs_every: int = 1, figures: bool = True) -> dict:
+              runs_every: int = 1, figures: bool = True, fair: Path | None = None) -> dict:
     """Run every test; write DIR/table.csv, feasibility.csv, timing.csv, road.csv, runs/, figures/, report.md."""
     from tqdm import tqdm
 
@@ -230,10 +300,12 @@ def reproduce(out: Path, quick: bool = False, workers: int | None = None, progre
     atomic_write_text(out / "feasibility.csv",
                       csv_text(FEAS_COLUMNS, [[feas[t.name][c] for c in FEAS_COLUMNS] for t in TESTS]))
     write_road(out, duration)
-    jobs = build_jobs(duration, feas)
-    names = {j.name for j in jobs}
+    table_jobs = build_jobs(duration, feas)
+    sens_jobs = sensitivity_jobs(duration, len(table_jobs))
+    jobs = table_jobs + sens_jobs
+    keep = {f"{j.name}.csv" for j in jobs} | {f"{j.name}.trace.csv" for j in jobs}
     for f in (out / "runs").glob("*.csv"):  # a previous run's leftovers would be mistaken for results
-        if f.stem not in names:
+        if f.name not in keep:
             f.unlink()
     order = sorted(jobs, key=lambda j: (-j.cost, j.index))
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
@@ -265,8 +337,10 @@ def reproduce(out: Path, quick: bool = False, workers: int | None = None, progre
         run_process_pool(tasks, n_workers, on_result, on_crash, work=run_job)
     finally:
         bar.close()
-    table = [[rows[j.index].get(c, math.nan) for c in TABLE_COLUMNS] for j in jobs]
+    table = [[rows[j.index].get(c, math.nan) for c in TABLE_COLUMNS] for j in table_jobs]
     atomic_write_text(out / "table.csv", csv_text(TABLE_COLUMNS, table))
+    sens = [[rows[j.index].get(c, math.nan) for c in SENS_COLUMNS] for j in sens_jobs]
+    atomic_write_text(out / "sensitivity.csv", csv_text(SENS_COLUMNS, sens))
     total = time.perf_counter() - wall0
     trows = [[timing[j.index]["run"], timing[j.index]["wall_s"], timing[j.index]["worker"],
               timing[j.index]["attempts"]] for j in jobs]
@@ -275,5 +349,9 @@ def reproduce(out: Path, quick: bool = False, workers: int | None = None, progre
     res = {"table": out / "table.csv", "n_runs": len(jobs), "wall_s": total, "workers": n_workers,
            "n_failed": sum(1 for j in jobs if not rows[j.index].get("completed", False))}
     if figures:
-        res.update(report(out))
+        res.update(report(out, fair=fair))
     return res
+
+
+def write_csv(path: Path, columns, rows) -> None:
+    atomic_write_text(path, csv_text(columns, rows))

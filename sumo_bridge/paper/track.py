@@ -1,6 +1,6 @@
 """The synthetic "paper track": a SUMO network that drives the AFSMC-DOB paper's profiles.
 
-The seed paper gives its speed and curvature profiles only as figures from CarSim. ``model.md`` §5.1
+The seed paper gives its speed and curvature profiles only as figures from CarSim. ``docs/model.md`` §5.1
 (with errata E1) proposes a synthetic pair, written as functions of the time ``t`` from the ego's
 start. This module turns that pair into road geometry and writes it as a SUMO network.
 
@@ -71,7 +71,7 @@ import numpy as np
 
 KMH_TO_MPS = 1.0 / 3.6
 
-#: (t_s, v_kmh) knots of the paper speed profile, linear in between, held outside (model.md 5.1 + E1).
+#: (t_s, v_kmh) knots of the paper speed profile, linear in between, held outside (docs/model.md 5.1 + E1).
 SPEED_KNOTS_KMH: tuple[tuple[float, float], ...] = (
     (0.0, 50.0),
     (14.5, 50.0),

@@ -1,12 +1,12 @@
 """Scenarios: frozen dataclasses (from the command line or TOML), validated at the boundary.
 
-Two named configurations (model.md 3.6 and errata E3, E4, E6):
+Two named configurations (docs/model.md 3.6 and errata E3, E4, E6):
 
 - ``paper``: Table-2 gains as printed; no actuator dynamics, delta = clip(delta_cmd, +-0.5 rad); controller
   and plant at 10 microseconds (5 microseconds when the plant uncertainty is >= 30 %, E4); linear tyre
   with mu scaling the cornering stiffness.
 - ``realistic``: 1 kHz control, plant RK4 at 0.1 ms; steering limited to 0.5 rad and 0.7 rad/s behind a
-  5 ms lag (E6); Dugoff tyre; the scaled gains of model.md 3.6 (ii).
+  5 ms lag (E6); Dugoff tyre; the scaled gains of docs/model.md 3.6 (ii).
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ class Scenario:
     d_amp_mps: float = 1.0
     d_t0_s: float = 10.0
     d_period_s: float = 20.0
-    lookahead_m: float = 5.0  # L_s of y_L (model.md 1.2)
+    lookahead_m: float = 5.0  # L_s of y_L (docs/model.md 1.2)
     # sensor noise (standard deviation, white, seeded by ``seed``) on the measured channels; 0 = exact
     noise_e_y_m: float = 0.0
     noise_e_psi_rad: float = 0.0

@@ -30,8 +30,12 @@ def _g(v, unit="") -> str:
 
 
 def _md(header, rows) -> str:
-    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                     + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows])
+    """A markdown table; a ``|`` inside a cell (``max |e_y|``) is escaped."""
+    def esc(c) -> str:
+        return str(c).replace("|", "\\|")
+
+    return "\n".join(["| " + " | ".join(esc(h) for h in header) + " |", "|" + "---|" * len(header)]
+                     + ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows])
 
 
 def _ci(v, seed=0) -> str:
@@ -141,7 +145,7 @@ def _test_section(spec, d: Path, L: list) -> list[str]:
                 g = sub[sub.controller == r["controller"]]
                 rows.append([r["controller"], r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]),
                              _ci(g["max_abs_e_y_m"]), _ci(g["rms_delta_fb_rate_radps"]), _ci(g["rms_delta_rate_radps"])])
-            L.append(_md(["law", "runs", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max \\|e_y\\| [CI]",
+            L.append(_md(["law", "runs", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                           "rms fb rate [CI]", "rms delta rate [CI]"], rows))
             L.append("")
         sub = df[df.measure == m.name]
@@ -191,7 +195,7 @@ def _mc_section(spec, d: Path, L: list, verdicts: list) -> None:
         g = df[df.controller == r["controller"]]
         rows.append([r["controller"], r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]), _ci(g["max_abs_e_y_m"]),
                      _ci(g["rms_delta_fb_rate_radps"])])
-    L.append(_md(["law", "draws", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max \\|e_y\\| [CI]",
+    L.append(_md(["law", "draws", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                   "rms fb rate [CI]"], rows))
     L.append("")
     others = [c for c in spec.tune.controllers if c != spec.proposed]
