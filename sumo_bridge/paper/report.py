@@ -213,7 +213,7 @@ def write_report(out: Path, figs: list[Path], fair: Path | None = None) -> Path:
          "Vehicle* (AFSMC-DOB), Section 4. The model, the paper's corrected equations and the corrections found "
          "by simulation (E1-E13) are in [docs/model.md](../../docs/model.md).\n"]
     if t.quick:
-        L += [f"**Smoke run: every test shortened to {dur:g} s. No verdicts are drawn from it.**\n"]
+        L += [f"**Smoke run: every test shortened to {dur:g} s; the claims are not evaluated on it.**\n"]
         L += _runs(t)
         p = out / "report.md"
         atomic_write_text(p, "\n".join(L) + "\n")

@@ -1,7 +1,9 @@
 """``lateral-study reproduce --quick``: the paper's tests end to end (shortened runs, real SUMO)."""
 
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -71,3 +73,35 @@ def test_friction_profile_is_in_the_lanes_and_the_plant():
     assert all(abs(m - fr[lid]) < 1e-12 for m, lid in zip(mu, lanes))  # the plant sees the lanes' values
     with pytest.raises(Exception):
         Scenario(mu_profile="paper-cos", mu=0.5)
+
+
+def test_quick_report_is_a_smoke_run_without_verdicts(quick_dir):
+    rep = (quick_dir / "report.md").read_text()
+    assert "Smoke run" in rep and "verdict" not in rep.lower()
+    assert (quick_dir / "sensitivity.csv").exists()  # the literal-gain sensitivity runs too
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _strip_cost(text: str) -> str:
+    return "\n".join(line for line in text.splitlines() if "wall" not in line)
+
+
+def test_committed_reproduction_regenerates_from_its_files(tmp_path):
+    """`reproduce --report-only` on a copy of the committed folder (its figures and report removed) redraws
+    every figure byte-identical and the same report (the cost lines aside): what the figures need is
+    committed, and the report is computed from the tables only."""
+    src = REPO / "results" / "paper_reproduction"
+    dst = tmp_path / "paper_reproduction"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("figures", "report.md"))
+    fair = REPO / "results" / "fair_comparison"
+    args = ["--fair", str(fair)] if (fair / "test" / "runs.csv").exists() else []
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "reproduce", "--report-only", "--out", str(dst),
+                        *args], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert _strip_cost((dst / "report.md").read_text()) == _strip_cost((src / "report.md").read_text())
+    committed = sorted(p.name for p in (src / "figures").glob("*.png"))
+    assert committed == sorted(p.name for p in (dst / "figures").glob("*.png"))
+    for name in committed:
+        assert (dst / "figures" / name).read_bytes() == (src / "figures" / name).read_bytes(), name
