@@ -27,8 +27,8 @@ class PurePursuitGains:
     """Look-ahead l_d = l_0 + t_la v_x. Autoware schedules l_d with speed (lookahead ratio times v, with a
     minimum); t_la = 0.8 s, l_0 = 4 m keep l_d within 15-40 m over 50-155 km/h."""
 
-    lookahead_base_m: float = 4.0
-    lookahead_time_s: float = 0.8
+    lookahead_base_m: float = 4.0  # look-ahead distance at standstill l_0 [m]
+    lookahead_time_s: float = 0.8  # look-ahead time t_la of l_d = l_0 + t_la v_x [s]
 
 
 @njit(cache=True, error_model="numpy")

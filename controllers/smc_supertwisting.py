@@ -27,8 +27,8 @@ class STGains:
     """Super-twisting gains, Table 2 of the paper."""
 
     c_1ps: float = 5.0  # sliding-surface slope c [1/s]
-    alpha1: float = 2.0  # [m^(1/2)/s^(3/2)]
-    alpha2: float = 8.0  # [m/s^3]
+    alpha1: float = 2.0  # super-twisting gain alpha1 of alpha1 |sigma|^(1/2) sign(sigma) [m^(1/2)/s^(3/2)]
+    alpha2: float = 8.0  # integral gain alpha2 of z_dot = alpha2 sign(sigma) [m/s^3]
     anti_windup: float = 1.0  # 1: freeze z while the steering saturates
 
 

@@ -26,8 +26,8 @@ class StanleyGains:
     """Defaults: k = 2.5 (MATLAB lateralControllerStanley PositionGainForward), k_soft = 1 m/s
     (Hoffmann et al. 2007 use a softening constant of this order)."""
 
-    k: float = 2.5  # cross-track gain [1/s]... as k e / v: [m/s / m]
-    k_soft_mps: float = 1.0  # softening constant [m/s]
+    k: float = 2.5  # cross-track gain k of atan(k e_fa / (k_soft + v_x)) [1/s]
+    k_soft_mps: float = 1.0  # softening constant k_soft [m/s]
     feedforward: float = 1.0  # 1: add atan(L kappa)
 
 

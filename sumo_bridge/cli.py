@@ -1,20 +1,31 @@
 """``lateral-study``: the command line.
 
 Every user error is one line on stderr (``error: ...``) and exit code 2; a diverging run is a result
-(``completed = false``), not an error.
+(``completed = false``), not an error. Every command writes under the current folder unless ``--out``
+says otherwise (``./lateral-study-out/<command>/...``, :func:`sumo_bridge.package_data.default_out`), and
+refuses an output folder that already holds something unless ``--overwrite`` (or, for ``batch``,
+``--resume``) is given.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from .errors import UserError
+from .package_data import check_out_dir, default_out, resolve_toml
 
-REPO_RESULTS = Path(__file__).resolve().parent.parent / "results"
+RUN_EXAMPLES = """\
+examples (every one runs as written; `lateral-study controllers` lists each law's gains):
+  lateral-study run                                       the default job: st-smc on paper_track, 90 s, 20 vehicles
+  lateral-study run --controller afsmc-dob --traffic 0 --duration 30
+  lateral-study run --gain alpha1=3 --gain c_1ps=4 --out runs/st-tuned
+  lateral-study run --controller smc-sat --gain phi_mps=0.1 --mu 0.6
+  lateral-study run --controller stanley --traffic 30 --traffic-speed-factor 0.7
+  lateral-study run --scenario example                    the shipped example scenario (lateral-study examples example)
+  lateral-study run --network spreewaldring --route auto --duration 60
+"""
 
 
 def _controller_help() -> str:
@@ -48,7 +59,8 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from .sim.scenario import CONFIGS
 
     g = p.add_argument_group("scenario")
-    g.add_argument("--scenario", type=Path, help="scenario TOML file (command-line options override it)")
+    g.add_argument("--scenario", help="scenario TOML file, or the name of a shipped example (`lateral-study "
+                                      "examples`); command-line options override it")
     g.add_argument("--network", help="catalogue name or path to a .net.xml, .net.xml.gz or .osm (default paper_track)")
     g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves) or an edge "
                                    "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps)")
@@ -79,13 +91,14 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "faster, but neighbours no longer see a partial lane intrusion)")
     g.add_argument("--e-y0", type=float, dest="e_y0_m", help="initial lateral offset [m]")
     g.add_argument("--gain", action="append", type=_parse_gain, default=[], metavar="NAME=VALUE",
-                   help="override a controller gain (repeatable), e.g. --gain k1=15")
+                   help="override a gain of the controller (repeatable), e.g. --gain c_1ps=4; "
+                        "`lateral-study controllers` lists every law's gains with units and defaults")
 
 
 def _scenario_from_args(a):
     from .sim.scenario import Scenario, load_scenario_toml, scenario_from_mapping
 
-    base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
+    base = load_scenario_toml(resolve_toml(a.scenario, "scenarios")).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
               "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin"):
@@ -110,29 +123,34 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}; see {self.prog} --help")
 
 
-def _check_out_dir(out: Path) -> Path:
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"output folder {out} is an existing file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
-    try:  # a probe file of its own: two commands may check the same folder at once
-        fd, probe = tempfile.mkstemp(prefix=".write_probe.", dir=out)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise UserError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
-    return out
+def _check_out_dir(out: Path, refuse_nonempty: bool = False, hint: str = "pass --overwrite to replace it") -> Path:
+    """The output folder, created and writable (see :func:`sumo_bridge.package_data.check_out_dir`)."""
+    return check_out_dir(out, refuse_nonempty=refuse_nonempty, hint=hint)
 
 
 def cmd_run(a) -> int:
-    from .runner import run_to_dir
+    from .runner import RUN_FILES, run_to_dir
+    from .sim.loop import RunInterrupted
 
     sc = _scenario_from_args(a)
-    out = _check_out_dir(a.out if a.out else REPO_RESULTS / "default_run")
-    summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
+    out = Path(a.out) if a.out else default_out("run")
+    created = not out.exists()
+    out = _check_out_dir(out, refuse_nonempty=not a.overwrite)
+    before = {f for f in RUN_FILES if (out / f).exists()}
+    try:
+        summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
+    except RunInterrupted as exc:
+        s = exc.summary
+        print(f"{sc.controller} [{sc.config}] on {sc.network}: interrupted at t = {s['t_end_s']:.2f} s")
+        print(f"  wrote {out}/timeseries.csv ({len(exc.rows)} rows), summary.json (completed: false, "
+              "end_reason: interrupted)")
+        raise
+    except (KeyboardInterrupt, UserError):
+        if created and out.is_dir() and not any(out.iterdir()):  # nothing ran: leave no empty folder
+            out.rmdir()
+        raise
+    if a.no_plot and "lateral_error.png" in before:  # a figure of the run it replaced would mislead
+        (out / "lateral_error.png").unlink()
     for w in filter(None, summary.get("warnings", "").split("; ")):
         print(f"warning: {w}", file=sys.stderr)
     status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
@@ -149,6 +167,8 @@ def cmd_run(a) -> int:
 def cmd_networks(a) -> int:
     from .sumo import network as netmod
 
+    if not a.net_cmd:
+        raise UserError("networks: expected an action: list, show or build (see lateral-study networks --help)")
     if a.net_cmd == "list":
         for name, e in netmod.catalogue().items():
             print(f"{name:<16} {e.description}")
@@ -164,7 +184,9 @@ def cmd_networks(a) -> int:
             raise UserError(f"only 'paper_track' is generated in code; got {a.name!r}")
         from .paper import track as paper_track
 
-        out = paper_track.build(Path(a.out) if a.out else netmod.NETWORKS_DIR / "paper_track")
+        target = _check_out_dir(Path(a.out) if a.out else default_out("networks", "paper_track"),
+                                refuse_nonempty=not a.overwrite)
+        out = paper_track.build(target)
         print(f"wrote {out}")
         return 0
     raise UserError("networks: expected 'list', 'show' or 'build'")
@@ -236,8 +258,10 @@ def _networks_show(a, netmod) -> int:
     ax[3].axhline(inf["tol_m"] * 100.0, color="r", ls=":", lw=0.8)
     ax[3].set_ylabel("deviation [cm]")
     ax[3].set_xlabel("s [m]")
-    out = Path(a.out) if a.out else REPO_RESULTS / f"network_{entry.name}_{rspec.name}.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = Path(a.out) if a.out else default_out("networks", f"{entry.name}_{rspec.name}.png")
+    if out.exists() and not a.overwrite:
+        raise UserError(f"{out} exists; pass --overwrite to replace it, or choose another --out")
+    _check_out_dir(out.parent)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     print(f"  wrote {out}")
@@ -247,7 +271,7 @@ def _networks_show(a, netmod) -> int:
 def cmd_batch(a) -> int:
     from .studies.spec import format_run_list, load_study
 
-    study = load_study(a.spec)  # every run is validated here, before anything starts
+    study = load_study(resolve_toml(a.spec, "studies"))  # every run is validated here, before anything starts
     if a.dry_run:
         print(format_run_list(study))
         return 0
@@ -257,9 +281,11 @@ def cmd_batch(a) -> int:
         raise UserError("--scheduler needs --backend dask")
     from .studies.batch import run_batch
 
-    out = _check_out_dir(a.out if a.out else REPO_RESULTS / a.spec.stem)
+    out = Path(a.out) if a.out else default_out("batch", study.path.stem)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output folder {out} is an existing file, not a folder")
     res = run_batch(study, out, workers=a.workers, backend=a.backend, scheduler=a.scheduler,
-                    resume=a.resume, progress=not a.quiet, argv=sys.argv)
+                    resume=a.resume, overwrite=a.overwrite, progress=not a.quiet, argv=sys.argv)
     done = res.n_runs - res.n_missing
     print(f"{study.name}: {done} of {res.n_runs} runs recorded ({res.n_skipped} skipped as complete, "
           f"{res.n_ran} run now), {res.n_failed} failed; wrote {out}/runs.csv")
@@ -285,7 +311,8 @@ def cmd_reproduce(a) -> int:
         raise UserError(f"--workers must be >= 1, got {a.workers}")
     if a.runs_every < 1:
         raise UserError(f"--runs-every must be >= 1, got {a.runs_every}")
-    out = _check_out_dir(a.out if a.out else REPO_RESULTS / "paper_reproduction")
+    out = Path(a.out) if a.out else default_out("reproduce")
+    out = _check_out_dir(out, refuse_nonempty=not (a.overwrite or a.report_only))
     if a.report_only:
         if not (out / "table.csv").exists():
             raise UserError(f"{out}/table.csv does not exist; run without --report-only first")
@@ -298,6 +325,84 @@ def cmd_reproduce(a) -> int:
     return 0
 
 
+def cmd_compare(a) -> int:
+    from .studies.compare import compare
+
+    if not a.runs:
+        raise UserError("compare needs at least one run folder, batch folder or batch run (BATCH/runs/NAME)")
+    out = _check_out_dir(Path(a.out) if a.out else default_out("compare"), refuse_nonempty=not a.overwrite)
+    res = compare(a.runs, out, by=a.by.split(",") if a.by else [], x=a.x, plot=not a.no_plot)
+    print(res["markdown"], end="")
+    print(f"{len(res['runs'])} run(s); wrote {res['csv']}, {res['md']}"
+          + (f", {len(res['figures'])} figures in {out / 'figures'}" if res["figures"] else ""))
+    return 0
+
+
+def cmd_controllers(a) -> int:
+    """Every law with its gains: name, unit, default per configuration, meaning."""
+    from controllers.gaindoc import gain_docs
+    from controllers.registry import CONTROLLERS
+
+    from .sim.scenario import CONFIGS
+
+    names = [a.name] if a.name else list(CONTROLLERS)
+    if a.name and a.name not in CONTROLLERS:
+        raise UserError(f"unknown controller {a.name!r}; known: {', '.join(CONTROLLERS)}")
+    configs = list(CONFIGS)
+    for n in names:
+        spec = CONTROLLERS[n]
+        print(f"{n}: {spec.summary}" + ("" if spec.in_paper else "  [not in the paper]"))
+        docs = gain_docs(spec, configs)
+        w = max(len(d.name) for d in docs)
+        wu = max(len(d.unit) for d in docs)
+        print(f"  {'gain':<{w}}  {'unit':<{wu}}  " + "  ".join(f"{c:>10}" for c in configs) + "  meaning")
+        for d in docs:
+            vals = "  ".join(f"{d.defaults[c]:>10g}" for c in configs)
+            print(f"  {d.name:<{w}}  {d.unit:<{wu}}  {vals}  {d.meaning or '-'}")
+        print()
+    print("override with --gain NAME=VALUE (repeatable), a [scenario.gains] table, or gains.NAME in a study's [sweep]")
+    return 0
+
+
+def cmd_examples(a) -> int:
+    """The shipped example scenarios and study specs; with a name, print that file."""
+    from .package_data import shipped
+
+    files = {**{f"{k}": v for k, v in shipped("scenarios").items()}, **shipped("studies")}
+    if a.name:
+        if a.name not in files:
+            raise UserError(f"no shipped example {a.name!r}; shipped: {', '.join(files) or '(none)'}")
+        print(files[a.name].read_text(), end="")
+        return 0
+    for kind, use in (("scenarios", "lateral-study run --scenario NAME"), ("studies", "lateral-study batch NAME")):
+        print(f"{kind} ({use}; `lateral-study examples NAME > my.toml` copies one):")
+        for name, path in shipped(kind).items():
+            first = next((ln.lstrip("# ").strip() for ln in path.read_text().splitlines() if ln.startswith("#")), "")
+            print(f"  {name:<20} {first}")
+    return 0
+
+
+class _Version(argparse.Action):
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import platform
+        from importlib import metadata
+
+        def ver(name):
+            try:
+                return metadata.version(name)
+            except metadata.PackageNotFoundError:
+                return "not installed"
+
+        import sumo_bridge
+
+        print(f"lateral-study {sumo_bridge.__version__} (SUMO {ver('eclipse-sumo')}, Python "
+              f"{platform.python_version()}; {Path(sumo_bridge.__file__).parent})")
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="lateral-study",
@@ -305,12 +410,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "with real traffic.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--version", action=_Version, help="print the version (and SUMO's, Python's) and exit")
     sub = p.add_subparsers(dest="cmd")
     r = sub.add_parser("run", help="run one scenario and write timeseries.csv, summary.json and a plot",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog=_controller_help() + "\n\n" + _config_help())
+                       epilog=RUN_EXAMPLES + "\n" + _controller_help() + "\n\n" + _config_help())
     _add_scenario_args(r)
-    r.add_argument("--out", type=Path, help="output folder (default results/default_run)")
+    r.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/run)")
+    r.add_argument("--overwrite", action="store_true", help="write into a non-empty output folder, replacing its run")
     r.add_argument("--backend", choices=["libsumo", "traci", "none"], default="libsumo",
                    help="libsumo (default), traci (socket; enables --gui) or none (offline, no traffic)")
     r.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs --backend traci)")
@@ -327,20 +434,31 @@ def build_parser() -> argparse.ArgumentParser:
                                      "model off)")
     b.set_defaults(func=lambda a: __import__("sumo_bridge.bench", fromlist=["main_bench"]).main_bench(a))
     n = sub.add_parser("networks", help="list the network catalogue, show a route's geometry, or rebuild the paper track")
-    n.add_argument("net_cmd", choices=["list", "show", "build"])
-    n.add_argument("name", nargs="?", default="paper_track",
-                   help="catalogue name, or (show) a path to a .net.xml/.net.xml.gz/.osm file")
-    n.add_argument("--route", help="show: route name, edge list or 'auto' (default: the network's default)")
-    n.add_argument("--no-plot", action="store_true", help="show: print only")
-    n.add_argument("--out", help="output folder for build; output PNG for show")
-    n.set_defaults(func=cmd_networks)
+    n.set_defaults(func=cmd_networks, net_cmd=None)
+    nsub = n.add_subparsers(dest="net_cmd", metavar="{list,show,build}")
+    nsub.add_parser("list", help="the catalogue: routes, path tolerance, licence and source of each network")
+    ns = nsub.add_parser("show", help="a route's curvature, speed profile and smoothing deviation (printed and plotted)")
+    ns.add_argument("name", nargs="?", default="paper_track",
+                    help="catalogue name, or a path to a .net.xml/.net.xml.gz/.osm file (default paper_track)")
+    ns.add_argument("--route", help="route name, edge list or 'auto' (default: the network's default)")
+    ns.add_argument("--no-plot", action="store_true", help="print only")
+    ns.add_argument("--out", help="output PNG (default ./lateral-study-out/networks/NAME_ROUTE.png)")
+    ns.add_argument("--overwrite", action="store_true", help="replace an existing PNG")
+    nb = nsub.add_parser("build", help="rebuild the paper track with netconvert (the catalogue's copy is "
+                                       "networks/paper_track: pass --out networks/paper_track in a checkout)")
+    nb.add_argument("name", nargs="?", default="paper_track", choices=["paper_track"], help="paper_track")
+    nb.add_argument("--out", help="output folder (default ./lateral-study-out/networks/paper_track)")
+    nb.add_argument("--overwrite", action="store_true", help="write into a non-empty folder")
     b = sub.add_parser("batch", help="run a study spec (base scenario x sweep) into DIR: runs.csv, runs/, manifest.json",
                        description="Run every run of a TOML study spec ([scenario] base, [sweep] Cartesian "
                                    "product, optional [[runs]]), one SUMO per worker process.")
-    b.add_argument("spec", type=Path, help="study spec TOML, e.g. networks/studies/traffic_density.toml")
-    b.add_argument("--out", type=Path, help="batch folder (default results/<spec name>)")
+    b.add_argument("spec", help="study spec TOML, or the name of a shipped one (traffic_density; "
+                                "`lateral-study examples` lists them)")
+    b.add_argument("--out", type=Path, help="batch folder (default ./lateral-study-out/batch/<spec name>)")
     b.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
-    b.add_argument("--resume", action="store_true", help="continue DIR: skip the runs already complete and valid")
+    b.add_argument("--resume", action="store_true", help="continue DIR: skip the runs already complete and valid "
+                                                         "(the same spec only)")
+    b.add_argument("--overwrite", action="store_true", help="remove DIR's earlier batch and start afresh")
     b.add_argument("--dry-run", action="store_true", help="print the run list and exit; runs nothing")
     b.add_argument("--backend", choices=["process", "dask"], default="process",
                    help="process (default): local worker processes; dask: a Dask distributed cluster")
@@ -358,7 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "
                                     "as-stated and feasible variants, paper and realistic configurations, "
                                     "one SUMO per worker process; traffic 0, seed 0.")
-    rp.add_argument("--out", type=Path, help="output folder (default results/paper_reproduction)")
+    rp.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/reproduce; the committed "
+                                             "reference is results/paper_reproduction)")
+    rp.add_argument("--overwrite", action="store_true", help="write into a non-empty output folder")
     rp.add_argument("--quick", action="store_true", help="shortened runs (3 s) of every test, for CI")
     rp.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
     rp.add_argument("--runs-every", type=int, default=1, dest="runs_every",
@@ -367,6 +487,28 @@ def build_parser() -> argparse.ArgumentParser:
                     help="redraw figures and report.md from DIR's CSVs; runs nothing")
     rp.add_argument("--quiet", action="store_true", help="no progress bar")
     rp.set_defaults(func=cmd_reproduce)
+    c = sub.add_parser("compare", help="summaries side by side and overlay figures (e_y, y_L, steering, speed) "
+                                       "of run folders and batch runs",
+                       description="Compare runs you already have: run folders (lateral-study run), batch "
+                                   "folders (every run with results) and batch runs (BATCH/runs/<run_id or "
+                                   "name>). Writes compare.csv, compare.md and figures/<q>_vs_<x>.png.")
+    c.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folder, batch folder or BATCH/runs/<run_id or name>")
+    c.add_argument("--by", help="comma-separated column(s) that label and colour the runs (a scenario field such "
+                                "as controller or vehicle.mass_kg, or a summary metric); default: the fields in "
+                                "which the runs differ")
+    c.add_argument("--x", choices=["t", "s"], default="t", help="x axis of the overlays: t (time, default) or s "
+                                                                "(arc length)")
+    c.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/compare)")
+    c.add_argument("--overwrite", action="store_true", help="write into a non-empty output folder")
+    c.add_argument("--no-plot", action="store_true", help="table only")
+    c.set_defaults(func=cmd_compare)
+    k = sub.add_parser("controllers", help="every control law with its gains: unit, default per configuration, "
+                                           "meaning")
+    k.add_argument("name", nargs="?", help="one law only")
+    k.set_defaults(func=cmd_controllers)
+    e = sub.add_parser("examples", help="the shipped example scenario(s) and study specs; with NAME, print one")
+    e.add_argument("name", nargs="?", help="print this file (e.g. `lateral-study examples example > my.toml`)")
+    e.set_defaults(func=cmd_examples)
     return p
 
 
@@ -389,6 +531,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `lateral-study controllers | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

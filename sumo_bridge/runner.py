@@ -8,16 +8,19 @@ SUMO; ``run_to_dir`` writes a run folder (``timeseries.csv``, ``summary.json``, 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from vehiclemodel.path import ReferencePath
 
-from .sim.loop import NullBackend, TrafficBackend, run_episode
+from .sim.loop import NullBackend, RunInterrupted, TrafficBackend, run_episode
 from .sim.results import write_json, write_timeseries
 from .sim.scenario import Scenario
 from .sim.setup import Road, RunSetup
@@ -38,6 +41,13 @@ def sumo_version() -> str:
     from .sumo.session import sumo_version as version
 
     return version()
+
+
+def is_catalogue_network(name: str) -> bool:
+    """Whether ``name`` is a network of the shipped catalogue (else it is a path)."""
+    from .sumo.network import catalogue
+
+    return name in catalogue()
 
 
 def check_network(sc: Scenario) -> None:
@@ -74,11 +84,33 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
 
     try:
         rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb)
+    except RunInterrupted as exc:  # the same header on the partial summary, then on up
+        exc.summary = {**summary_header(sc, setup), **exc.summary}
+        exc.setup = setup
+        raise
     finally:
         if bar is not None:
             bar.close()
     summary = {**summary_header(sc, setup), **summary}
     return setup, rows, summary
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM (``kill``, SLURM's ``scancel``) raises KeyboardInterrupt, as Ctrl-C does, while inside
+    (main thread only; elsewhere a no-op): a run stopped either way keeps its rows."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def summary_header(sc: Scenario, setup: RunSetup) -> dict:
@@ -95,17 +127,58 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
                plot: bool = True) -> dict:
-    """Run a scenario into the folder ``out``; returns the summary."""
+    """Run a scenario into the folder ``out``; returns the summary.
+
+    Ctrl-C or SIGTERM during the run writes the time series so far and a summary with ``completed =
+    false, end_reason = "interrupted"`` (no figure), then re-raises :class:`~sumo_bridge.sim.loop.RunInterrupted`.
+    """
+    return run_into_dir(sc, out, backend, gui, progress, plot)[2]
+
+
+def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
+                 plot: bool = True):
+    """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
     out = Path(out)
-    setup, rows, summary = run_scenario(sc, backend, gui, progress)
-    write_timeseries(out / "timeseries.csv", rows)
-    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
-    write_json(out / "summary.json", summary)
+    try:
+        with sigterm_as_interrupt():
+            setup, rows, summary = run_scenario(sc, backend, gui, progress)
+    except RunInterrupted as exc:
+        with _deferred_sigint():
+            write_run_files(out, sc, exc.setup, exc.rows, exc.summary)
+        raise
+    write_run_files(out, sc, setup, rows, summary)
     if plot:
         from .sim.plots import plot_run
 
         plot_run(out)
-    return summary
+    return setup, rows, summary
+
+
+RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png")
+"""The files of a run folder."""
+
+
+def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dict) -> None:
+    """``timeseries.csv``, ``scenario.json`` and ``summary.json`` of a run (each written atomically)."""
+    write_timeseries(out / "timeseries.csv", rows)
+    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
+    write_json(out / "summary.json", summary)
+
+
+@contextlib.contextmanager
+def _deferred_sigint():
+    """A second Ctrl-C while the partial results are written must not cut them short (main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    old_term = signal.signal(signal.SIGTERM, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        signal.signal(signal.SIGTERM, old_term)
 
 
 def worker_name() -> str:

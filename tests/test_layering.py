@@ -16,16 +16,21 @@ SUMO_LIBS = ("libsumo", "traci", "sumolib", "sumo")  # ``sumo`` is the eclipse-s
 ROOMS = ("sim", "sumo", "studies", "paper")
 
 # room -> the sumo_bridge rooms / top-level modules it must not import
+# ``api`` (the Python API) sits beside ``cli``: it may use every room but ``paper``, and nothing imports it
+# but the package's lazy ``__init__``; ``package_data`` (where the shipped data lives) imports nothing but
+# ``errors``, and every module may import it.
 FORBIDDEN = {
-    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench"},
-    "sumo": {"studies", "paper", "runner", "cli", "bench"},
-    "studies": {"sumo", "paper", "cli", "bench"},
-    "paper": {"cli", "bench"},
-    "runner": {"studies", "paper", "cli", "bench"},
-    "bench": {"studies", "paper", "cli"},
-    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench"},
-    "cli": set(),
-    "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench"},
+    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "api"},
+    "sumo": {"studies", "paper", "runner", "cli", "bench", "api"},
+    "studies": {"sumo", "paper", "cli", "bench", "api"},
+    "paper": {"cli", "bench", "api"},
+    "runner": {"studies", "paper", "cli", "bench", "api"},
+    "bench": {"studies", "paper", "cli", "api"},
+    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api", "package_data"},
+    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api"},
+    "api": {"paper", "cli", "bench"},
+    "cli": {"api"},
+    "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "package_data"},
 }
 
 

@@ -160,6 +160,7 @@ class _Coupling:
     n_drift: int = 0
     collisions: int = 0
     reason: str = ""
+    end_reason: str = ""  # results.END_REASONS code of the stop: collision | sumo_fault
 
     def __post_init__(self) -> None:
         self.faults: list[str] = []
@@ -183,6 +184,7 @@ class _Coupling:
             self.faults.append(f"{ctx.fault} at t = {t:.2f} s")
         if ctx.fatal or self.on_fault == "stop":
             self.reason = ctx.fault
+            self.end_reason = "sumo_fault" if ctx.fatal or not ctx.collisions else "collision"
             return True
         return False
 
@@ -200,7 +202,8 @@ def _start_backend(backend: TrafficBackend, setup: RunSetup, pose0) -> None:
 
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, dict]:
-    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run."""
+    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run; Ctrl-C
+    (KeyboardInterrupt) during the loop raises :class:`RunInterrupted` carrying the rows and summary so far."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
@@ -215,6 +218,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     health = _Coupling(sc.on_sumo_fault)
     failure_time = math.nan
     reason = ""
+    interrupted = False
     # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
     # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
     try:
@@ -236,13 +240,39 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 break
             if progress is not None and i % 100 == 0:
                 progress(i, ep.n_steps)
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM turned into one by the caller: keep the rows so far
+        interrupted = True
     finally:
         backend.close()
+    if interrupted:  # the signal may land between a step's integration and its row: drop an unfilled row
+        while i_last > 0 and ep.rows[i_last, Col.T_S] != ep.rows[i_last, Col.T_S]:
+            i_last -= 1
+        failure_time, reason = float(ep.rows[i_last, Col.T_S]), INTERRUPTED
     rows = ep.rows[: i_last + 1]
     summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
+    if interrupted:
+        summary["end_reason"] = "interrupted"
     summary["wall_s"] = time.perf_counter() - wall0
     summary["wall_loop_s"] = time.perf_counter() - loop0
+    if interrupted:
+        raise RunInterrupted(rows, summary)
     return rows, summary
+
+
+INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (or SIGTERM): ``rows`` holds the time series up to then and ``summary`` its
+    statistics, with ``completed = false`` and ``end_reason = "interrupted"``.
+
+    A KeyboardInterrupt, so a caller that does not look at it stops as on any Ctrl-C; ``run_to_dir``
+    writes the partial results and re-raises it."""
+
+    def __init__(self, rows: np.ndarray, summary: dict):
+        super().__init__(f"interrupted at t = {summary.get('t_end_s', math.nan):.2f} s")
+        self.rows = rows
+        self.summary = summary
 
 
 def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, reason: str,
@@ -251,8 +281,16 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     stats = ep.stats
     n = max(stats[St.N], 1.0)
     t_end = float(rows[-1, Col.T_S])
+    completed = bool((not reason) and status == Status.OK)
+    if completed:
+        end = "duration"
+    elif status != Status.OK:
+        end = status.name.lower()  # left_road, spin, nonfinite_state, nonfinite_command, end_of_path
+    else:
+        end = health.end_reason or "sumo_fault"
     return {
-        "completed": bool((not reason) and status == Status.OK),
+        "completed": completed,
+        "end_reason": end,
         "failure_reason": reason,
         "failure_time_s": failure_time,
         "t_end_s": t_end,
@@ -279,4 +317,5 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     }
 
 
-__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line"]
+__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line",
+           "RunInterrupted", "INTERRUPTED"]

@@ -22,6 +22,15 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
 e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline run has no such value.
 ``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position)."""
 
+_SUFFIX_UNITS = (("_radps", "rad/s"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_1pm", "1/m"), ("_rad", "rad"),
+                 ("_m", "m"), ("_s", "s"))
+TIMESERIES_UNITS: dict[str, str] = {
+    c: next((u for suf, u in _SUFFIX_UNITS if c.endswith(suf)), "")
+    for c in TIMESERIES_COLUMNS
+} | {"sigma": "m/s", "d_true": "m/s", "d_hat": "m/s", "theta_norm": "m/s^2", "mu": "-"}
+"""The unit of every time-series column (from its name's suffix; the four diagnostics as documented
+above; ``mu`` is dimensionless)."""
+
 Col = IntEnum("Col", [(c.upper(), i) for i, c in enumerate(TIMESERIES_COLUMNS)])
 """Index of each time-series column (``Col.E_Y_M``...), generated from :data:`TIMESERIES_COLUMNS`: the
 kernel writes a row by column name, so inserting a column cannot shift the others."""
@@ -30,7 +39,7 @@ TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo
 """The columns filled from a step's :class:`~sumo_bridge.sim.loop.TrafficContext` (same names)."""
 
 SUMMARY_METRICS: tuple[str, ...] = (
-    "completed", "failure_reason", "failure_time_s", "t_end_s",
+    "completed", "end_reason", "failure_reason", "failure_time_s", "t_end_s",
     "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m", "rms_e_psi_rad",
     "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps",
     "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
@@ -39,18 +48,30 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
-variation per second, the chattering measure."""
+variation per second, the chattering measure. ``end_reason`` is a short code of why the run ended (one of
+:data:`END_REASONS`); ``failure_reason`` says the same in words, with details."""
 
-RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "status")
-"""First columns of a batch's ``runs.csv``. ``status``: ``ok`` (the run produced its results; see
-``completed``), ``crashed`` (its worker died on both attempts) or ``error`` (it raised)."""
+END_REASONS: dict[str, str] = {
+    "duration": "the run reached its duration (completed)",
+    "interrupted": "stopped by Ctrl-C or SIGTERM; the rows up to then are kept",
+    "left_road": "|e_y| beyond the lane (max_e_y_m)",
+    "spin": "|side-slip| beyond beta_max_rad",
+    "nonfinite_state": "the plant state became NaN or infinite (numerical divergence)",
+    "nonfinite_command": "the controller's output was NaN or infinite",
+    "end_of_path": "the ego reached the end of the route before the duration",
+    "collision": "a collision with traffic, with on_sumo_fault = stop",
+    "sumo_fault": "SUMO removed the ego, could not move it, or raised",
+}
+"""The values of a summary's ``end_reason``: ``duration`` for a completed run, else the kind of stop."""
 
-RUNS_CONTEXT_COLUMNS: tuple[str, ...] = (
-    "network", "route", "controller", "config", "duration_s", "traffic", "seed", "mu", "uncertainty",
-    "tyre", "disturbance", "speed_profile", "dt_control_s", "sumo_step_s", "route_length_m",
-    "path_smoothing_max_dev_m",
-)
-"""Scenario columns every ``runs.csv`` carries (after the spec's own swept parameters)."""
+RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "name", "status")
+"""First columns of a batch's ``runs.csv``. ``name``: the run's readable name (controller, other spec
+parameters, seed); ``status``: ``ok`` (the run produced its results; see ``completed``), ``crashed`` (its
+worker died on both attempts) or ``error`` (it raised)."""
+
+RUNS_CONTEXT_COLUMNS: tuple[str, ...] = ("route_length_m", "path_smoothing_max_dev_m")
+"""Columns of ``runs.csv`` about the route a run drove, after every resolved scenario field (the flat
+names of :mod:`sumo_bridge.sim.flat`: ``controller``, ..., ``vehicle.mass_kg``, ``gains.c_1ps``)."""
 
 RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m not in ("wall_s", "wall_loop_s"))
 """The summary metrics of ``runs.csv``: all but wall-clock time, so the table is deterministic."""
@@ -61,11 +82,29 @@ TIMING_COLUMNS: tuple[str, ...] = ("run_id", "status", "attempts", "wall_s", "wo
 CSV_FLOAT_FORMAT = "%.10g"
 
 
+def file_mode() -> int:
+    """The mode a new file gets from the process's umask (0644 under the usual umask 022).
+
+    Read from ``/proc/self/status`` where there is one (no race with other threads); elsewhere by setting
+    and restoring the umask."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, file_mode())  # mkstemp creates 0600; a result file is as readable as any other
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

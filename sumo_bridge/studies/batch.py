@@ -4,9 +4,13 @@ Layout of a batch folder ``DIR``::
 
     DIR/runs/<run_id>.csv    time series of one run (results.write_timeseries)
     DIR/runs/<run_id>.json   that run's record: spec parameters, resolved scenario, summary, status
-    DIR/runs.csv             one row per run: run_id, status, spec parameters, scenario, metrics
+    DIR/runs.csv             one row per run: run_id, name, status, spec parameters, every resolved
+                             scenario field (flat names: vehicle.mass_kg, gains.c_1ps), metrics
     DIR/timing.csv           attempts, wall time and worker of each run (not deterministic)
-    DIR/manifest.json        the spec, versions (Python, SUMO, packages), git revision, sessions
+    DIR/manifest.json        the spec and its hash, versions (Python, SUMO, packages), git revision, sessions
+
+``name`` is the run's readable name (controller, the other spec parameters, seed:
+``st-smc_traffic=15_seed=0``): ``lateral-study compare DIR/runs/<name>`` finds a run by it or by its id.
 
 Every file is written atomically (temporary file + rename), so a crash or a SIGKILL never leaves a
 half-written one. The parent rewrites ``runs.csv`` after every finished run, so it always holds exactly the
@@ -21,11 +25,13 @@ fail transiently while code is being recompiled), then recorded with ``status = 
 SIGTERM to the parent, e.g. SLURM's scancel): the workers ignore SIGINT, the parent stops them (SIGTERM)
 and keeps every finished run; ``--resume``
 then skips each run whose record and time series are present and consistent (same resolved scenario,
-``status = ok``, the CSV header and row count match), and reruns the rest.
+``status = ok``, the CSV header and row count match), and reruns the rest. ``--resume`` into a folder
+made by another spec (``spec_hash`` in the manifest) is refused before anything is written.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -38,6 +44,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import UserError
+from ..package_data import checkout_root
+from ..sim.flat import flat_scenario
 from ..sim.results import (
     RUNS_CONTEXT_COLUMNS, RUNS_ID_COLUMNS, RUNS_METRICS, TIMESERIES_COLUMNS, TIMING_COLUMNS, _jsonable,
     atomic_write_text, csv_text, write_json, write_timeseries,
@@ -45,7 +53,7 @@ from ..sim.results import (
 from ..runner import sumo_version
 from .dask_backend import run_dask
 from .pool import run_process_pool
-from .spec import Run, Study, param_value, scenario_defaults
+from .spec import Run, Study, format_identical, param_value, scenario_defaults, spec_hash
 
 MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as crashed
 PACKAGES = ("lateral-study", "eclipse-sumo", "libsumo", "sumolib", "traci", "numpy", "scipy", "pandas",
@@ -76,7 +84,8 @@ def _same_scenario(stored, run: Run) -> bool:
 def make_record(run: Run, result: dict, attempts: int) -> dict:
     """A run's record as it is stored in ``runs/<run_id>.json`` (and read back on --resume)."""
     rec = {
-        "run_id": run.run_id, "index": run.index, "status": result["status"], "attempts": attempts,
+        "run_id": run.run_id, "name": run.name, "index": run.index, "status": result["status"],
+        "attempts": attempts,
         "error": result.get("error", ""), "params": {k: param_value(run, k) for k in run.params},
         "scenario": run.scenario.asdict(), "summary": result.get("summary"),
         "n_rows": result.get("n_rows"), "wall_s": result.get("wall_s"), "worker": result.get("worker", ""),
@@ -106,29 +115,32 @@ def load_valid_record(out: Path, run: Run) -> dict | None:
     return rec
 
 
+def _flat(run: Run) -> dict:
+    return run.flat or flat_scenario(run.scenario)
+
+
 def runs_columns(study: Study) -> tuple[str, ...]:
+    """``run_id, name, status``, the spec's parameters, every other resolved scenario field (flat names;
+    ``gains.*`` as the union over the study's controllers, in order of appearance), the route's length and
+    smoothing deviation, the metrics."""
     params = [k for k in study.param_keys if k not in RUNS_ID_COLUMNS and k not in RUNS_METRICS]
-    ctx = [c for c in RUNS_CONTEXT_COLUMNS if c not in params]
-    return (*RUNS_ID_COLUMNS, *params, *ctx, *RUNS_METRICS)
+    fields: dict[str, None] = {}
+    for r in study.runs:
+        fields.update(dict.fromkeys(_flat(r)))
+    ctx = [c for c in (*fields, *RUNS_CONTEXT_COLUMNS) if c not in params and c not in RUNS_METRICS]
+    return (*RUNS_ID_COLUMNS, *params, *dict.fromkeys(ctx), *RUNS_METRICS)
 
 
 def _context(run: Run, rec: dict) -> dict:
-    sc = run.scenario
     summ = rec.get("summary") or {}
-    return {
-        "network": sc.network, "route": sc.route or "default", "controller": sc.controller,
-        "config": sc.config, "duration_s": sc.duration_s, "traffic": sc.traffic, "seed": sc.seed, "mu": sc.mu,
-        "uncertainty": sc.uncertainty, "tyre": sc.resolved_tyre, "disturbance": sc.disturbance,
-        "speed_profile": sc.speed_profile, "dt_control_s": sc.resolved_dt_control_s,
-        "sumo_step_s": sc.sumo_step_s, "route_length_m": summ.get("route_length_m", float("nan")),
-        "path_smoothing_max_dev_m": summ.get("path_smoothing_max_dev_m", float("nan")),
-    }
+    return {**_flat(run), "route_length_m": summ.get("route_length_m", float("nan")),
+            "path_smoothing_max_dev_m": summ.get("path_smoothing_max_dev_m", float("nan"))}
 
 
-def runs_row(study: Study, run: Run, rec: dict) -> list:
-    cols = runs_columns(study)
+def runs_row(study: Study, run: Run, rec: dict, cols: tuple[str, ...] | None = None) -> list:
+    cols = cols or runs_columns(study)
     summ = rec.get("summary") or {}
-    vals = {"run_id": run.run_id, "status": rec["status"], **_context(run, rec),
+    vals = {"run_id": run.run_id, "name": run.name, "status": rec["status"], **_context(run, rec),
             **{k: param_value(run, k) for k in study.param_keys}}
     for m in RUNS_METRICS:
         vals[m] = summ.get(m, float("nan"))
@@ -139,8 +151,9 @@ def runs_row(study: Study, run: Run, rec: dict) -> list:
 
 
 def runs_csv_text(study: Study, records: dict) -> str:
-    rows = [runs_row(study, r, records[r.run_id]) for r in study.runs if r.run_id in records]
-    return csv_text(runs_columns(study), rows)
+    cols = runs_columns(study)
+    rows = [runs_row(study, r, records[r.run_id], cols) for r in study.runs if r.run_id in records]
+    return csv_text(cols, rows)
 
 
 def timing_csv_text(study: Study, records: dict) -> str:
@@ -170,7 +183,16 @@ def versions() -> dict:
 
 
 def git_revision() -> dict:
-    repo = Path(__file__).resolve().parents[2]
+    """The checkout's git revision and whether it has uncommitted changes; for an installed package (no
+    checkout) its version instead (a folder around site-packages may be some other repository)."""
+    repo = checkout_root()
+    if repo is None:
+        from importlib import metadata
+
+        try:
+            return {"revision": None, "installed": metadata.version("lateral-study")}
+        except metadata.PackageNotFoundError:  # pragma: no cover
+            return {"revision": None}
     try:
         rev = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10)
@@ -197,20 +219,66 @@ class BatchOutcome:
     n_missing: int  # not recorded (interrupted)
     interrupted: bool
     ran_ids: tuple[str, ...]
+    out: Path | None = None  # the batch folder
+
+    def runs(self):
+        """``runs.csv`` as a pandas DataFrame (one row per recorded run)."""
+        import pandas as pd
+
+        return pd.read_csv(Path(self.out) / "runs.csv")
+
+
+BATCH_FILES = ("runs.csv", "timing.csv", "manifest.json")
+"""The batch's own files in its folder (besides ``runs/``)."""
 
 
 def existing_batch(out: Path) -> bool:
     return (out / "runs.csv").exists() or any((out / "runs").glob("*.json"))
 
 
+def _nonempty(out: Path) -> bool:
+    return out.is_dir() and any(not p.name.startswith(".write_probe.") for p in out.iterdir())
+
+
+def clear_batch(out: Path) -> None:
+    """``--overwrite``: remove an earlier batch's outputs from ``out`` (``runs/``, ``runs.csv``,
+    ``timing.csv``, ``manifest.json``, the ``table`` command's ``table_*`` files and ``figures/``)."""
+    import shutil
+
+    for name in ("runs", "figures"):
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+    for p in [*(out / n for n in BATCH_FILES), *out.glob("table_*.csv"), *out.glob("table_*.md")]:
+        if p.is_file():
+            p.unlink()
+
+
+def check_resumable(study: Study, out: Path) -> None:
+    """UserError (one line) unless ``out`` was made by this very spec (its ``spec_hash`` in the
+    manifest; a manifest written before the hash existed is compared by its stored spec)."""
+    mp = out / "manifest.json"
+    if not mp.exists():
+        return
+    try:
+        man = json.loads(mp.read_text())
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{mp} cannot be read ({exc}); cannot tell which spec made {out}") from None
+    stored = man.get("spec_hash") or (spec_hash(man["spec"]) if isinstance(man.get("spec"), dict) else None)
+    if stored is not None and stored != study.spec_hash:
+        raise UserError(f"{out} holds a batch of another spec ({man.get('spec_path', '?')}, spec hash "
+                        f"{stored[:12]}; {study.path} has {study.spec_hash[:12]}); --resume continues only the "
+                        "same spec: choose another --out, or --overwrite to start afresh")
+
+
 def run_batch(study: Study, out: Path, workers: int | None = None, backend: str = "process",
               scheduler=None, resume: bool = False, progress: bool = True, argv=None,
-              _kill_on: dict | None = None) -> BatchOutcome:
+              overwrite: bool = False, _kill_on: dict | None = None) -> BatchOutcome:
     """Run every run of ``study`` into ``out`` (see the module docstring); returns the counts.
 
     ``backend``: ``process`` (``workers`` spawned processes on this machine) or ``dask`` (the Dask
-    scheduler at ``scheduler``, an address or ``"local"``). ``_kill_on`` is the tests' fault injection
-    (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
+    scheduler at ``scheduler``, an address or ``"local"``). A non-empty ``out`` needs ``resume`` (continue
+    the batch of the same spec) or ``overwrite`` (remove the earlier batch's outputs first). ``_kill_on``
+    is the tests' fault injection (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
     """
     out = Path(out)
     workers = max(1, int(workers or os.cpu_count() or 1))
@@ -218,9 +286,20 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         raise UserError(f"unknown batch backend {backend!r}; expected 'process' or 'dask'")
     if backend == "dask" and not scheduler:
         raise UserError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786, or 'local')")
-    if existing_batch(out) and not resume:
-        raise UserError(f"{out} already holds a batch (runs.csv or runs/*.json); pass --resume to continue "
-                        "it, or choose another --out")
+    if resume and overwrite:
+        raise UserError("give --resume (continue the batch) or --overwrite (start afresh), not both")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output folder {out} is an existing file, not a folder")
+    if resume:
+        check_resumable(study, out)
+    elif overwrite:
+        clear_batch(out)
+    elif _nonempty(out):
+        what = "a batch (runs.csv or runs/*.json)" if existing_batch(out) else "files"
+        raise UserError(f"output folder {out} is not empty (it holds {what}); pass --resume to continue the "
+                        "batch, --overwrite to start afresh, or choose another --out")
+    for line in format_identical(study):
+        print(line, file=sys.stderr)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     b = _Batch(study, out, resume)
     todo = [r for r in study.runs if r.run_id not in b.records]
@@ -231,28 +310,43 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1,
               "ts_path": str(out / "runs" / f"{r.run_id}.csv") if backend == "process" else None}
              for r in todo]
-    if progress:
-        from tqdm import tqdm
 
-        b.bar = tqdm(total=study.n_runs, initial=b.n_skipped, unit="run", desc=study.name, file=sys.stderr,
-                     dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
-    interrupted = False
+    def start_bar():
+        if progress:
+            from tqdm import tqdm
+
+            b.bar = tqdm(total=study.n_runs, initial=b.n_skipped, unit="run", desc=study.name,
+                         file=sys.stderr, dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
+
+    interrupted = aborted = False
     old_term = None
     if threading.current_thread() is threading.main_thread():  # SIGTERM (kill, SLURM scancel) = Ctrl-C
         old_term = signal.signal(signal.SIGTERM, _term_to_interrupt)
     try:
         if tasks and backend == "process":
+            start_bar()
             run_process_pool(tasks, workers, b.on_result, b.on_crash, kill_on=_kill_on)
-        elif tasks:
-            run_dask(tasks, scheduler, b.on_result, b.on_crash, workers=workers)
+        elif tasks:  # the bar starts once the scheduler answered
+            run_dask(tasks, scheduler, b.on_result, b.on_crash, workers=workers, on_connected=start_bar)
     except KeyboardInterrupt:
         interrupted = True
+    except UserError:
+        if not resume and not b.ran:  # e.g. no scheduler: leave no half-made batch behind
+            aborted = True
+            if b.bar is not None:
+                b.bar.close()
+            clear_batch(out)
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
-        b.finish(interrupted)
+        if not aborted:
+            b.finish(interrupted)
     return BatchOutcome(n_runs=study.n_runs, n_skipped=b.n_skipped, n_ran=len(b.ran), n_failed=b.n_failed(),
-                        n_missing=study.n_runs - len(b.records), interrupted=interrupted, ran_ids=tuple(b.ran))
+                        n_missing=study.n_runs - len(b.records), interrupted=interrupted, ran_ids=tuple(b.ran),
+                        out=out)
 
 
 class _Batch:
@@ -285,9 +379,10 @@ class _Batch:
         study = self.study
         write_json(self.manifest_path, {
             "study": study.name, "description": study.description, "spec_path": str(study.path),
-            "spec_sha256": study.text_sha256, "spec": json.loads(json.dumps(study.doc, default=str)),
-            "n_runs": study.n_runs,
-            "runs": [{"run_id": r.run_id, **{k: param_value(r, k) for k in r.params}} for r in study.runs],
+            "spec_sha256": study.text_sha256, "spec_hash": study.spec_hash,
+            "spec": json.loads(json.dumps(study.doc, default=str)), "n_runs": study.n_runs,
+            "runs": [{"run_id": r.run_id, "name": r.name, **{k: param_value(r, k) for k in r.params}}
+                     for r in study.runs],
             "versions": versions(), "git": git_revision(), "sessions": self.sessions,
         })
 

@@ -10,20 +10,73 @@ helper dies during a run, the task raises :class:`HelperDied`, and the client qu
 need no shared filesystem.
 
 Outputs are those of the process backend, byte for byte (``runs.csv`` depends only on the results).
+
+What a worker needs: ``pip install "lateral-study[dask]"`` (the same version as the client), nothing else.
+The catalogue networks ship inside the package. A network given by path (``network = "/data/x.net.xml"``)
+is read by the client and shipped to the workers once per content (``client.scatter``, keyed by its
+SHA-256); each worker keeps it in ``$TMPDIR/lateral-study-nets/<sha256>/`` and runs on that copy. A file
+larger than :data:`SHIP_MAX_BYTES` is not shipped: the task then names the path, and a worker that lacks it
+fails the run with an error saying which path it must share.
+
+Connecting: the client says ``connecting to the Dask scheduler ADDRESS ...`` first and gives up after
+:data:`CONNECT_TIMEOUT_S` (a wrong address fails in seconds, not after a frozen progress bar).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import os
 import pickle
+import platform
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
+from pathlib import Path
 
 from ..errors import UserError
 
 _local = threading.local()
+
+CONNECT_TIMEOUT_S = 6.0
+"""How long the client waits for the scheduler to answer."""
+
+SHIP_MAX_BYTES = int(float(os.environ.get("LATERAL_STUDY_SHIP_MAX_MB", "256")) * 1e6)
+"""Networks given by path up to this size travel with the tasks (``LATERAL_STUDY_SHIP_MAX_MB``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NetBlob:
+    """A network file shipped to the workers: its name, SHA-256 and bytes."""
+
+    name: str
+    sha256: str
+    data: bytes
+
+
+def _path_network(network: str) -> Path | None:
+    """The file behind a scenario's network if it is given by path (not a catalogue name)."""
+    from ..runner import is_catalogue_network
+
+    if is_catalogue_network(network):
+        return None
+    p = Path(network).expanduser()
+    return p if p.is_file() else None
+
+
+def _local_copy(blob: NetBlob) -> Path:
+    """The worker's copy of a shipped network (written once per content, atomically)."""
+    folder = Path(tempfile.gettempdir()) / "lateral-study-nets" / blob.sha256
+    path = folder / blob.name
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{blob.name}.")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(blob.data)
+        os.replace(tmp, path)
+    return path
 
 
 class HelperDied(RuntimeError):
@@ -59,16 +112,32 @@ def _helper() -> subprocess.Popen:
     return p
 
 
-def run_task(task: dict) -> dict:
-    """The Dask task: run ``task`` (see :func:`sumo_bridge.runner.execute_task`) in this thread's helper."""
+def run_task(task: dict, blob: NetBlob | None = None) -> dict:
+    """The Dask task: run ``task`` (see :func:`sumo_bridge.runner.execute_task`) in this thread's helper;
+    ``blob`` is the scenario's network file when the client shipped it."""
+    sc = task["scenario"]
+    network = sc.network
+    if blob is not None:
+        sc = dataclasses.replace(sc, network=str(_local_copy(blob)))
+    elif task.get("network_path") and not Path(task["network_path"]).is_file():
+        return {"run_id": task["run_id"], "status": "error", "wall_s": 0.0, "worker": _worker_name(),
+                "error": f"network file {task['network_path']} does not exist on Dask worker {_worker_name()}: "
+                         "put it at that path on a filesystem every worker shares"}
     p = _helper()
     try:
-        _send(p.stdin, {**task, "ts_path": None})
-        return _recv(p.stdout)
+        _send(p.stdin, {**task, "scenario": sc, "ts_path": None})
+        res = _recv(p.stdout)
     except (EOFError, OSError, pickle.UnpicklingError):
         code = p.wait()
         _local.proc = None
         raise HelperDied(f"helper process died (exit code {code})") from None
+    if blob is not None and isinstance(res.get("summary"), dict):
+        res["summary"]["network"] = network  # the client's name for it, not the worker's copy
+    return res
+
+
+def _worker_name() -> str:
+    return f"{platform.node()}:{os.getpid()}"
 
 
 def _serve() -> None:  # pragma: no cover - runs in the helper subprocess
@@ -90,10 +159,11 @@ def _serve() -> None:  # pragma: no cover - runs in the helper subprocess
         _send(proto_out, execute_task(task))
 
 
-def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2) -> None:
+def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2, on_connected=None) -> None:
     """Submit ``tasks`` to the Dask scheduler at ``scheduler`` (an address, a cluster object, or
     ``"local"`` for a loopback ``LocalCluster`` of ``workers`` single-threaded processes) and hand each
-    result to ``on_result`` in this process; ``on_crash(task, reason)`` decides on a retry."""
+    result to ``on_result`` in this process; ``on_crash(task, reason)`` decides on a retry.
+    ``on_connected()`` is called once the scheduler answered (the caller's progress bar starts there)."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -105,16 +175,42 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None)
         scheduler = cluster
+    where = getattr(scheduler, "scheduler_address", scheduler)
+    print(f"connecting to the Dask scheduler {where} (timeout {CONNECT_TIMEOUT_S:g} s) ...", file=sys.stderr,
+          flush=True)
     try:
-        client = Client(scheduler, timeout="60s")
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as exc:
         if cluster is not None:
             cluster.close()
-        raise UserError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
+        raise UserError(f"no answer from the Dask scheduler {where} within {CONNECT_TIMEOUT_S:g} s "
+                        f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); is `dask scheduler` running "
+                        "there, and is the address (tcp://HOST:8786) right?") from None
     futures = {}
     try:
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        print(f"connected to {where}: {n_workers} worker(s)" + ("; waiting for workers to join" if not n_workers
+                                                               else ""), file=sys.stderr, flush=True)
+        if on_connected is not None:
+            on_connected()
+        blobs = {}  # network path -> (scattered NetBlob future or None, path if not shipped)
+        for t in tasks:
+            p = _path_network(t["scenario"].network)
+            if p is None or str(p) in blobs:
+                continue
+            if p.stat().st_size > SHIP_MAX_BYTES:
+                blobs[str(p)] = (None, str(p.resolve()))
+                continue
+            data = p.read_bytes()
+            blob = NetBlob(p.name, hashlib.sha256(data).hexdigest(), data)
+            blobs[str(p)] = (client.scatter(blob, broadcast=False, hash=False), None)
+
         def submit(t):
-            f = client.submit(run_task, t, pure=False, key=f"lateral-run-{t['run_id']}-a{t['attempt']}-{os.getpid()}")
+            p = _path_network(t["scenario"].network)
+            fut, unshipped = blobs.get(str(p), (None, None)) if p is not None else (None, None)
+            args = (t, fut) if fut is not None else ({**t, "network_path": unshipped},)
+            f = client.submit(run_task, *args, pure=False,
+                              key=f"lateral-run-{t['run_id']}-a{t['attempt']}-{os.getpid()}")
             futures[f] = t
             return f
 

@@ -40,6 +40,7 @@ import sumolib
 from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, build_path, polyline_curvature_estimate
 
 from ..errors import UserError
+from ..package_data import networks_dir
 from .osm import import_osm, sumo_home
 
 if sys.version_info >= (3, 11):
@@ -47,7 +48,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-NETWORKS_DIR = Path(__file__).resolve().parents[2] / "networks"
+NETWORKS_DIR = networks_dir()  # the checkout's networks/, or the installed package sumo_bridge.networks
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,98 @@
+"""Flat, stable names for every resolved field of a scenario: the ``runs.csv`` columns and sweep keys.
+
+A scenario's scalar fields keep their names (``controller``, ``traffic``, ``mu``; ``tyre`` and
+``dt_control_s`` resolved from the configuration, ``route`` "default" for the network's default); its two
+tables are spread out with a prefix, each field resolved (defaults filled in):
+
+- ``vehicle.<field>`` for every field of :class:`vehiclemodel.params.VehicleParams` (``vehicle.mass_kg``);
+- ``gains.<field>`` for every gain of the scenario's controller in its configuration (``gains.c_1ps``).
+
+The same names are sweepable in a study spec (``[sweep] "vehicle.mass_kg" = [1400.0, 1600.0]``) and
+accepted by the Python API's keyword overrides; :func:`set_flat` writes one into a scenario mapping.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from vehiclemodel.params import VehicleParams
+
+from ..errors import UserError
+from .scenario import SCENARIO_FIELDS, Scenario
+from .setup import controller_gains
+
+TABLES = ("vehicle", "gains")
+"""The scenario tables whose fields get flat ``<table>.<field>`` names."""
+
+VEHICLE_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(VehicleParams))
+
+
+def flat_scenario(sc: Scenario) -> dict:
+    """Every resolved field of ``sc`` under its flat name (see the module docstring), in a fixed order:
+    the Scenario's fields as declared, then ``vehicle.*``, then ``gains.*`` in the law's field order."""
+    out: dict = {}
+    for name in SCENARIO_FIELDS:
+        if name in TABLES:
+            continue
+        out[name] = getattr(sc, name)
+    out["route"] = sc.route or "default"
+    out["tyre"] = sc.resolved_tyre
+    out["dt_control_s"] = sc.resolved_dt_control_s
+    vehicle = VehicleParams(**sc.vehicle_dict())
+    for name in VEHICLE_FIELDS:
+        out[f"vehicle.{name}"] = getattr(vehicle, name)
+    _spec, gains = controller_gains(sc)
+    for f in dataclasses.fields(gains):
+        out[f"gains.{f.name}"] = float(getattr(gains, f.name))
+    return out
+
+
+def is_flat(key: str) -> bool:
+    """Whether ``key`` is a ``<table>.<field>`` name."""
+    table, dot, field = key.partition(".")
+    return bool(dot) and table in TABLES and bool(field)
+
+
+def check_flat(key: str, where: str) -> None:
+    """A UserError unless ``key`` is a scenario field or a valid flat name (a gain's name is checked when the
+    run is built, against its controller)."""
+    if key in SCENARIO_FIELDS:
+        return
+    table, dot, field = key.partition(".")
+    if not is_flat(key):
+        raise UserError(f"{where}: unknown key {key!r}; allowed: {', '.join(SCENARIO_FIELDS)}, "
+                        f"vehicle.<field> or gains.<name>")
+    if table == "vehicle" and field not in VEHICLE_FIELDS:
+        raise UserError(f"{where}: unknown vehicle parameter {field!r} in {key!r}; known: "
+                        f"{', '.join(VEHICLE_FIELDS)}")
+
+
+def set_flat(mapping: dict, key: str, value) -> dict:
+    """A copy of the scenario mapping ``mapping`` with ``key`` set: a scenario field replaces its value, a
+    flat name sets one entry of its table and keeps the table's other entries."""
+    out = dict(mapping)
+    if not is_flat(key):
+        out[key] = value
+        return out
+    table, _, field = key.partition(".")
+    cur = out.get(table) or {}
+    cur = dict(cur.items() if isinstance(cur, dict) else cur)
+    cur[field] = value
+    out[table] = cur
+    return out
+
+
+def flatten_tables(mapping: dict) -> dict:
+    """A mapping whose ``vehicle`` / ``gains`` sub-tables are spread into flat names (``{"vehicle":
+    {"mass_kg": 1}}`` -> ``{"vehicle.mass_kg": 1}``); other keys as they are."""
+    out = {}
+    for k, v in mapping.items():
+        if k in TABLES and isinstance(v, dict):
+            for f, x in v.items():
+                out[f"{k}.{f}"] = x
+        else:
+            out[k] = v
+    return out
+
+
+__all__ = ["flat_scenario", "is_flat", "check_flat", "set_flat", "flatten_tables", "TABLES", "VEHICLE_FIELDS"]
