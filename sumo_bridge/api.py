@@ -95,7 +95,7 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
     Ctrl-C raises :class:`sumo_bridge.sim.loop.RunInterrupted` (a KeyboardInterrupt) whose ``result`` is
     the RunResult so far (``end_reason = "interrupted"``); with ``out`` its files are written too.
     """
-    from .runner import run_into_dir, run_scenario
+    from .runner import run_into_dir, run_scenario, stop_on_signals
 
     sc = make_scenario(scenario, **overrides)
     folder = None
@@ -105,7 +105,8 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
                                    hint="pass overwrite=True to replace it")
             setup, rows, summary = run_into_dir(sc, folder, backend=backend, progress=progress, plot=plot)
         else:
-            setup, rows, summary = run_scenario(sc, backend=backend, progress=progress)
+            with stop_on_signals() as stop:
+                setup, rows, summary = run_scenario(sc, backend=backend, progress=progress, stop=stop)
     except RunInterrupted as exc:
         gains = exc.setup.gains_dict() if getattr(exc, "setup", None) is not None else {}
         exc.result = RunResult(sc, exc.summary, _frame(exc.rows), gains, folder)

@@ -66,8 +66,11 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
     return SumoBackend(api_name=name, gui=gui)
 
 
-def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False):
-    """Prepare and run; returns (setup, timeseries rows, summary)."""
+def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
+                 stop: threading.Event | None = None):
+    """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
+    :func:`stop_on_signals`) ends the run after the current SUMO step with
+    :class:`~sumo_bridge.sim.loop.RunInterrupted`."""
     setup = prepare(sc)
     bar = None
     cb = None
@@ -83,7 +86,8 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.refresh()
 
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb)
+        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
+                                    should_stop=stop.is_set if stop is not None else None)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
         exc.summary = {**summary_header(sc, setup), **exc.summary}
         exc.setup = setup
@@ -96,21 +100,29 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
 
 
 @contextlib.contextmanager
-def sigterm_as_interrupt():
-    """SIGTERM (``kill``, SLURM's ``scancel``) raises KeyboardInterrupt, as Ctrl-C does, while inside
-    (main thread only; elsewhere a no-op): a run stopped either way keeps its rows."""
+def stop_on_signals():
+    """An event that Ctrl-C (SIGINT) and SIGTERM (``kill``, SLURM's ``scancel``) set while inside, instead
+    of raising wherever the program happens to be (inside the compiled kernel a KeyboardInterrupt would
+    surface as a SystemError): the loop checks it after every SUMO step and ends the run as interrupted,
+    its rows kept. A second signal raises KeyboardInterrupt at once. Main thread only (elsewhere the event
+    is never set)."""
+    stop = threading.Event()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield stop
         return
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
 
-    old = signal.signal(signal.SIGTERM, handler)
+    old_int = signal.signal(signal.SIGINT, handler)
+    old_term = signal.signal(signal.SIGTERM, handler)
     try:
-        yield
+        yield stop
     finally:
-        signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
 
 
 def summary_header(sc: Scenario, setup: RunSetup) -> dict:
@@ -140,8 +152,8 @@ def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = 
     """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
     out = Path(out)
     try:
-        with sigterm_as_interrupt():
-            setup, rows, summary = run_scenario(sc, backend, gui, progress)
+        with stop_on_signals() as stop:
+            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop)
     except RunInterrupted as exc:
         with _deferred_sigint():
             write_run_files(out, sc, exc.setup, exc.rows, exc.summary)

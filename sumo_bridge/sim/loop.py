@@ -201,9 +201,13 @@ def _start_backend(backend: TrafficBackend, setup: RunSetup, pose0) -> None:
 
 
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
-                progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, dict]:
-    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run; Ctrl-C
-    (KeyboardInterrupt) during the loop raises :class:`RunInterrupted` carrying the rows and summary so far."""
+                progress: Callable[[int, int], None] | None = None,
+                should_stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, dict]:
+    """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
+
+    ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
+    SIGTERM); when it says so, or a KeyboardInterrupt arrives, the run ends and :class:`RunInterrupted`
+    carries the rows and summary so far."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
@@ -240,7 +244,14 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 break
             if progress is not None and i % 100 == 0:
                 progress(i, ep.n_steps)
-    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM turned into one by the caller: keep the rows so far
+            if should_stop is not None and should_stop():
+                interrupted = True
+                break
+    except KeyboardInterrupt:  # Ctrl-C without the caller's handler: keep the rows so far
+        interrupted = True
+    except SystemError as exc:  # a KeyboardInterrupt inside the compiled kernel surfaces as this
+        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise
         interrupted = True
     finally:
         backend.close()

@@ -149,11 +149,11 @@ def differing(refs: list[RunRef]) -> list[str]:
 
 
 def _value(r: RunRef, col: str):
+    """A run's value of a flat scenario field or summary metric (None where it has none, e.g. a gain of
+    another law)."""
     if col in r.flat:
         return r.flat[col]
-    if col in r.summary:
-        return r.summary[col]
-    raise KeyError(col)
+    return r.summary.get(col)
 
 
 def _fmt(v) -> str:
@@ -166,7 +166,11 @@ def _fmt(v) -> str:
 
 def label_runs(refs: list[RunRef], by: list[str]) -> list[str]:
     """Set each run's label (see the module docstring); returns the columns the labels are made of."""
-    cols = by or differing(refs)[:4]
+    if by:
+        cols = by
+    else:  # the scenario's own fields first; a law's gains only when nothing else tells the runs apart
+        diff = differing(refs)
+        cols = ([c for c in diff if "." not in c] or [c for c in diff if c.startswith("vehicle.")] or diff)[:3]
     for r in refs:
         r.label = ", ".join(f"{c}={_fmt(_value(r, c))}" for c in cols) if cols else Path(r.source).name
     seen: dict[str, int] = {}
@@ -195,9 +199,13 @@ def table(refs: list[RunRef], by: list[str]) -> tuple[list[str], list[list]]:
     return cols, rows
 
 
-def markdown(cols: list[str], rows: list[list]) -> str:
-    keep = [i for i, c in enumerate(cols) if c not in RUNS_METRICS or c in MD_METRICS]
-    keep = [i for i in keep if cols[i] != "source"]
+def markdown(cols: list[str], rows: list[list], fields: list[str] | None = None) -> str:
+    """The markdown table: label, ``fields`` (default: the differing scenario fields but the gains), the
+    main metrics (:data:`MD_METRICS`)."""
+    if fields is None:
+        fields = [c for c in cols if c not in RUNS_METRICS and c not in ("label", "source")
+                  and not c.startswith("gains.")]
+    keep = [i for i, c in enumerate(cols) if c == "label" or c in fields or c in MD_METRICS]
     lines = ["| " + " | ".join(cols[i] for i in keep) + " |", "|" + "|".join("---" for _ in keep) + "|"]
     lines += ["| " + " | ".join(_fmt(r[i]) for i in keep) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -266,10 +274,13 @@ def compare(args: list[str], out: Path, by: list[str] | None = None, x: str = "t
     if missing:
         avail = sorted({*refs[0].flat, *refs[0].summary})
         raise UserError(f"--by: no column {missing[0]!r} in the runs; available: {', '.join(avail)}")
-    label_runs(refs, by)
+    label_cols = label_runs(refs, by)
     cols, rows = table(refs, by)
-    md = markdown(cols, rows)
+    md = markdown(cols, rows, [c for c in cols if c not in RUNS_METRICS and c not in ("label", "source")
+                               and (not c.startswith("gains.") or c in label_cols)])
     out = Path(out)
+    for old in (out / "figures").glob("*_vs_*.png"):  # an earlier comparison's figures would mislead
+        old.unlink()
     atomic_write_text(out / "compare.csv", csv_text(cols, rows))
     atomic_write_text(out / "compare.md", md)
     figs = overlay(refs, x, by, out / "figures") if plot else []

@@ -40,7 +40,7 @@ from ..errors import UserError
 
 _local = threading.local()
 
-CONNECT_TIMEOUT_S = 6.0
+CONNECT_TIMEOUT_S = 5.0
 """How long the client waits for the scheduler to answer."""
 
 SHIP_MAX_BYTES = int(float(os.environ.get("LATERAL_STUDY_SHIP_MAX_MB", "256")) * 1e6)
@@ -57,13 +57,12 @@ class NetBlob:
 
 
 def _path_network(network: str) -> Path | None:
-    """The file behind a scenario's network if it is given by path (not a catalogue name)."""
+    """The path of a scenario's network if it is given by path (None for a catalogue name)."""
     from ..runner import is_catalogue_network
 
     if is_catalogue_network(network):
         return None
-    p = Path(network).expanduser()
-    return p if p.is_file() else None
+    return Path(network).expanduser()
 
 
 def _local_copy(blob: NetBlob) -> Path:
@@ -159,6 +158,28 @@ def _serve() -> None:  # pragma: no cover - runs in the helper subprocess
         _send(proto_out, execute_task(task))
 
 
+def _connect(client_cls, scheduler, timeout_s: float):
+    """``Client(scheduler)`` within ``timeout_s``: distributed bounds the TCP connect by its timeout but not
+    the handshake, so a port that accepts and never answers would hang; the client is made in a thread
+    and given up after the timeout (the thread is a daemon and dies with the process)."""
+    box: dict = {}
+
+    def make():
+        try:
+            box["client"] = client_cls(scheduler, timeout=f"{timeout_s}s")
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["exc"] = exc
+
+    th = threading.Thread(target=make, name="dask-connect", daemon=True)
+    th.start()
+    th.join(timeout_s + 0.5)
+    if th.is_alive():
+        raise TimeoutError(f"no handshake within {timeout_s:g} s")
+    if "exc" in box:
+        raise box["exc"]
+    return box["client"]
+
+
 def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2, on_connected=None) -> None:
     """Submit ``tasks`` to the Dask scheduler at ``scheduler`` (an address, a cluster object, or
     ``"local"`` for a loopback ``LocalCluster`` of ``workers`` single-threaded processes) and hand each
@@ -179,7 +200,7 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
     print(f"connecting to the Dask scheduler {where} (timeout {CONNECT_TIMEOUT_S:g} s) ...", file=sys.stderr,
           flush=True)
     try:
-        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        client = _connect(Client, scheduler, CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         if cluster is not None:
             cluster.close()
@@ -193,21 +214,22 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
                                                                else ""), file=sys.stderr, flush=True)
         if on_connected is not None:
             on_connected()
-        blobs = {}  # network path -> (scattered NetBlob future or None, path if not shipped)
+        blobs = {}  # network -> (scattered NetBlob future, or None and the path the workers must share)
         for t in tasks:
-            p = _path_network(t["scenario"].network)
-            if p is None or str(p) in blobs:
+            net = t["scenario"].network
+            p = None if net in blobs else _path_network(net)
+            if p is None:
+                blobs.setdefault(net, (None, None))  # a catalogue network: every worker has it
                 continue
-            if p.stat().st_size > SHIP_MAX_BYTES:
-                blobs[str(p)] = (None, str(p.resolve()))
+            if not p.is_file() or p.stat().st_size > SHIP_MAX_BYTES:
+                blobs[net] = (None, str(p.resolve()))
                 continue
             data = p.read_bytes()
             blob = NetBlob(p.name, hashlib.sha256(data).hexdigest(), data)
-            blobs[str(p)] = (client.scatter(blob, broadcast=False, hash=False), None)
+            blobs[net] = (client.scatter(blob, broadcast=False, hash=False), None)
 
         def submit(t):
-            p = _path_network(t["scenario"].network)
-            fut, unshipped = blobs.get(str(p), (None, None)) if p is not None else (None, None)
+            fut, unshipped = blobs.get(t["scenario"].network, (None, None))
             args = (t, fut) if fut is not None else ({**t, "network_path": unshipped},)
             f = client.submit(run_task, *args, pure=False,
                               key=f"lateral-run-{t['run_id']}-a{t['attempt']}-{os.getpid()}")

@@ -189,8 +189,8 @@ def _argv(args, fx) -> list[str]:
     argv = [_fill(a, fx) for a in args]
     if "--out" not in argv and argv[0] in ("run", "batch"):
         argv += ["--out", str(fx["out"])]
-    if argv[0] == "run":
-        argv += ["--no-plot", "--quiet"]
+    if argv[0] == "run":  # --overwrite: the bad part must fail, not the non-empty folder (a case of its own)
+        argv += ["--no-plot", "--quiet", "--overwrite"]
     return argv
 
 
@@ -221,6 +221,17 @@ def test_bad_input_is_one_error_line_exit_2_and_keeps_earlier_results(fx, outcom
     assert len(lines) == 1 and lines[0].startswith("error: ") and lines[0].strip() != "error:", r.stderr
     assert needle in lines[0], (needle, lines[0])
     assert _snapshot(fx["out"]) == before, f"the earlier result in {fx['out']} changed"
+
+
+def test_non_empty_output_folder_is_refused_without_overwrite(fx):
+    before = _snapshot(fx["out"])
+    r = _cli("run", "--network", fx["net"], "--route", "e0,e1,e2", "--duration", "1", "--traffic", "0",
+             "--no-plot", "--quiet", "--out", fx["out"])
+    lines = r.stderr.splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0] == (f"error: output folder {fx['out']} is not empty (it holds scenario.json, summary.json, "
+                        "timeseries.csv); pass --overwrite to replace it, or choose another --out")
+    assert _snapshot(fx["out"]) == before
 
 
 def test_vehicle_table_is_accepted_and_used(fx, tmp_path):

@@ -89,7 +89,8 @@ def test_cli_run_killed_mid_run_leaves_earlier_result_intact(net, tmp_path):
     out = tmp_path / "o"
     before = _earlier(net, out)
     p = subprocess.Popen([sys.executable, "-m", "sumo_bridge.cli", "run", "--network", str(net), "--route",
-                          "e0,e1,e2", "--duration", "40", "--dt-control", "1e-6", "--config", "paper", "--traffic", "3", "--no-plot", "--quiet", "--out",
+                          "e0,e1,e2", "--duration", "40", "--dt-control", "1e-6", "--config", "paper", "--traffic", "3", "--no-plot", "--quiet",
+                          "--overwrite", "--out",
                           str(out)], env=_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         time.sleep(5.0)  # imports, numba compile and SUMO start are done; the loop (40 M control steps) runs
@@ -136,7 +137,7 @@ def test_ego_gone_before_the_pose_write_is_a_recorded_fault(net, tmp_path, monke
     _use_backend(monkeypatch, RemovesEgoBetweenSteps)
     run_to_dir(_sc(net), tmp_path, plot=False)
     saved, df = _saved(tmp_path)
-    assert saved["completed"] is False
+    assert saved["completed"] is False and saved["end_reason"] == "sumo_fault"
     assert saved["failure_reason"].startswith("ego could not be moved: ") and "'ego'" in saved["failure_reason"]
     assert saved["failure_time_s"] == pytest.approx(1.0, abs=0.011)
     assert df.t_s.iloc[-1] == pytest.approx(saved["failure_time_s"])
@@ -148,7 +149,7 @@ def test_ego_removed_by_sumo_ends_the_run_with_reason_and_time(net, tmp_path, mo
     _use_backend(monkeypatch, RemovesEgo, api_name=api_name, subscriptions=subscriptions)
     summ = run_to_dir(_sc(net, on_sumo_fault="continue"), tmp_path, plot=False)
     saved, df = _saved(tmp_path)
-    assert saved["completed"] is False and summ["completed"] is False
+    assert saved["completed"] is False and summ["completed"] is False and saved["end_reason"] == "sumo_fault"
     assert saved["failure_reason"] == "ego removed by SUMO"
     assert saved["failure_time_s"] == pytest.approx(1.0, abs=0.011)
     assert "ego removed by SUMO at t = 1.0" in saved["sumo_faults"]
@@ -187,7 +188,7 @@ def test_nan_in_the_plant_is_detected_within_one_control_step(net, tmp_path, mon
     sc = _sc(net)
     run_to_dir(sc, tmp_path, plot=False)
     saved, df = _saved(tmp_path)
-    assert saved["completed"] is False
+    assert saved["completed"] is False and saved["end_reason"] == "nonfinite_state"
     assert saved["failure_reason"] == "state not finite (numerical divergence)"
     t_poison = 1.0
     assert t_poison < saved["failure_time_s"] <= t_poison + sc.sumo_step_s + sc.resolved_dt_control_s + 1e-9
@@ -204,7 +205,7 @@ def test_absurd_gain_gives_nonfinite_command_as_a_result_via_cli(net, tmp_path):
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
     assert "FAILED at t = 0.00 s" in r.stdout
     saved, df = _saved(tmp_path)
-    assert saved["completed"] is False
+    assert saved["completed"] is False and saved["end_reason"] == "nonfinite_command"
     assert saved["failure_reason"] == "controller output not finite"
     assert saved["failure_time_s"] == pytest.approx(0.0, abs=0.011)
     assert len(df) >= 1
@@ -235,10 +236,11 @@ def test_collision_with_traffic_recorded_and_run_stops_or_continues(net, tmp_pat
     assert 1.0 < t_col < 5.0  # 60 m at about 20 m/s
     if mode == "stop":
         assert saved["completed"] is False and saved["failure_reason"] == "collision with traffic"
+        assert saved["end_reason"] == "collision"
         assert saved["failure_time_s"] == pytest.approx(t_col, abs=0.006)
         assert df.t_s.iloc[-1] == pytest.approx(t_col, abs=0.006)
     else:
-        assert saved["completed"] is True and saved["failure_reason"] == ""
+        assert saved["completed"] is True and saved["failure_reason"] == "" and saved["end_reason"] == "duration"
         assert df.t_s.iloc[-1] == pytest.approx(5.0)
 
 

@@ -80,6 +80,7 @@ def test_left_the_road_run_recorded_as_failed(arc_net, tmp_path):
     summ = run_to_dir(sc, tmp_path, plot=True)
     assert summ["completed"] is False
     assert "left the road" in summ["failure_reason"] or "spin" in summ["failure_reason"]
+    assert summ["end_reason"] == ("left_road" if "left the road" in summ["failure_reason"] else "spin")
     assert 3.0 < summ["failure_time_s"] < 30.0
     assert summ["feasible"] is False
     saved = json.loads((tmp_path / "summary.json").read_text())
