@@ -69,6 +69,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..package_data import default_out
+
 KMH_TO_MPS = 1.0 / 3.6
 
 #: (t_s, v_kmh) knots of the paper speed profile, linear in between, held outside (model.md 5.1 + E1).
@@ -934,8 +936,11 @@ def measure_net(net_path, des: TrackDesign | None = None) -> dict:
 
 
 def default_outdir() -> Path:
-    """The repository's ``networks/paper_track`` folder."""
-    return Path(__file__).resolve().parents[2] / "networks" / NET_NAME
+    """The catalogue's ``paper_track`` folder (the checkout's ``networks/paper_track``, or the installed
+    package's copy): where the committed net is read from. Builds go elsewhere unless asked."""
+    from ..package_data import networks_dir
+
+    return networks_dir() / NET_NAME
 
 
 def summary_lines(des: TrackDesign, measured: dict) -> list[str]:
@@ -970,7 +975,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m sumo_bridge.paper.track", description=(__doc__ or "").split("\n")[0]
     )
-    parser.add_argument("outdir", nargs="?", default=str(default_outdir()), help="output folder")
+    parser.add_argument("outdir", nargs="?", default=str(default_out("networks", NET_NAME)),
+                        help="output folder (default ./lateral-study-out/networks/paper_track; the catalogue's "
+                             "copy in a checkout is networks/paper_track)")
     args = parser.parse_args(argv)
     des = design()
     net = build(args.outdir)

@@ -1,0 +1,53 @@
+"""The Python API as documented (issue 18): the examples of docs/api.md and of the README's "Python API"
+section run as written, from an empty folder, against real SUMO."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _blocks(text: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```\n", text, re.S)
+
+
+def _run(code: str, cwd: Path) -> subprocess.CompletedProcess:
+    (cwd / "example.py").write_text(code)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "example.py"], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_docs_api_example_runs_as_written(tmp_path):
+    blocks = _blocks((REPO / "docs" / "api.md").read_text())
+    assert len(blocks) == 1
+    r = _run(blocks[0], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "afsmc-dob: completed=True end_reason=duration" in r.stdout
+    assert "st-smc gains: {'c_1ps': 3.0, 'alpha1': 2.0, 'alpha2': 8.0, 'anti_windup': 1.0}" in r.stdout
+    scen = json.loads((tmp_path / "runs" / "st-soft" / "scenario.json").read_text())
+    assert scen["vehicle"] == {"mass_kg": 1600.0} and scen["gains"] == {"c_1ps": 3.0}
+    df = pd.read_csv(tmp_path / "runs" / "sweep" / "runs.csv")
+    assert list(df.name) == ["st-smc_mass_kg=1421_seed=0", "st-smc_mass_kg=1700_seed=0",
+                             "stanley_mass_kg=1421_seed=0", "stanley_mass_kg=1700_seed=0"]
+    assert df.completed.all() and list(df["vehicle.mass_kg"]) == [1421.0, 1700.0, 1421.0, 1700.0]
+    for name in df.name:  # the table printed by the example is runs.csv's
+        assert name in r.stdout
+
+
+def test_readme_api_example_runs_as_written(tmp_path):
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("\n## Python API\n", 1)[1].split("\n## ", 1)[0]
+    blocks = _blocks(section)
+    assert blocks, "the README's Python API section has no example"
+    r = _run("\n".join(blocks), tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("stanley: completed")
