@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 from .errors import UserError
 from .package_data import check_out_dir, resolve_toml
-from .sim.flat import is_flat, set_flat
+from .sim.flat import TABLES, is_flat, set_flat
 from .sim.loop import RunInterrupted
 from .sim.results import TIMESERIES_COLUMNS, TIMESERIES_UNITS
 from .sim.scenario import Scenario, load_scenario_toml, scenario_from_mapping
@@ -62,11 +62,11 @@ def _base_mapping(scenario) -> dict:
 def make_scenario(scenario=None, **overrides) -> Scenario:
     """A Scenario from a base (a Scenario, a mapping of its fields, a scenario TOML path or the name of a
     shipped example, or None for the defaults) with keyword overrides: Scenario fields (``controller=``,
-    ``duration_s=``, ``traffic=``), ``gains={name: value}`` / ``vehicle={name: value}`` merged into the
-    base's tables, or flat names (``**{"vehicle.mass_kg": 1600.0}``)."""
+    ``duration_s=``, ``traffic=``), ``gains={name: value}`` / ``vehicle={name: value}`` / ``plant={name:
+    factor}`` merged into the base's tables, or flat names (``**{"vehicle.mass_kg": 1600.0}``)."""
     m = _base_mapping(scenario)
     for k, v in overrides.items():
-        if k in ("gains", "vehicle") and isinstance(v, Mapping):
+        if k in TABLES and isinstance(v, Mapping):
             for name, x in v.items():
                 m = set_flat(m, f"{k}.{name}", x)
         elif is_flat(k):

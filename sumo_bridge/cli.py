@@ -53,6 +53,19 @@ def _parse_gain(text: str) -> tuple[str, float]:
     return k.strip(), val
 
 
+NOISE_CHANNELS = {"e_y": "noise_e_y_m", "e_psi": "noise_e_psi_rad", "r": "noise_r_radps", "v_y": "noise_v_y_mps",
+                  "v_x": "noise_v_x_mps"}
+
+
+def _parse_noise(text: str) -> tuple[str, float]:
+    k, v = _parse_gain(text.replace("--gain", "--noise")) if "=" in text else (text, None)
+    if v is None:
+        raise argparse.ArgumentTypeError(f"--noise expects CHANNEL=STD, got {text!r}")
+    if k not in NOISE_CHANNELS:
+        raise argparse.ArgumentTypeError(f"--noise: unknown channel {k!r}; channels: {', '.join(NOISE_CHANNELS)}")
+    return NOISE_CHANNELS[k], v
+
+
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from controllers.registry import CONTROLLERS
 
@@ -93,6 +106,13 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--gain", action="append", type=_parse_gain, default=[], metavar="NAME=VALUE",
                    help="override a gain of the controller (repeatable), e.g. --gain c_1ps=4; "
                         "`lateral-study controllers` lists every law's gains with units and defaults")
+    m = p.add_argument_group("measurement (off by default)")
+    m.add_argument("--noise", action="append", type=_parse_noise, default=[], metavar="CHANNEL=STD",
+                   help="white sensor noise on a measured channel, standard deviation in SI units "
+                        "(repeatable): e_y [m], e_psi [rad], r [rad/s], v_y [m/s], v_x [m/s]; seeded by --seed, "
+                        "e.g. --noise e_y=0.02 --noise e_psi=0.002")
+    m.add_argument("--delay", type=int, dest="delay_periods", metavar="N",
+                   help="measurement delay: the controller sees the state of N control periods ago")
 
 
 def _scenario_from_args(a):
@@ -101,10 +121,13 @@ def _scenario_from_args(a):
     base = load_scenario_toml(resolve_toml(a.scenario, "scenarios")).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
-              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin"):
+              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin",
+              "delay_periods"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v
+    for k, v in a.noise:
+        base[k] = v
     if a.gain:
         g = dict(base.get("gains") or {})
         g.update(dict(a.gain))
@@ -298,9 +321,21 @@ def cmd_batch(a) -> int:
 def cmd_table(a) -> int:
     from .studies.table import make_table
 
-    res = make_table(a.dir, a.by.split(","), plot=not a.no_plot)
+    paired = None
+    if a.paired:
+        parts = [x.strip() for x in a.paired.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise UserError(f"--paired expects A,B (two values of the first --by column), got {a.paired!r}")
+        paired = (parts[0], parts[1])
+    res = make_table(a.dir, a.by.split(","), plot=not a.no_plot, metric=a.metric,
+                     columns=[c.strip() for c in a.columns.split(",") if c.strip()] if a.columns else None,
+                     paired_with=paired, pair_on=[c.strip() for c in a.pair_on.split(",")] if a.pair_on else None,
+                     seed=a.seed)
     print(res["markdown"], end="")
-    print(f"wrote {res['csv']}, {res['md']}" + (f", {res['png']}" if "png" in res else ""))
+    if paired:
+        print(res["paired_md"], end="")
+    print(f"wrote {res['csv']}, {res['md']}" + (f", {res['png']}" if "png" in res else "")
+          + (f", {res['paired_csv']}" if paired else ""))
     return 0
 
 
@@ -374,7 +409,8 @@ def cmd_examples(a) -> int:
             raise UserError(f"no shipped example {a.name!r}; shipped: {', '.join(files) or '(none)'}")
         print(files[a.name].read_text(), end="")
         return 0
-    for kind, use in (("scenarios", "lateral-study run --scenario NAME"), ("studies", "lateral-study batch NAME")):
+    for kind, use in (("scenarios", "lateral-study run --scenario NAME"),
+                      ("studies", "lateral-study batch NAME; a spec with [tune]: tune or fair NAME")):
         print(f"{kind} ({use}; `lateral-study examples NAME > my.toml` copies one):")
         for name, path in shipped(kind).items():
             first = next((ln.lstrip("# ").strip() for ln in path.read_text().splitlines() if ln.startswith("#")), "")
@@ -401,6 +437,56 @@ class _Version(argparse.Action):
         print(f"lateral-study {sumo_bridge.__version__} (SUMO {ver('eclipse-sumo')}, Python "
               f"{platform.python_version()}; {Path(sumo_bridge.__file__).parent})")
         parser.exit(0)
+
+
+def cmd_tune(a) -> int:
+    from .studies.tune import load_tune_spec, run_tune
+
+    spec = load_tune_spec(resolve_toml(a.spec, "studies"))
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    ctrls = [c.strip() for c in a.controllers.split(",") if c.strip()] if a.controllers else None
+    # run_tune refuses a measure's folder that holds a tune unless --resume (several measures share OUT)
+    out = _check_out_dir(Path(a.out) if a.out else default_out("tune", spec.name))
+    res = run_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
+                   progress=not a.quiet)
+    m = res["measure"]
+    offline = all(int({**spec.base, **o}.get("traffic", 20)) == 0 for _n, o in spec.train)
+    print(f"tuned {len(res['results'])} controller(s) on {len(spec.train)} training scenario(s), measure "
+          f"{m.name}: mean {m.metric} <= {m.budget:g}" + (" (runs offline: no traffic, no SUMO)" if offline else ""))
+    for c, r in res["results"].items():
+        b = r["best"]
+        print(f"  {c:<13} J = {b['cost']:.4g} m (default {r['default_cost']:.4g} m), effort {b['effort']:.4g} "
+              f"({b['effort'] / m.budget:.0%} of budget), {r['n_evals']} candidates; gains "
+              + ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items()))
+    print(f"wrote {res['dir']}/gains/*.toml, evaluations.csv, tuned.csv, convergence.png")
+    return 0
+
+
+def cmd_fair(a) -> int:
+    from .studies.fair import STAGES, load_fair_spec, run_fair
+
+    spec = load_fair_spec(resolve_toml(a.spec, "studies"))
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers}")
+    stages = tuple(s.strip() for s in a.stages.split(",")) if a.stages else STAGES
+    bad = [s for s in stages if s not in STAGES]
+    if bad:
+        raise UserError(f"--stages: unknown stage(s) {bad}; stages: {', '.join(STAGES)}")
+    # run_fair refuses a folder that holds a comparison unless --resume
+    out = _check_out_dir(Path(a.out) if a.out else default_out("fair", spec.name))
+    res = run_fair(spec, out, workers=a.workers, resume=a.resume, progress=not a.quiet, stages=stages,
+                   argv=sys.argv)
+    for stage in ("test", "monte_carlo", "ablations"):
+        if stage in res:
+            r = res[stage]
+            print(f"{stage}: {r.n_runs - r.n_missing} of {r.n_runs} runs recorded ({r.n_failed} not completed)")
+            if r.interrupted:
+                print("error: interrupted; continue with --resume", file=sys.stderr)
+                return 130
+    if "report" in res:
+        print(f"wrote {res['report']}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -466,11 +552,52 @@ def build_parser() -> argparse.ArgumentParser:
                                        "LocalCluster of --workers processes")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=cmd_batch)
-    t = sub.add_parser("table", help="grouped statistics of a batch folder (CSV, markdown, box-plot figure)")
+    t = sub.add_parser("table", help="grouped statistics of a batch folder (CSV, markdown, box-plot figure)",
+                       description="Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval "
+                                   "of the mean, p95 and max of the lateral-error, effort and chattering metrics; "
+                                   "optionally a paired comparison of two groups over matched runs.")
     t.add_argument("dir", type=Path, help="batch folder holding runs.csv")
     t.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
+    t.add_argument("--metric", default="max_abs_e_y_m",
+                   help="the metric of the box plot and of --paired (default max_abs_e_y_m)")
+    t.add_argument("--columns", help="metrics shown in the markdown table (default rms_y_l_m,max_abs_e_y_m,"
+                                     "rms_delta_fb_rate_radps); the CSV has them all")
+    t.add_argument("--paired", metavar="A,B", help="compare two values of the first --by column over matched "
+                                                   "runs: median ratio A/B with its CI, Wilcoxon signed-rank p")
+    t.add_argument("--pair-on", dest="pair_on", metavar="COLS",
+                   help="columns that match a run of A to one of B (default: every column whose values are "
+                        "the same set in both groups, e.g. scenario, draw, seed)")
+    t.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
     t.add_argument("--no-plot", action="store_true", help="skip the figure")
     t.set_defaults(func=cmd_table)
+    tu = sub.add_parser("tune", help="tune controllers to one effort budget on a training set (differential "
+                                     "evolution): gains TOML per controller, evaluations.csv, convergence plot",
+                        description="Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of "
+                                    "the spec's [tune] table, minimise the training cost subject to the budget of "
+                                    "one effort measure ([[tune.measure]]) and the law's discrete-time bound.")
+    tu.add_argument("spec", type=Path, help="spec TOML with [scenario] and [tune], e.g. "
+                                            "networks/studies/fair_comparison.toml")
+    tu.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/tune/<study>); the "
+                                             "measure's results go to OUT/<measure>/")
+    tu.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
+    tu.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
+    tu.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    tu.add_argument("--resume", action="store_true", help="continue OUT/<measure>/ from its journal")
+    tu.add_argument("--quiet", action="store_true", help="no progress bar")
+    tu.set_defaults(func=cmd_tune)
+    fa = sub.add_parser("fair", help="a fair comparison in one command: tune every law to one effort budget, "
+                                     "evaluate on held-back scenarios, Monte Carlo, ablations, report.md",
+                        description="Fair controller comparison (sumo_bridge/studies/fair.py): the stages tune, "
+                                    "test, monte_carlo, ablations and report of a spec such as "
+                                    "networks/studies/fair_comparison.toml; each stage resumable.")
+    fa.add_argument("spec", type=Path, help="fair-comparison spec TOML")
+    fa.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/fair/<study name>)")
+    fa.add_argument("--stages", help="comma-separated stages to run (default all: tune,test,monte_carlo,"
+                                     "ablations,report)")
+    fa.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    fa.add_argument("--resume", action="store_true", help="continue OUT: finished runs and candidates are kept")
+    fa.add_argument("--quiet", action="store_true", help="no progress bars")
+    fa.set_defaults(func=cmd_fair)
     rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
                                           "table.csv, runs/, figures/, report.md",
                         description="Reproduce the paper's Section 4 tests (model.md 5.2): feasibility check, "

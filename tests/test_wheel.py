@@ -40,7 +40,9 @@ def test_wheel_ships_the_catalogue_and_every_module(wheel_env, tmp_path):
     assert r.returncode == 0, r.stderr
     nets_dir, pkg_dir, cat = r.stdout.split()
     assert Path(pkg_dir) == wheel_env.site / "sumo_bridge" and Path(nets_dir) == Path(pkg_dir) / "networks"
-    assert cat.split(",") == ["paper_track", "spreewaldring"]
+    from sumo_bridge.sumo.network import catalogue
+
+    assert cat.split(",") == list(catalogue()) and {"paper_track", "spreewaldring"} <= set(cat.split(","))
 
 
 def test_default_job_runs_from_the_installed_wheel_outside_the_checkout(wheel_env, tmp_path):

@@ -5,8 +5,11 @@ A scenario's scalar fields keep their names (``controller``, ``traffic``, ``mu``
 tables are spread out with a prefix, each field resolved (defaults filled in):
 
 - ``vehicle.<field>`` for every field of :class:`vehiclemodel.params.VehicleParams` (``vehicle.mass_kg``);
+- ``plant.<field>``: the plant-only factor of each of those fields (1 unless the scenario's ``plant`` table
+  says otherwise; Monte Carlo draws live there);
 - ``gains.<field>`` for every gain of the scenario's controller in its configuration (``gains.c_1ps``).
 
+``actuator_tau_s`` is resolved from the configuration (None for an actuator without a lag).
 The same names are sweepable in a study spec (``[sweep] "vehicle.mass_kg" = [1400.0, 1600.0]``) and
 accepted by the Python API's keyword overrides; :func:`set_flat` writes one into a scenario mapping.
 """
@@ -18,11 +21,11 @@ import dataclasses
 from vehiclemodel.params import VehicleParams
 
 from ..errors import UserError
-from .scenario import SCENARIO_FIELDS, Scenario
+from .scenario import SCENARIO_FIELDS, SCENARIO_TABLES, Scenario
 from .setup import controller_gains
 
-TABLES = ("vehicle", "gains")
-"""The scenario tables whose fields get flat ``<table>.<field>`` names."""
+TABLES: tuple[str, ...] = SCENARIO_TABLES
+"""The scenario tables whose fields get flat ``<table>.<field>`` names (gains, vehicle, plant)."""
 
 VEHICLE_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(VehicleParams))
 
@@ -38,9 +41,16 @@ def flat_scenario(sc: Scenario) -> dict:
     out["route"] = sc.route or "default"
     out["tyre"] = sc.resolved_tyre
     out["dt_control_s"] = sc.resolved_dt_control_s
+    if "actuator_tau_s" in out:
+        act = sc.actuator
+        out["actuator_tau_s"] = act.tau_s if act.mode == "rate" else None
     vehicle = VehicleParams(**sc.vehicle_dict())
     for name in VEHICLE_FIELDS:
         out[f"vehicle.{name}"] = getattr(vehicle, name)
+    plant = dict(getattr(sc, "plant", ()))
+    if "plant" in TABLES:
+        for name in VEHICLE_FIELDS:
+            out[f"plant.{name}"] = float(plant.get(name, 1.0))
     _spec, gains = controller_gains(sc)
     for f in dataclasses.fields(gains):
         out[f"gains.{f.name}"] = float(getattr(gains, f.name))
@@ -62,8 +72,8 @@ def check_flat(key: str, where: str) -> None:
     if not is_flat(key):
         raise UserError(f"{where}: unknown key {key!r}; allowed: {', '.join(SCENARIO_FIELDS)}, "
                         f"vehicle.<field> or gains.<name>")
-    if table == "vehicle" and field not in VEHICLE_FIELDS:
-        raise UserError(f"{where}: unknown vehicle parameter {field!r} in {key!r}; known: "
+    if table in ("vehicle", "plant") and field not in VEHICLE_FIELDS:
+        raise UserError(f"{where}: unknown {table} parameter {field!r} in {key!r}; known: "
                         f"{', '.join(VEHICLE_FIELDS)}")
 
 

@@ -53,6 +53,9 @@ CONFIGS: dict[str, RunConfig] = {
 }
 
 
+NOISE_FIELDS = ("noise_e_y_m", "noise_e_psi_rad", "noise_r_radps", "noise_v_y_mps", "noise_v_x_mps")
+"""Scenario fields of the sensor-noise standard deviations, in the kernel's channel order."""
+
 SEED_MAX = 2**31 - 1  # SUMO's --seed is a 32-bit integer
 SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whole milliseconds
 MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
@@ -91,6 +94,13 @@ class Scenario:
     d_t0_s: float = 10.0
     d_period_s: float = 20.0
     lookahead_m: float = 5.0  # L_s of y_L (model.md 1.2)
+    # sensor noise (standard deviation, white, seeded by ``seed``) on the measured channels; 0 = exact
+    noise_e_y_m: float = 0.0
+    noise_e_psi_rad: float = 0.0
+    noise_r_radps: float = 0.0
+    noise_v_y_mps: float = 0.0
+    noise_v_x_mps: float = 0.0
+    delay_periods: int = 0  # measurement delay in control periods (the law sees the state this many ago)
     dt_control_s: float | None = None  # None = the configuration's
     sumo_step_s: float = 0.01
     # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
@@ -107,6 +117,10 @@ class Scenario:
     gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
     on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
     vehicle: tuple = ()  # ((name, value), ...) overrides of VehicleParams (plant and nominal model alike)
+    # ((name, factor), ...) the plant only: VehicleParams fields scaled by these factors after
+    # ``uncertainty`` (the controller keeps the nominal model; Monte Carlo draws live here)
+    plant: tuple = ()
+    actuator_tau_s: float | None = None  # steering lag tau of the rate-limited actuator; None = the configuration's
 
     def __post_init__(self) -> None:
         validate(self)
@@ -126,6 +140,11 @@ class Scenario:
     def resolved_tyre(self) -> str:
         return self.tyre or self.run_config.tyre
 
+    @property
+    def noise_std(self) -> tuple[float, ...]:
+        """Sensor-noise standard deviations in the kernel's channel order (e_y, e_psi, r, v_y, v_x)."""
+        return tuple(getattr(self, n) for n in NOISE_FIELDS)
+
     def gains_dict(self) -> dict[str, float]:
         return dict(self.gains)
 
@@ -135,11 +154,23 @@ class Scenario:
     def asdict(self) -> dict:
         d = dataclasses.asdict(self)
         d["gains"] = dict(self.gains)
-        if self.vehicle:
-            d["vehicle"] = dict(self.vehicle)
-        else:  # omitted when unused, so the run ids of studies written before the field existed stay valid
-            del d["vehicle"]
+        for table in ("vehicle", "plant"):
+            if getattr(self, table):
+                d[table] = dict(getattr(self, table))
+            else:  # omitted when unused, so the run ids of studies written before the field existed stay valid
+                del d[table]
         return d
+
+    def plant_dict(self) -> dict[str, float]:
+        return dict(self.plant)
+
+    @property
+    def actuator(self) -> ActuatorParams:
+        """The steering actuator: the configuration's, with ``actuator_tau_s`` if given."""
+        act = self.run_config.actuator
+        if self.actuator_tau_s is None:
+            return act
+        return dataclasses.replace(act, tau_s=self.actuator_tau_s)
 
 
 def _finite(name, v, *, positive=False, nonneg=False, lo=None, hi=None):
@@ -208,6 +239,10 @@ def validate(sc: Scenario) -> None:
     _finite("beta_max_rad", sc.beta_max_rad, positive=True, hi=1.5)
     for name in ("d_period_s", "lookahead_m", "a_acc_mps2", "a_dec_mps2"):
         _finite(name, getattr(sc, name), positive=True)
+    for name in NOISE_FIELDS:
+        _finite(name, getattr(sc, name), nonneg=True)
+    if isinstance(sc.delay_periods, bool) or not isinstance(sc.delay_periods, int) or not 0 <= sc.delay_periods <= 10_000:
+        raise UserError(f"delay_periods must be an integer in 0..10000 (control periods), got {sc.delay_periods!r}")
     if sc.max_e_y_m is not None:
         _finite("max_e_y_m", sc.max_e_y_m, positive=True)
     if sc.dt_control_s is not None:
@@ -223,6 +258,15 @@ def validate(sc: Scenario) -> None:
         if k not in known:
             raise UserError(f"unknown vehicle parameter {k!r}; known: {', '.join(known)}")
         _finite(f"vehicle {k}", v, positive=True)
+    for k, v in sc.plant:
+        if k not in known:
+            raise UserError(f"unknown plant parameter {k!r}; known: {', '.join(known)}")
+        _finite(f"plant {k} (a factor)", v, positive=True, hi=10.0)
+    if sc.actuator_tau_s is not None:
+        _finite("actuator_tau_s", sc.actuator_tau_s, positive=True, hi=1.0)
+        if sc.run_config.actuator.mode != "rate":
+            raise UserError(f"actuator_tau_s needs a rate-limited actuator; configuration {sc.config!r} "
+                            "applies the command directly")
 
 
 SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
@@ -236,12 +280,12 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
     if unknown:
         raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
     kw = dict(d)
-    for table in ("gains", "vehicle"):
+    for table in SCENARIO_TABLES:
         if table in kw:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin"):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "actuator_tau_s", *NOISE_FIELDS):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:
@@ -284,8 +328,8 @@ def read_toml(path: Path, what: str) -> tuple[dict, str]:
 
 
 def load_scenario_toml(path: Path) -> Scenario:
-    """A scenario TOML: keys at the top level or in ``[scenario]``; vehicle overrides in ``[vehicle]``
-    (or ``[scenario.vehicle]``)."""
+    """A scenario TOML: keys at the top level or in ``[scenario]``; the gains, vehicle and plant tables
+    as ``[gains]``, ``[vehicle]``, ``[plant]`` (or ``[scenario.gains]``, ...)."""
     path = Path(path)
     doc, _text = read_toml(path, "scenario file")
     if not doc:
@@ -294,12 +338,18 @@ def load_scenario_toml(path: Path) -> Scenario:
     if not isinstance(mapping, dict):
         raise UserError(f"{path}: scenario must be a table of key = value, got {mapping!r}")
     if mapping is not doc:
-        extra = sorted(set(doc) - {"scenario", "vehicle"})
+        extra = sorted(set(doc) - {"scenario", *SCENARIO_TABLES})
         if extra:
-            raise UserError(f"{path}: unknown top-level table(s) {extra}; expected [scenario] and [vehicle]")
-        if "vehicle" in doc:
-            if "vehicle" in mapping:
-                raise UserError(f"{path}: give the vehicle table once ([vehicle] or [scenario.vehicle])")
-            mapping = {**mapping, "vehicle": doc["vehicle"]}
+            raise UserError(f"{path}: unknown top-level table(s) {extra}; expected [scenario] and "
+                            f"{', '.join(f'[{t}]' for t in SCENARIO_TABLES)}")
+        for table in SCENARIO_TABLES:
+            if table in doc:
+                if table in mapping:
+                    raise UserError(f"{path}: give the {table} table once ([{table}] or [scenario.{table}])")
+                mapping = {**mapping, table: doc[table]}
     return scenario_from_mapping(mapping, where=str(path))
+
+
+SCENARIO_TABLES = ("gains", "vehicle", "plant")
+"""The name = number tables of a scenario, at the top level of a scenario TOML or inside [scenario]."""
 

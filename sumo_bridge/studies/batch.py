@@ -53,7 +53,7 @@ from ..sim.results import (
 from ..runner import sumo_version
 from .dask_backend import run_dask
 from .pool import run_process_pool
-from .spec import Run, Study, format_identical, param_value, scenario_defaults, spec_hash
+from .spec import Run, Study, format_identical, name_of, param_value, scenario_defaults, spec_hash
 
 MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as crashed
 PACKAGES = ("lateral-study", "eclipse-sumo", "libsumo", "sumolib", "traci", "numpy", "scipy", "pandas",
@@ -84,7 +84,7 @@ def _same_scenario(stored, run: Run) -> bool:
 def make_record(run: Run, result: dict, attempts: int) -> dict:
     """A run's record as it is stored in ``runs/<run_id>.json`` (and read back on --resume)."""
     rec = {
-        "run_id": run.run_id, "name": run.name, "index": run.index, "status": result["status"],
+        "run_id": run.run_id, "name": name_of(run), "index": run.index, "status": result["status"],
         "attempts": attempts,
         "error": result.get("error", ""), "params": {k: param_value(run, k) for k in run.params},
         "scenario": run.scenario.asdict(), "summary": result.get("summary"),
@@ -93,8 +93,9 @@ def make_record(run: Run, result: dict, attempts: int) -> dict:
     return _json_roundtrip(rec)
 
 
-def load_valid_record(out: Path, run: Run) -> dict | None:
-    """The stored record of ``run`` if it and its time series are complete and consistent, else None."""
+def load_valid_record(out: Path, run: Run, timeseries: bool = True) -> dict | None:
+    """The stored record of ``run`` if it and (``timeseries``) its time series are complete and
+    consistent, else None."""
     jp, cp = out / "runs" / f"{run.run_id}.json", out / "runs" / f"{run.run_id}.csv"
     try:
         rec = json.loads(jp.read_text())
@@ -104,6 +105,8 @@ def load_valid_record(out: Path, run: Run) -> dict | None:
             return None
         if any(m not in rec["summary"] for m in RUNS_METRICS):
             return None
+        if not timeseries:
+            return rec
         data = cp.read_bytes()
     except (OSError, ValueError, AttributeError):
         return None
@@ -140,7 +143,7 @@ def _context(run: Run, rec: dict) -> dict:
 def runs_row(study: Study, run: Run, rec: dict, cols: tuple[str, ...] | None = None) -> list:
     cols = cols or runs_columns(study)
     summ = rec.get("summary") or {}
-    vals = {"run_id": run.run_id, "name": run.name, "status": rec["status"], **_context(run, rec),
+    vals = {"run_id": run.run_id, "name": name_of(run), "status": rec["status"], **_context(run, rec),
             **{k: param_value(run, k) for k in study.param_keys}}
     for m in RUNS_METRICS:
         vals[m] = summ.get(m, float("nan"))
@@ -272,13 +275,16 @@ def check_resumable(study: Study, out: Path) -> None:
 
 def run_batch(study: Study, out: Path, workers: int | None = None, backend: str = "process",
               scheduler=None, resume: bool = False, progress: bool = True, argv=None,
-              overwrite: bool = False, _kill_on: dict | None = None) -> BatchOutcome:
+              overwrite: bool = False, _kill_on: dict | None = None, sumo: str = "libsumo",
+              timeseries: bool = True) -> BatchOutcome:
     """Run every run of ``study`` into ``out`` (see the module docstring); returns the counts.
 
     ``backend``: ``process`` (``workers`` spawned processes on this machine) or ``dask`` (the Dask
     scheduler at ``scheduler``, an address or ``"local"``). A non-empty ``out`` needs ``resume`` (continue
-    the batch of the same spec) or ``overwrite`` (remove the earlier batch's outputs first). ``_kill_on``
-    is the tests' fault injection (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
+    the batch of the same spec) or ``overwrite`` (remove the earlier batch's outputs first). ``sumo``:
+    ``libsumo`` or ``auto`` (runs without traffic offline, :func:`sumo_bridge.runner.backend_for`).
+    ``timeseries`` False keeps only the records and tables (a large study). ``_kill_on`` is the tests'
+    fault injection (see :func:`sumo_bridge.studies.pool._worker_main`; process backend only).
     """
     out = Path(out)
     workers = max(1, int(workers or os.cpu_count() or 1))
@@ -301,14 +307,14 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     for line in format_identical(study):
         print(line, file=sys.stderr)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    b = _Batch(study, out, resume)
+    b = _Batch(study, out, resume, timeseries)
     todo = [r for r in study.runs if r.run_id not in b.records]
     b.session.update(argv=list(argv) if argv else None, backend=backend, workers=workers,
                      scheduler=str(scheduler) if scheduler else None, to_run=len(todo))
     b.write_manifest()
     b.write_tables()
-    tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1,
-              "ts_path": str(out / "runs" / f"{r.run_id}.csv") if backend == "process" else None}
+    tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1, "sumo": sumo, "rows": timeseries,
+              "ts_path": str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None}
              for r in todo]
 
     def start_bar():
@@ -352,13 +358,13 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
 class _Batch:
     """The parent's side of a batch: the records, the tables and manifest, the retry policy."""
 
-    def __init__(self, study: Study, out: Path, resume: bool):
+    def __init__(self, study: Study, out: Path, resume: bool, timeseries: bool = True):
         self.study, self.out = study, out
         self.by_id = {r.run_id: r for r in study.runs}
         self.records: dict[str, dict] = {}
         if resume:
             for r in study.runs:
-                rec = load_valid_record(out, r)
+                rec = load_valid_record(out, r, timeseries)
                 if rec is not None:
                     self.records[r.run_id] = rec
         self.n_skipped = len(self.records)
@@ -381,7 +387,7 @@ class _Batch:
             "study": study.name, "description": study.description, "spec_path": str(study.path),
             "spec_sha256": study.text_sha256, "spec_hash": study.spec_hash,
             "spec": json.loads(json.dumps(study.doc, default=str)), "n_runs": study.n_runs,
-            "runs": [{"run_id": r.run_id, "name": r.name, **{k: param_value(r, k) for k in r.params}}
+            "runs": [{"run_id": r.run_id, "name": name_of(r), **{k: param_value(r, k) for k in r.params}}
                      for r in study.runs],
             "versions": versions(), "git": git_revision(), "sessions": self.sessions,
         })

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import UserError
-from ..sim.flat import check_flat, flat_scenario, flatten_tables, is_flat, set_flat
+from ..sim.flat import TABLES, check_flat, flat_scenario, flatten_tables, is_flat, set_flat
 from ..sim.scenario import SCENARIO_FIELDS, Scenario, read_toml, scenario_from_mapping
 
 TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs")
@@ -198,7 +198,7 @@ def _sweep(f: str, doc: dict) -> dict:
         raise UserError(f"{f}: [sweep] must be a table of field = [values]")
     flat = {}
     for k, vals in sweep.items():
-        if k in ("vehicle", "gains") and isinstance(vals, dict):
+        if k in TABLES and isinstance(vals, dict):
             flat.update({f"{k}.{x}": v for x, v in vals.items()})
         else:
             flat[k] = vals
@@ -303,11 +303,15 @@ def _check_networks(f: str, runs) -> None:
 
 
 def param_value(run: Run, key: str):
-    """The run's value of a spec parameter (resolved from the scenario, so defaults are filled in)."""
+    """The run's value of a spec parameter (resolved from the scenario, so defaults are filled in; a flat
+    name from the resolved flat fields; a parameter that is no Scenario field, such as a Monte Carlo draw
+    or a test's name, from the run)."""
     if is_flat(key):
         return (run.flat or flat_scenario(run.scenario)).get(key)
+    if key not in SCENARIO_FIELDS:
+        return run.params[key]
     v = getattr(run.scenario, key)
-    if key in ("gains", "vehicle"):  # a whole table swept as one value
+    if key in TABLES:  # a whole table swept as one value
         return ";".join(f"{k}={x:g}" for k, x in v)
     return v
 
@@ -332,6 +336,11 @@ def run_name(run: Run) -> str:
     return "_".join(parts)
 
 
+def name_of(run: Run) -> str:
+    """The run's readable name (one made by :func:`run_name` for a Run built outside :func:`load_study`)."""
+    return run.name or run_name(run)
+
+
 def _named(runs: list[Run]) -> list[Run]:
     """The runs with their readable names; a name two runs would share gets the run id's first digits."""
     names = [run_name(r) for r in runs]
@@ -346,10 +355,13 @@ def inert_fields(sc: Scenario) -> tuple[str, ...]:
     """The fields of ``sc`` that cannot change its run: without traffic, the seed (it seeds only the
     traffic and SUMO's own randomness, which only the traffic uses), ``traffic_speed_factor`` and
     ``traffic_refill``; with ``disturbance = "none"``, the disturbance's amplitude, start and period.
-    Extend this when a new field draws on the seed (sensor noise, Monte Carlo parameters)."""
+    The seed also draws the sensor noise, so with any noise it matters; extend this when another field
+    draws on it."""
     out: list[str] = []
     if sc.traffic == 0:
-        out += ["seed", "traffic_speed_factor", "traffic_refill"]
+        out += ["traffic_speed_factor", "traffic_refill"]
+        if not any(getattr(sc, "noise_std", ())):
+            out.append("seed")
     if sc.disturbance == "none":
         out += ["d_amp_mps", "d_t0_s", "d_period_s"]
     return tuple(out)
@@ -385,7 +397,7 @@ def format_identical(study: Study) -> list[str]:
     lines = [f"note: {n} of {study.n_runs} runs cannot differ from another run of the study (they differ only "
              f"in fields that have no effect on them); they will give the same results:"]
     for runs, differ in groups:
-        why = ", ".join(differ) or "nothing"
+        why = ", ".join(differ) or "no scenario field (one scenario under other parameters)"
         because = ", ".join(dict.fromkeys(_INERT_BECAUSE.get(k, "-") for k in differ)) or "-"
         lines.append(f"note:   #{', #'.join(str(r.index + 1) for r in runs)} ("
                      f"{', '.join(r.name for r in runs[:3])}{', ...' if len(runs) > 3 else ''}) differ only in "
@@ -393,7 +405,7 @@ def format_identical(study: Study) -> list[str]:
     return lines
 
 
-_INERT_BECAUSE = {"seed": "traffic = 0", "traffic_speed_factor": "traffic = 0", "traffic_refill": "traffic = 0",
+_INERT_BECAUSE = {"seed": "traffic = 0 and no sensor noise", "traffic_speed_factor": "traffic = 0", "traffic_refill": "traffic = 0",
                   "d_amp_mps": "disturbance = none", "d_t0_s": "disturbance = none",
                   "d_period_s": "disturbance = none"}
 

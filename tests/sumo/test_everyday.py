@@ -25,7 +25,7 @@ from netgen import straight_net
 from sumo_bridge.cli import RUN_EXAMPLES, _scenario_from_args, build_parser, main
 from sumo_bridge.package_data import scenarios_dir
 from sumo_bridge.runner import check_network, run_to_dir
-from sumo_bridge.sim.flat import flat_scenario
+from sumo_bridge.sim.flat import TABLES, flat_scenario
 from sumo_bridge.sim.kernel import Status
 from sumo_bridge.sim.results import END_REASONS, RUNS_METRICS, SUMMARY_METRICS, write_json
 from sumo_bridge.sim.scenario import SCENARIO_FIELDS, Scenario, load_scenario_toml
@@ -357,11 +357,11 @@ def test_example_scenario_has_every_section_and_field_and_is_the_default():
     path = scenarios_dir() / "example.toml"
     text = path.read_text()
     for name in SCENARIO_FIELDS:
-        if name in ("gains", "vehicle"):
+        if name in TABLES:
             continue
         assert re.search(rf"^#?\s*{name} = ", text, re.M), f"{name} is missing from {path}"
-    for table in ("[scenario]", "[scenario.gains]", "[vehicle]"):
-        assert table in text
+    for table in ("[scenario]", *(f"[scenario.{t}]" if t == "gains" else f"[{t}]" for t in TABLES)):
+        assert table in text, table
     for f in dataclasses.fields(VehicleParams):
         assert re.search(rf"^{f.name} = ", text, re.M), f.name
     sc = load_scenario_toml(path)
