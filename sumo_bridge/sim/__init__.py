@@ -6,7 +6,8 @@
 - ``loop``: ``run_episode``, the ``TrafficBackend`` protocol, the per-step ``TrafficContext`` and the offline
   ``NullBackend``; ``kernel``: the compiled plant + controller between two SUMO steps;
 - ``traffic``: where background vehicles start (pure); ``results``: the one results schema and atomic
-  writers; ``plots``: figures from saved CSVs.
+  writers; ``flat``: the flat, stable names of a resolved scenario (``vehicle.mass_kg``, ``gains.c_1ps``);
+  ``plots``: figures from saved CSVs.
 
 May import ``vehiclemodel``, ``controllers`` and ``sumo_bridge.errors``; never libsumo, traci, sumolib,
 nor ``sumo_bridge.sumo``, ``studies``, ``paper``, ``runner``, ``cli`` or ``bench``.
