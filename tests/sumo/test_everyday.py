@@ -392,3 +392,24 @@ def test_version(capsys):
         main(["--version"])
     assert exc.value.code == 0
     assert re.match(r"lateral-study \d+\.\d+", capsys.readouterr().out)
+
+
+def test_import_sumo_bridge_stays_cheap():
+    """`import sumo_bridge` loads no numerics (the API names load on first use)."""
+    code = ("import sys, sumo_bridge; heavy = [m for m in ('numpy', 'numba', 'pandas', 'sumolib', 'libsumo') "
+            "if m in sys.modules]; print(heavy); from sumo_bridge import Scenario, run, run_batch, load_study; "
+            "print(Scenario.__module__, run.__module__, 'numpy' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["[]", "sumo_bridge.sim.scenario sumo_bridge.api True"]
+
+
+def test_overwrite_removes_only_the_earlier_batch(tmp_path):
+    from sumo_bridge.studies.batch import clear_batch
+
+    for rel in ("runs/a.csv", "runs/a.json", "runs.csv", "timing.csv", "manifest.json", "table_controller.csv",
+                "table_controller.md", "figures/max_abs_e_y_m_controller.png", "notes.txt"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x")
+    clear_batch(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
