@@ -66,6 +66,14 @@ def _parse_noise(text: str) -> tuple[str, float]:
     return NOISE_CHANNELS[k], v
 
 
+def _parse_trace(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--trace expects START,DURATION in seconds, got {text!r}") from None
+    return a, b
+
+
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     from controllers.registry import CONTROLLERS
 
@@ -113,6 +121,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "e.g. --noise e_y=0.02 --noise e_psi=0.002")
     m.add_argument("--delay", type=int, dest="delay_periods", metavar="N",
                    help="measurement delay: the controller sees the state of N control periods ago")
+    m.add_argument("--trace", metavar="START,DURATION", type=_parse_trace,
+                   help="also write trace.csv: the steering command at the control rate over [START, START + "
+                        "DURATION) s (the time series is per SUMO step and aliases chattering)")
 
 
 def _scenario_from_args(a):
@@ -128,6 +139,8 @@ def _scenario_from_args(a):
             base[k] = v
     for k, v in a.noise:
         base[k] = v
+    if getattr(a, "trace", None):
+        base["trace_start_s"], base["trace_duration_s"] = a.trace
     if a.gain:
         g = dict(base.get("gains") or {})
         g.update(dict(a.gain))
@@ -172,8 +185,10 @@ def cmd_run(a) -> int:
         if created and out.is_dir() and not any(out.iterdir()):  # nothing ran: leave no empty folder
             out.rmdir()
         raise
-    if a.no_plot and "lateral_error.png" in before:  # a figure of the run it replaced would mislead
-        (out / "lateral_error.png").unlink()
+    stale = {"lateral_error.png": a.no_plot, "trace.csv": sc.trace_duration_s <= 0}
+    for f in before:  # a figure or trace of the run it replaced would mislead
+        if stale.get(f):
+            (out / f).unlink()
     for w in filter(None, summary.get("warnings", "").split("; ")):
         print(f"warning: {w}", file=sys.stderr)
     status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
@@ -183,7 +198,8 @@ def cmd_run(a) -> int:
     drift = summary["max_sumo_drift_m"]
     print(f"  max SUMO drift = {drift:.3g} m, collisions = {summary['collisions']}, wall = {summary['wall_s']:.2f} s"
           if drift == drift else f"  wall = {summary['wall_s']:.2f} s")
-    print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png"))
+    print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png")
+          + (", trace.csv" if sc.trace_duration_s > 0 else ""))
     return 0
 
 

@@ -94,10 +94,11 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 stop: threading.Event | None = None):
+                 stop: threading.Event | None = None, trace: list | None = None):
     """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
     :func:`stop_on_signals`) ends the run after the current SUMO step with
-    :class:`~sumo_bridge.sim.loop.RunInterrupted`."""
+    :class:`~sumo_bridge.sim.loop.RunInterrupted`; ``trace``: a list that receives the control-rate trace
+    of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`)."""
     setup = prepare(sc)
     bar = None
     cb = None
@@ -114,7 +115,7 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
 
     try:
         rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    should_stop=stop.is_set if stop is not None else None)
+                                    should_stop=stop.is_set if stop is not None else None, trace=trace)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
         exc.summary = {**summary_header(sc, setup), **exc.summary}
         exc.setup = setup
@@ -178,14 +179,15 @@ def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = 
                  plot: bool = True):
     """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
     out = Path(out)
+    trace: list = []
     try:
         with stop_on_signals() as stop:
-            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop)
+            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace)
     except RunInterrupted as exc:
         with _deferred_sigint():
-            write_run_files(out, sc, exc.setup, exc.rows, exc.summary)
+            write_run_files(out, sc, exc.setup, exc.rows, exc.summary, trace)
         raise
-    write_run_files(out, sc, setup, rows, summary)
+    write_run_files(out, sc, setup, rows, summary, trace)
     if plot:
         from .sim.plots import plot_run
 
@@ -193,13 +195,19 @@ def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = 
     return setup, rows, summary
 
 
-RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png")
+RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv")
 """The files of a run folder."""
 
 
-def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dict) -> None:
-    """``timeseries.csv``, ``scenario.json`` and ``summary.json`` of a run (each written atomically)."""
+def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dict, trace=None) -> None:
+    """``timeseries.csv``, ``scenario.json``, ``summary.json`` and, with a trace window, ``trace.csv`` of a
+    run (each written atomically)."""
     write_timeseries(out / "timeseries.csv", rows)
+    if sc.trace_duration_s > 0:
+        from .sim.loop import TRACE_COLUMNS
+        from .sim.results import atomic_write_text, csv_text
+
+        atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace or []))
     write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
     write_json(out / "summary.json", summary)
 
