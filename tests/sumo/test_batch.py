@@ -200,14 +200,15 @@ def test_dask_local_cluster_gives_the_same_runs_csv(reference, spec, tmp_path):
 def test_table_groups_and_writes_csv_markdown_and_figure(reference, capsys):
     assert main(["table", str(reference), "--by", "controller,traffic"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("| controller | traffic | n_runs | completion_rate |")
+    assert out.startswith("| controller | traffic | n | failed | rms_y_l_m | max_abs_e_y_m | rms_delta_fb_rate_radps |")
     t = pd.read_csv(reference / "table_controller_traffic.csv")
-    assert len(t) == 6 and (t.n_runs == 1).all() and (t.completion_rate == 1.0).all()
+    assert len(t) == 6 and (t.n_runs == 1).all() and (t.completion_rate == 1.0).all() and (t.n_failed == 0).all()
     for c in ("max_abs_e_y_m_mean", "max_abs_e_y_m_median", "max_abs_e_y_m_p95", "max_abs_e_y_m_max",
-              "rms_e_y_m_mean", "max_abs_y_l_m_p95"):
+              "rms_e_y_m_mean", "max_abs_y_l_m_p95", "max_abs_e_y_m_ci_lo", "rms_delta_fb_rate_radps_mean",
+              "cmd_reversals_per_s_median"):
         assert t[c].notna().all()
-    assert (reference / "table_controller_traffic.md").read_text().count("\n") == 8
-    assert (reference / "figures" / "max_abs_e_y_controller_traffic.png").stat().st_size > 1000
+    assert (reference / "table_controller_traffic.md").read_text().count("\n") == 10  # 6 groups + note
+    assert (reference / "figures" / "max_abs_e_y_m_controller_traffic.png").stat().st_size > 1000
     assert main(["table", str(reference), "--by", "controller", "--no-plot"]) == 0
     t = pd.read_csv(reference / "table_controller.csv")
     assert list(t.n_runs) == [3, 3]
