@@ -110,12 +110,14 @@ def c_sign_grows(t: Table) -> dict:
              for c in CONFIG_ORDER]
     grows = [c for c, a, b in pairs if a == a and b == b and b > 3 * a]
     return dict(claim="Conventional SMC with sign: the lateral error grows over time", fig="5",
-                y_l="max |y_L| over paper t 0-30 s / 60-90 s: " + "; ".join(
+                y_l="max |y_L| over paper t 0-30 s / 65-90 s: " + "; ".join(
                     f"{SHORT[c]}: {g(a)} / {g(b)}" for c, a, b in pairs),
                 e_y=f"max |e_y| {cell(t, '1', 'smc', 'max_abs_e_y_m')}",
                 verdict=("reproduced in " + ", ".join(grows)) if grows else "not reproduced",
-                why="With a fixed step the chattering is bounded and the sliding surface holds: the error "
-                    "follows the road (largest in the sharp turn at 52-58 s), it does not grow with time.")
+                why=("The error at the end is more than three times that at the start in " + ", ".join(grows)
+                     + ", on roads of similar curvature.") if grows else
+                    "With a fixed step the chattering is bounded and the sliding surface holds: the error follows "
+                    "the road (largest in the sharp turn at 52-58 s and its recovery), it does not grow with time.")
 
 
 def c_sign_stops(t: Table) -> dict:
@@ -269,7 +271,8 @@ def c_3_st(t: Table) -> dict:
         if r is None:
             continue
         end = "completed" if r["completed"] else f"leaves the road at {r['failure_time_s']:.1f} s"
-        parts.append(f"{SHORT[c]}: corr(y_L, d) {g(float(r['corr_y_l_d']))}, max |y_L| {g(float(r['max_abs_y_l_m']))}, {end}")
+        parts.append(f"{SHORT[c]}: from 10 s to {g(float(r['following_end_s']), 's')} corr(y_L, d) "
+                     f"{g(float(r['corr_y_l_d']))} with max |y_L| {g(float(r['max_abs_y_l_following_m']))}; {end}")
     follows = [c for c in CONFIG_ORDER if t.v("3", c, "st-smc", "corr_y_l_d") > 0.5]
     above = [c for c in CONFIG_ORDER if t.v("3", c, "st-smc", "max_abs_e_y_m") > 0.3]
     return dict(claim="Test 3 (+30 %, mu = 0.1, d in [-1, 1]): ST exceeds 0.3 m and follows the trend of d", fig="16",
@@ -291,14 +294,20 @@ def c_3_dob(t: Table) -> dict:
 
 
 def c_observers_track(t: Table) -> dict:
-    laws = ("asmc-dob", "afsmc-dob") + tuple(e.label for e in _DOB_PAIR)
-    rel = {(k, c): t.v("3", c, k, "rms_d_err_mps") / t.v("3", c, k, "rms_d_mps") for k in laws for c in CONFIG_ORDER}
-    ok = all(v == v and v < 0.3 for v in rel.values())
-    return dict(claim="Test 3: both observers track d", fig="17",
-                y_l="rms(d - d_hat) / rms(d): " + "; ".join(f"{k} {SHORT[c]} {g(v)}" for (k, c), v in rel.items()),
-                e_y="-", verdict="reproduced" if ok else "not reproduced where a ratio is >= 0.3",
+    paper_laws = ("asmc-dob", "afsmc-dob")  # the standard DOB and the DOB-FS, with the paper's l = [6, 0]
+    pair = tuple(e.label for e in _DOB_PAIR)
+    rel = {(k, c): t.v("3", c, k, "rms_d_err_mps") / t.v("3", c, k, "rms_d_mps")
+           for k in paper_laws + pair for c in CONFIG_ORDER}
+    ok = all(rel[(k, c)] == rel[(k, c)] and rel[(k, c)] < 0.3 for k in paper_laws for c in CONFIG_ORDER)
+    return dict(claim="Test 3: both observers (DOB, DOB-FS) track d", fig="17",
+                y_l="rms(d - d_hat) / rms(d), paper's l = [6, 0]: " + "; ".join(
+                    f"{k} {SHORT[c]} {g(rel[(k, c)])}" for k in paper_laws for c in CONFIG_ORDER),
+                e_y=f"at l2 = {_DOB_PAIR[0].gains[0][1]:g}: " + "; ".join(
+                    f"{k.split('/')[1].split(' ')[0]} {SHORT[c]} {g(rel[(k, c)])}" for k in pair for c in CONFIG_ORDER),
+                verdict="reproduced" if ok else "not reproduced",
                 why="With l2 = 0 the observer is d_hat_dot = l1 (d - d_hat), a 6 rad/s filter of d: it lags a 0.05 Hz "
-                    "sine by about 3 degrees, whatever the rest of the law (runs that leave the road count up to there).")
+                    "sine by about 3 degrees, whatever the rest of the law; l2 != 0 lets model error into d_hat "
+                    "(runs that leave the road count up to there).")
 
 
 def c_dobfs(t: Table) -> dict:

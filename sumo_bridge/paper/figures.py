@@ -228,16 +228,18 @@ def fig_chattering(out, table: pd.DataFrame) -> Path | None:
     for a, (r, tr) in zip(ax[:, 0], panels):
         hz, p2p = limit_cycle(tr)
         c, ls = _style(r["controller"], 0)
-        a.step(tr.t_s * 1e3, tr.delta_cmd_applied_rad * 1e3, where="post", color=c, lw=0.9,
+        t0 = float(tr.t_s.iloc[0])
+        tms = (tr.t_s - t0) * 1e3
+        a.step(tms, tr.delta_cmd_applied_rad * 1e3, where="post", color=c, lw=0.9,
                label="applied command (held each period)")
-        a.plot(tr.t_s * 1e3 + (tr.t_s.iloc[1] - tr.t_s.iloc[0]) * 1e3, tr.delta_rad * 1e3, color="k", lw=0.8,
+        a.plot(tms + (tr.t_s.iloc[1] - tr.t_s.iloc[0]) * 1e3, tr.delta_rad * 1e3, color="k", lw=0.8,
                ls=":", label="road-wheel angle")
         a.set_title(f"{r['controller']}, {r['config']} configuration (Ts = {r['dt_control_s']:g} s): "
                     f"{hz:.4g} Hz, {p2p * 1e3:.3g} mrad peak to peak", fontsize=9)
         a.set_ylabel("[mrad]")
         a.grid(alpha=0.3)
         a.legend(loc="upper right", fontsize=7)
-    ax[-1, 0].set_xlabel("t [ms] (control rate: one step per control period)")
+    ax[-1, 0].set_xlabel("t - 30 s [ms] (control rate: one step per control period)")
     return _save(fig, out, "chattering", "Steering at the control rate, test 1 feasible, on the 155 km/h straight")
 
 

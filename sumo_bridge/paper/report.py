@@ -130,10 +130,21 @@ def _sensitivity(t: Table) -> list[str]:
                   [[r.controller, g(r.actuator_tau_s), "yes" if str(r.completed).lower() == "true" else
                     f"left at {g(r.failure_time_s, 's')}", g(r.max_abs_y_l_m), g(r.mean_cmd_p2p_rad)]
                    for r in tau.itertuples()]),
-         "\nA lag raises sigma's relative degree: the sliding laws lose their idealised accuracy as tau grows "
-         "(E6), which is why the realistic configuration uses a pure rate limit with tau = 5 ms.\n",
+         "\n" + _lag_sentence(tau) + "\n",
          "![sensitivity](figures/sensitivity.png)\n"]
     return L
+
+
+def _lag_sentence(tau) -> str:
+    """What the actuator-lag table shows, from its numbers."""
+    parts = []
+    for ctrl, gr in tau.groupby("controller", sort=False):
+        gr = gr.sort_values("actuator_tau_s")
+        a, b = float(gr.max_abs_y_l_m.iloc[0]), float(gr.max_abs_y_l_m.iloc[-1])
+        parts.append(f"{ctrl}'s max |y_L| goes from {g(a, 'm')} at tau = {g(float(gr.actuator_tau_s.iloc[0]), 's')} to "
+                     f"{g(b, 'm')} at {g(float(gr.actuator_tau_s.iloc[-1]), 's')} ({g(b / a if a > 0 else math.nan)}x)")
+    return ("A lag raises sigma's relative degree (E6): " + "; ".join(parts) + ". This is why the realistic "
+            "configuration uses a pure rate limit with tau = 5 ms.")
 
 
 def _figures(figs: list[Path]) -> list[str]:

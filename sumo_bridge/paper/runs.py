@@ -187,9 +187,19 @@ def series_metrics(rows: np.ndarray, sc: Scenario) -> dict:
     derr = (d - dh)[np.isfinite(d - dh)]
     out["rms_d_err_mps"] = float(np.sqrt(np.mean(derr**2))) if derr.size else math.nan
     out["max_abs_d_err_mps"] = float(np.max(np.abs(derr))) if derr.size else math.nan
-    after = rows[:, Col.T_S] >= sc.d_t0_s
-    out["corr_y_l_d"] = _corr(rows[after, cy], d[after]) if sc.disturbance != "none" else math.nan
+    t = rows[:, Col.T_S]
+    big = np.nonzero(np.abs(rows[:, cy]) > FOLLOWING_LIMIT_M)[0]
+    t_end = float(t[big[0]]) if big.size else float(t[-1])
+    phase = (t >= sc.d_t0_s) & (t < t_end) if big.size else (t >= sc.d_t0_s)
+    following = sc.disturbance != "none" and phase.sum() >= 3
+    out["corr_y_l_d"] = _corr(rows[phase, cy], d[phase]) if following else math.nan
+    out["max_abs_y_l_following_m"] = float(np.max(np.abs(rows[phase, cy]))) if following else math.nan
+    out["following_end_s"] = t_end if following else math.nan
     return out
+
+
+FOLLOWING_LIMIT_M = 0.5
+"""|y_L| beyond which a run under the disturbance is no longer following it but diverging [m]."""
 
 
 def _window_s(duration_s: float) -> dict[str, tuple[float, float]]:

@@ -38,8 +38,8 @@ WINDOWS = {
     "50kmh": (0.0, 14.5),  # 50 km/h, first turn (rho = -0.03)
     "155kmh": (25.0, 40.0),  # 155 km/h, gentle S-bend
     "turn": (52.0, 58.0),  # the sharp turn rho = 0.05 at 50 km/h (paper Fig. 8)
-    "early": (0.0, 30.0),  # first and last third of the run: does the error grow over time? (Figs. 5-6)
-    "late": (60.0, 90.0),
+    "early": (0.0, 30.0),  # the start and the end of the run, away from the sharp turn and its recovery:
+    "late": (65.0, 90.0),  # does the error grow over time? (Figs. 5-6)
 }
 
 
@@ -113,6 +113,7 @@ TABLE_COLUMNS: tuple[str, ...] = (
     "max_abs_y_l_turn_m", "max_abs_e_y_turn_m", "max_abs_y_l_early_m", "max_abs_y_l_late_m",
     "rms_delta_fb_rate_radps", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "corr_delta_kappa",
     "rms_d_mps", "max_abs_d_hat_mps", "rms_d_err_mps", "max_abs_d_err_mps", "corr_y_l_d",
+    "max_abs_y_l_following_m", "following_end_s",
     "uncertainty", "mu", "dt_control_s", "tyre", "loop_gain_e4",
     "max_lateral_demand_mps2", "feasible", "max_abs_ay_mps2", "max_abs_beta_rad", "max_sumo_drift_m",
     "duration_s", "run",
@@ -123,8 +124,10 @@ the window maxima (``*_50kmh``: paper t in [0, 14.5] s, ``*_155kmh``: [25, 40] s
 turn [52, 58] s, ``*_early`` / ``*_late``: [0, 30] / [60, 90] s; windows are road positions, so a slower
 variant is measured on the same road), ``corr_delta_kappa`` (Pearson correlation of the road-wheel angle
 with the curvature: does the steering follow the road, Figs. 9-10), ``rms_d_mps`` / ``max_abs_d_hat_mps``
-(the disturbance and its estimate), the estimation error ``d - d_hat`` and ``corr_y_l_d`` (correlation of
-y_L with d after t = 10 s, up to the run's end: does the error follow d, Fig. 16) are from the time series
+(the disturbance and its estimate), the estimation error ``d - d_hat``, and ``corr_y_l_d`` /
+``max_abs_y_l_following_m`` (the correlation of y_L with d and the largest |y_L| from the disturbance's start
+t = 10 s to ``following_end_s``, the first time |y_L| exceeds 0.5 m or the run's end: does the error follow d
+before it diverges, Fig. 16) are from the time series
 at the SUMO step (100 Hz). Effort and chattering (``rms_delta_fb_rate_radps``, ``cmd_reversals_per_s``,
 ``mean_cmd_p2p_rad``) are the kernel's, at the control rate (docs/model.md, E12).
 ``loop_gain_e4`` = k1 alpha Ts (1 + l2) b/b_hat with b the plant's b1 at mu = 1 (E4; stable below 2).
