@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from sumo_bridge.studies.stats import bootstrap_ci, describe, paired
 from sumo_bridge.studies.table import make_table
@@ -64,3 +65,36 @@ def test_table_groups_in_spec_order_with_intervals_and_a_paired_comparison(tmp_p
     assert p["pair_on"] == ["draw"] and p["n_pairs"] == 12  # gains differ: not a pairing key
     assert abs(p["median_ratio"] - 0.5) < 0.02 and p["wilcoxon_p"] < 0.01
     assert "±" in res["markdown"] and res["png"].is_file()
+
+
+def test_monte_carlo_section_of_a_batch_spec_draws_the_same_for_every_controller(tmp_path):
+    from sumo_bridge.errors import UserError
+    from sumo_bridge.studies.spec import load_study, param_value
+
+    spec = tmp_path / "mc.toml"
+    spec.write_text("""
+[scenario]
+traffic = 0
+duration_s = 5.0
+[sweep]
+controller = ["st-smc", "afsmc-dob"]
+[monte_carlo]
+n = 4
+seed = 11
+[monte_carlo.sample]
+"plant.mass_kg" = { uniform = [0.8, 1.2] }
+mu = { normal = [0.8, 0.05] }
+""")
+    st = load_study(spec)
+    assert st.n_runs == 8 and st.param_keys[-3:] == ("plant.mass_kg", "mu", "draw")
+    by = {}
+    for r in st.runs:
+        by.setdefault(param_value(r, "draw"), set()).add((r.scenario.plant, r.scenario.mu))
+    assert sorted(by) == [0, 1, 2, 3] and all(len(v) == 1 for v in by.values())  # paired: one draw, one plant
+    again = load_study(spec)
+    assert [r.run_id for r in again.runs] == [r.run_id for r in st.runs]  # seeded
+    masses = [dict(r.scenario.plant)["mass_kg"] for r in st.runs[:4]]
+    assert all(0.8 <= m <= 1.2 for m in masses) and len(set(masses)) == 4
+    spec.write_text(spec.read_text().replace('mu = { normal = [0.8, 0.05] }', 'mu = { lognormal = [0, 1] }'))
+    with pytest.raises(UserError, match=r"normal = \[mean, std\]"):
+        load_study(spec)

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..sim.scenario import NOISE_FIELDS, Scenario, load_scenario_toml, read_toml, scenario_from_mapping
-from .montecarlo import check_sample, draws, set_flat
+from ..sim.flat import set_flat
+from .montecarlo import check_sample, draws
 from .spec import Run, Study, run_id_of
 from .tune import TuneSpec, load_tune_spec, run_tune
 

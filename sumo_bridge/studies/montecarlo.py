@@ -24,19 +24,12 @@ import math
 import numpy as np
 
 from ..errors import UserError
+from ..sim.flat import check_flat, set_flat
 from ..sim.scenario import SCENARIO_FIELDS, SCENARIO_TABLES
 
 DISTRIBUTIONS = ("normal", "uniform")
-
-
-def set_flat(mapping: dict, key: str, value) -> dict:
-    """``mapping`` with the Scenario field ``key`` (or ``table.name`` entry of a number table) set."""
-    if "." in key:
-        table, name = key.split(".", 1)
-        sub = dict(mapping.get(table) or {})
-        sub[name] = value
-        return {**mapping, table: sub}
-    return {**mapping, key: value}
+DRAW = "draw"
+"""The parameter that numbers a run's draw (0 .. n-1): the pairing key of a Monte Carlo study."""
 
 
 def check_sample(where: str, sample) -> dict:
@@ -50,6 +43,7 @@ def check_sample(where: str, sample) -> dict:
         if k not in SCENARIO_FIELDS and not ("." in k and head in SCENARIO_TABLES):
             raise UserError(f"{where}: [monte_carlo.sample]: {k!r} is neither a Scenario field nor "
                             f"{'/'.join(SCENARIO_TABLES)}.<name>")
+        check_flat(k, f"{where}: [monte_carlo.sample]")
         if not (isinstance(v, dict) and len(v) == 1 and next(iter(v)) in DISTRIBUTIONS):
             raise UserError(f"{where}: [monte_carlo.sample]: {k} must be {{normal = [mean, std]}} or "
                             f"{{uniform = [low, high]}}, got {v!r}")
@@ -88,4 +82,25 @@ def draws(sample: dict, n: int, seed: int) -> list[dict]:
     return out
 
 
-__all__ = ["draws", "check_sample", "set_flat", "DISTRIBUTIONS"]
+def parse_section(where: str, mc) -> dict:
+    """The ``[monte_carlo]`` table of a study spec: ``{"n", "seed", "sample"}`` validated."""
+    if not isinstance(mc, dict):
+        raise UserError(f"{where} must be a table with n, seed and [monte_carlo.sample]")
+    bad = sorted(set(mc) - {"n", "seed", "sample"})
+    if bad:
+        raise UserError(f"{where}: unknown key(s) {bad}; allowed: n, seed, sample")
+    n, seed = mc.get("n"), mc.get("seed", 0)
+    for k, v in (("n", n), ("seed", seed)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if k == "n" else 0):
+            raise UserError(f"{where}: {k} must be an integer {'>= 1' if k == 'n' else '>= 0'}, got {v!r}")
+    return {"n": n, "seed": seed, "sample": check_sample(where, mc.get("sample"))}
+
+
+def cross(combos: list[tuple[str, dict]], mc: dict) -> list[tuple[str, dict]]:
+    """Every (label, parameters) of a study crossed with the draws: the same draws for every combination,
+    each draw's parameters the sampled values and ``draw`` = its number."""
+    ds = draws(mc["sample"], mc["n"], mc["seed"])
+    return [(f"{label}, draw {i}", {**p, **d, DRAW: i}) for label, p in combos for i, d in enumerate(ds)]
+
+
+__all__ = ["draws", "check_sample", "parse_section", "cross", "DRAW", "DISTRIBUTIONS"]

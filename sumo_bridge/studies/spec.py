@@ -44,7 +44,7 @@ from ..errors import UserError
 from ..sim.flat import TABLES, check_flat, flat_scenario, flatten_tables, is_flat, set_flat
 from ..sim.scenario import SCENARIO_FIELDS, Scenario, read_toml, scenario_from_mapping
 
-TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs")
+TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs", "monte_carlo")
 STUDY_KEYS = ("name", "description")
 
 SECTION_PARSERS: dict[str, Callable[[str, object], object]] = {}
@@ -261,13 +261,20 @@ def load_study(path: Path) -> Study:
         combos.append((f"[[runs]] #{i + 1}", dict(r)))
     if not combos:
         combos.append(("[scenario]", {}))
+    if "monte_carlo" in doc:  # N draws of the sampled fields, the same for every combination (paired)
+        from .montecarlo import DRAW, cross, parse_section
+
+        mc = parse_section(f"{f}: [monte_carlo]", doc["monte_carlo"])
+        combos = cross(combos, mc)
+        param_keys += [k for k in (*mc["sample"], DRAW) if k not in param_keys]
 
     runs: list[Run] = []
     seen: set[str] = set()
     for label, p in combos:
         mapping = dict(base)
         for k, v in p.items():
-            mapping = set_flat(mapping, k, v)
+            if k != "draw":  # a Monte Carlo draw's number is a parameter of the run, not of its scenario
+                mapping = set_flat(mapping, k, v)
         sc = scenario_from_mapping(mapping, where=f"{f}: {label}")
         try:
             flat = flat_scenario(sc)  # resolves the gains too: an unknown gain name fails here
