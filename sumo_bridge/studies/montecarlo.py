@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..errors import UserError
-from ..sim.flat import check_flat, set_flat
+from ..sim.flat import check_flat
 from ..sim.scenario import SCENARIO_FIELDS, SCENARIO_TABLES
 
 DISTRIBUTIONS = ("normal", "uniform")
