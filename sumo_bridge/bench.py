@@ -193,7 +193,7 @@ def startup_s(work: Path, net_file: Path, repeats: int, lateral_resolution_m: fl
     bare = [sys.executable, "-c", _BARE_SNIPPET,
             json.dumps(sumo_command(net_file, 0.01, 0, lateral_resolution_m=lateral_resolution_m))]
     run = [sys.executable, "-m", "sumo_bridge.cli", "run", "--duration", "1", "--traffic", "0", "--no-plot",
-           "--quiet", "--out", str(work / "startup_run"),
+           "--quiet", "--overwrite", "--out", str(work / "startup_run"),
            "--sumo-lateral-resolution", repr(float(lateral_resolution_m))]
     _timed_process(bare, work)
     _timed_process(run, work)

@@ -8,16 +8,19 @@ SUMO; ``run_to_dir`` writes a run folder (``timeseries.csv``, ``summary.json``, 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from vehiclemodel.path import ReferencePath
 
-from .sim.loop import NullBackend, TrafficBackend, run_episode
+from .sim.loop import NullBackend, RunInterrupted, TrafficBackend, run_episode
 from .sim.results import write_json, write_timeseries
 from .sim.scenario import Scenario
 from .sim.setup import Road, RunSetup
@@ -67,6 +70,13 @@ def sumo_version() -> str:
     return version()
 
 
+def is_catalogue_network(name: str) -> bool:
+    """Whether ``name`` is a network of the shipped catalogue (else it is a path)."""
+    from .sumo.network import catalogue
+
+    return name in catalogue()
+
+
 def check_network(sc: Scenario) -> None:
     """That the scenario's network, route and friction profile resolve (no path is built)."""
     from .sumo.road import check_network as check
@@ -84,10 +94,12 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 trace: list | None = None):
-    """Prepare and run; returns (setup, timeseries rows, summary). ``backend`` ``auto``: offline without
-    traffic (:func:`backend_for`). ``trace``: a list that receives the control-rate trace of the
-    scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`)."""
+                 stop: threading.Event | None = None, trace: list | None = None):
+    """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
+    :func:`stop_on_signals`) ends the run after the current SUMO step with
+    :class:`~sumo_bridge.sim.loop.RunInterrupted`; ``trace``: a list that receives the control-rate trace
+    of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`). ``backend`` ``auto``:
+    offline without traffic (:func:`backend_for`)."""
     backend = backend_for(sc, backend)
     setup = prepare(sc)
     bar = None
@@ -105,12 +117,42 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
 
     try:
         rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    trace=trace)
+                                    should_stop=stop.is_set if stop is not None else None, trace=trace)
+    except RunInterrupted as exc:  # the same header on the partial summary, then on up
+        exc.summary = {**summary_header(sc, setup), **exc.summary}
+        exc.setup = setup
+        raise
     finally:
         if bar is not None:
             bar.close()
     summary = {**summary_header(sc, setup), **summary}
     return setup, rows, summary
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """An event that Ctrl-C (SIGINT) and SIGTERM (``kill``, SLURM's ``scancel``) set while inside, instead
+    of raising wherever the program happens to be (inside the compiled kernel a KeyboardInterrupt would
+    surface as a SystemError): the loop checks it after every SUMO step and ends the run as interrupted,
+    its rows kept. A second signal raises KeyboardInterrupt at once. Main thread only (elsewhere the event
+    is never set)."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    old_int = signal.signal(signal.SIGINT, handler)
+    old_term = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
 
 
 def summary_header(sc: Scenario, setup: RunSetup) -> dict:
@@ -127,23 +169,65 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
                plot: bool = True) -> dict:
-    """Run a scenario into the folder ``out``; returns the summary."""
+    """Run a scenario into the folder ``out``; returns the summary.
+
+    Ctrl-C or SIGTERM during the run writes the time series so far and a summary with ``completed =
+    false, end_reason = "interrupted"`` (no figure), then re-raises :class:`~sumo_bridge.sim.loop.RunInterrupted`.
+    """
+    return run_into_dir(sc, out, backend, gui, progress, plot)[2]
+
+
+def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
+                 plot: bool = True):
+    """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
     out = Path(out)
     trace: list = []
-    setup, rows, summary = run_scenario(sc, backend, gui, progress, trace=trace)
+    try:
+        with stop_on_signals() as stop:
+            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace)
+    except RunInterrupted as exc:
+        with _deferred_sigint():
+            write_run_files(out, sc, exc.setup, exc.rows, exc.summary, trace)
+        raise
+    write_run_files(out, sc, setup, rows, summary, trace)
+    if plot:
+        from .sim.plots import plot_run
+
+        plot_run(out)
+    return setup, rows, summary
+
+
+RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv")
+"""The files of a run folder."""
+
+
+def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dict, trace=None) -> None:
+    """``timeseries.csv``, ``scenario.json``, ``summary.json`` and, with a trace window, ``trace.csv`` of a
+    run (each written atomically)."""
     write_timeseries(out / "timeseries.csv", rows)
     if sc.trace_duration_s > 0:
         from .sim.loop import TRACE_COLUMNS
         from .sim.results import atomic_write_text, csv_text
 
-        atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace))
+        atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace or []))
     write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
     write_json(out / "summary.json", summary)
-    if plot:
-        from .sim.plots import plot_run
 
-        plot_run(out)
-    return summary
+
+@contextlib.contextmanager
+def _deferred_sigint():
+    """A second Ctrl-C while the partial results are written must not cut them short (main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    old_term = signal.signal(signal.SIGTERM, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        signal.signal(signal.SIGTERM, old_term)
 
 
 def worker_name() -> str:

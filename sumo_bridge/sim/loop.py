@@ -212,6 +212,7 @@ class _Coupling:
     n_drift: int = 0
     collisions: int = 0
     reason: str = ""
+    end_reason: str = ""  # results.END_REASONS code of the stop: collision | sumo_fault
 
     def __post_init__(self) -> None:
         self.faults: list[str] = []
@@ -235,6 +236,7 @@ class _Coupling:
             self.faults.append(f"{ctx.fault} at t = {t:.2f} s")
         if ctx.fatal or self.on_fault == "stop":
             self.reason = ctx.fault
+            self.end_reason = "sumo_fault" if ctx.fatal or not ctx.collisions else "collision"
             return True
         return False
 
@@ -257,11 +259,14 @@ period that starts at ``t_s`` and the road-wheel angle at its end."""
 
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None,
+                should_stop: Callable[[], bool] | None = None,
                 trace: list | None = None) -> tuple[np.ndarray, dict]:
     """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
 
-    With ``trace`` (a list) and the scenario's ``trace_duration_s`` > 0, the list receives the
-    control-rate rows of :data:`TRACE_COLUMNS` over the trace window."""
+    ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
+    SIGTERM); when it says so, or a KeyboardInterrupt arrives, the run ends and :class:`RunInterrupted`
+    carries the rows and summary so far. With ``trace`` (a list) and the scenario's ``trace_duration_s``
+    > 0, the list receives the control-rate rows of :data:`TRACE_COLUMNS` over the trace window."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
@@ -276,6 +281,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     health = _Coupling(sc.on_sumo_fault)
     failure_time = math.nan
     reason = ""
+    interrupted = False
     # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
     # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
     try:
@@ -297,15 +303,48 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 break
             if progress is not None and i % 100 == 0:
                 progress(i, ep.n_steps)
+            if should_stop is not None and should_stop():
+                interrupted = True
+                break
+    except KeyboardInterrupt:  # Ctrl-C without the caller's handler: keep the rows so far
+        interrupted = True
+    except SystemError as exc:  # a KeyboardInterrupt inside the compiled kernel surfaces as this
+        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise
+        interrupted = True
     finally:
         backend.close()
+    if interrupted:  # the signal may land between a step's integration and its row: drop an unfilled row
+        while i_last > 0 and ep.rows[i_last, Col.T_S] != ep.rows[i_last, Col.T_S]:
+            i_last -= 1
+        failure_time, reason = float(ep.rows[i_last, Col.T_S]), INTERRUPTED
     rows = ep.rows[: i_last + 1]
     if trace is not None and ep.trace is not None:
         trace.extend(ep.trace)
     summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
+    if interrupted:
+        summary["end_reason"] = "interrupted"
     summary["wall_s"] = time.perf_counter() - wall0
     summary["wall_loop_s"] = time.perf_counter() - loop0
+    if interrupted:
+        raise RunInterrupted(rows, summary)
     return rows, summary
+
+
+INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (or SIGTERM): ``rows`` holds the time series up to then and ``summary`` its
+    statistics, with ``completed = false`` and ``end_reason = "interrupted"``.
+
+    A KeyboardInterrupt, so a caller that does not look at it stops as on any Ctrl-C; ``run_to_dir``
+    writes the partial results and re-raises it."""
+
+    def __init__(self, rows: np.ndarray, summary: dict):
+        super().__init__(f"interrupted at t = {summary.get('t_end_s', math.nan):.2f} s")
+        self.rows = rows
+        self.summary = summary
 
 
 def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, reason: str,
@@ -314,8 +353,16 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     stats = ep.stats
     n = max(stats[St.N], 1.0)
     t_end = float(rows[-1, Col.T_S])
+    completed = bool((not reason) and status == Status.OK)
+    if completed:
+        end = "duration"
+    elif status != Status.OK:
+        end = status.name.lower()  # left_road, spin, nonfinite_state, nonfinite_command, end_of_path
+    else:
+        end = health.end_reason or "sumo_fault"
     return {
-        "completed": bool((not reason) and status == Status.OK),
+        "completed": completed,
+        "end_reason": end,
         "failure_reason": reason,
         "failure_time_s": failure_time,
         "t_end_s": t_end,
@@ -346,4 +393,5 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     }
 
 
-__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line"]
+__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line",
+           "RunInterrupted", "INTERRUPTED"]

@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from sumo_bridge.runner import execute_task
 from sumo_bridge.sim.scenario import scenario_from_mapping
