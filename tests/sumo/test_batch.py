@@ -96,10 +96,24 @@ def _cpu_ticks(pid):
     return int(f[11]) + int(f[12])  # utime + stime
 
 
-def test_sigkill_of_a_worker_loses_only_its_run(reference, spec, tmp_path):
+def test_sigkill_of_a_worker_loses_only_its_run(tmp_path):
     import multiprocessing as mp
 
+    # runs long enough (20 s simulated, about half a second each) that a worker seen busy is mid-run: the
+    # tiny spec's 3 s runs take ~0.1 s once paths and kernels are cached, shorter than the busy check below
+    spec = _write(tmp_path, """\
+        [scenario]
+        network = "paper_track"
+        duration_s = 20.0
+
+        [sweep]
+        traffic = [0, 5]
+        seed = [0, 1]
+        """)
+    reference = tmp_path / "reference"
+    run_batch(load_study(spec), reference, workers=2, progress=False)
     study = load_study(spec)
+    tmp_path = tmp_path / "killed"
     box = {}
     th = threading.Thread(target=lambda: box.setdefault("res", run_batch(study, tmp_path, workers=2,
                                                                             progress=False)))
