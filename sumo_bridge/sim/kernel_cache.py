@@ -7,10 +7,10 @@ of :func:`.kernel._build_advance`'s ``advance``.
   laws: the same machine code for each law as its own kernel, one extra compare per control period). Its
   module is *generated* into numba's cache directory (``lateral_cache.numba_cache_dir()/kernels/``) from
   the source of ``_build_advance``'s kernel, so numba's file cache applies to it: the first process of a
-  code version compiles it (about 2 s for all eight laws on the project's machine, with a progress line
-  on stderr), every later one loads it (about 20 ms). The directory is keyed on the sources, so a stale
-  kernel is never loaded; the generated file names each law's module and the hash of its source file,
-  so numba also sees a change of the law table.
+  code version compiles it (``lateral-study warmup`` does it ahead; 15-25 s on the project's machine, the
+  laws inlined, with a progress line on stderr), every later one loads it (about 20 ms). The directory is
+  keyed on the sources, so a stale kernel is never loaded; the generated file names each law's module and
+  the hash of its source file, so numba also sees a change of the law table.
 - **Any other law** (a test's probe, a script's own :class:`~controllers.base.ControllerSpec`) gets the
   closure kernel of ``_build_advance``, compiled in every process (about 1 s).
 

@@ -73,9 +73,9 @@ def road_of(sc: Scenario) -> Road:
     """The road of a scenario on its SUMO network (UserError on bad input)."""
     entry = resolve_network(sc.network)
     friction = lane_frictions(entry.net_file)
-    net = read_net(entry.net_file)
-    rspec = resolve_route(entry, sc.route, net)
-    geom, path, lane_idx = cached_route_path(entry, lambda: net, rspec, sc.path_tol_m)  # by content, on disk
+    rspec = resolve_route(entry, sc.route)  # reads the network only for an edge list or "auto"
+    # by content, on disk; the network is parsed only if the path has to be built
+    geom, path, lane_idx = cached_route_path(entry, lambda: read_net(entry.net_file), rspec, sc.path_tol_m)
     profile = {}
     if sc.mu_profile != "none":
         prof = mu_profile_of(entry, sc.mu_profile)
