@@ -77,9 +77,9 @@ def source_files(roots=JIT_ROOTS, base: Path = ROOT) -> list[Path]:
     """The ``.py`` files under ``roots`` (relative to ``base``), sorted; missing roots are skipped."""
     out = []
     for r in roots:
-        d = base / r
-        if d.is_dir():
-            out += [f for f in d.rglob("*.py") if "__pycache__" not in f.parts]
+        for folder, dirs, files in os.walk(base / r):  # a missing root yields nothing
+            dirs[:] = [d for d in dirs if d != "__pycache__"]  # not walked: byte code and numba's files
+            out += [Path(folder) / f for f in files if f.endswith(".py")]
     return sorted(out)
 
 
