@@ -17,9 +17,9 @@ of :func:`.kernel._build_advance`'s ``advance``.
 Measured on the project's 2-vCPU machine (2026-12-15): a generated module per law gives the same run
 time, but costs 1.0-1.6 s per law cold (9.5 s for all eight, against 2.2 s for the one switch kernel
 with calls) and the same ~20 ms warm; so the switch kernel is kept. The laws, the RK4 step and the
-observation are inlined into it at numba's level (10-17 % less time per control period, at the price of
-a longer first compile). Without a writable cache directory the switch
-kernel is compiled in memory (once per process for all laws).
+observation are inlined into it at numba's level (3 % less time per control period in the realistic
+configuration, 14 % in the paper's, measured; at the price of a longer first compile). Without a
+writable cache directory the switch kernel is compiled in memory (once per process for all laws).
 """
 
 from __future__ import annotations
@@ -108,8 +108,8 @@ def kernel_source(table=None, cache: bool = True) -> str:
         fn = step.py_func
         head.append(f"from {fn.__module__} import {fn.__qualname__} as _law_{i}  # {name}; source "
                     f"{_law_source_hash(step)}")
-    head += ["", "# inlined into the kernel at numba's level (the same arithmetic, so the same rows to the bit): 10-17 %",
-             "# less time per control period than calls (measured 2026-12-15), ~8 s more to compile, once",
+    head += ["", "# inlined into the kernel at numba's level (the same arithmetic, so the same rows to the bit): 3-14 %",
+             "# less time per control period than calls (measured 2026-12-15), several s more to compile, once",
              'rk4_step = njit(inline="always", error_model="numpy")(rk4_step.py_func)',
              'fill_obs = njit(inline="always", error_model="numpy")(fill_obs.py_func)']
     head += [f'_law_{i} = njit(inline="always", error_model="numpy")(_law_{i}.py_func)' for i in range(len(table))]
