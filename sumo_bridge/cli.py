@@ -142,6 +142,11 @@ def cmd_run(a) -> int:
     drift = summary["max_sumo_drift_m"]
     print(f"  max SUMO drift = {drift:.3g} m, collisions = {summary['collisions']}, wall = {summary['wall_s']:.2f} s"
           if drift == drift else f"  wall = {summary['wall_s']:.2f} s")
+    if drift == drift:
+        n_off = summary["n_off_route_steps"]
+        print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
+              f"NOT healthy: {n_off} off-route steps" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
+                                                       if n_off else "") + f"; {summary['sumo_faults']}"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png"))
     return 0
 

@@ -38,8 +38,11 @@ class TrafficContext:
     """What the traffic side reports after one SUMO step. Names match the results columns.
 
     ``v_cap_mps``: SUMO's car-following speed behind the ego's leader when it is below the ego's speed
-    (inf: no constraint); ``collisions``: collisions of the ego this step; ``fault``: a SUMO-side fault
-    ("" if none), ``fatal``: the run cannot go on (the ego is gone).
+    (inf: no constraint); ``collisions``: collisions of the ego this step; ``sumo_lane_pos_m``: the ego's
+    position on its SUMO lane [m]; ``off_route``: why SUMO no longer holds the ego on its route ("" while
+    it does: on a route edge or junction lane at a valid lane position, with the leader range ahead on its
+    route), the coupling health check of every step; ``fault``: a SUMO-side fault ("" if none),
+    ``fatal``: the run cannot go on (the ego is gone).
     """
 
     sumo_time_s: float = math.nan
@@ -49,6 +52,8 @@ class TrafficContext:
     v_cap_mps: float = math.inf
     gap_front_m: float = math.nan
     collisions: int = 0
+    sumo_lane_pos_m: float = math.nan
+    off_route: str = ""
     fault: str = ""
     fatal: bool = False
 
@@ -153,13 +158,21 @@ class _Episode:
 
 @dataclass
 class _Coupling:
-    """The SUMO side's health over a run: drift, collisions and faults (each kind reported once)."""
+    """The SUMO side's health over a run: drift, off-route steps, collisions and faults (each kind reported
+    once).
+
+    Off route (``TrafficContext.off_route``): SUMO no longer holds the ego on its route, so the traffic
+    does not see it (car following, braking and collisions are lost) although its x/y, and so the drift,
+    stay exact. Counted like drift; it ends the run only with ``on_sumo_fault = "stop"``."""
 
     on_fault: str
     max_drift_m: float = 0.0
     n_drift: int = 0
+    n_off_route: int = 0
+    first_off_route_s: float = math.nan
     collisions: int = 0
     reason: str = ""
+    lost: bool = False  # a fatal SUMO fault: the ego is gone, teleported, or SUMO failed
 
     def __post_init__(self) -> None:
         self.faults: list[str] = []
@@ -175,12 +188,21 @@ class _Coupling:
                 if self.n_drift == 1:
                     self.faults.append(f"SUMO pose drifted {d:.3g} m from the model's at t = {t:.2f} s")
         self.collisions += ctx.collisions
+        if ctx.off_route:
+            self.n_off_route += 1
+            if self.n_off_route == 1:
+                self.first_off_route_s = t
+                self.faults.append(f"SUMO lost the ego at t = {t:.2f} s: {ctx.off_route}")
+                if self.on_fault == "stop" and not ctx.fault:
+                    self.reason = f"SUMO lost the ego: {ctx.off_route}"
+                    return True
         if not ctx.fault:
             return False
         # a lasting overlap reports a collision on every step: keep the first of each kind
         if ctx.fault not in self._seen:
             self._seen.add(ctx.fault)
             self.faults.append(f"{ctx.fault} at t = {t:.2f} s")
+        self.lost = self.lost or ctx.fatal
         if ctx.fatal or self.on_fault == "stop":
             self.reason = ctx.fault
             return True
@@ -272,6 +294,10 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
         "feasible": setup.feasible,
         "max_sumo_drift_m": health.max_drift_m if backend.name != "null" else math.nan,
         "n_drift_over_1cm": health.n_drift,
+        "n_off_route_steps": health.n_off_route,
+        "first_off_route_time_s": health.first_off_route_s,
+        "sumo_coupled": (backend.name != "null" and health.n_off_route == 0 and health.n_drift == 0
+                         and not health.lost),
         "collisions": health.collisions,
         "sumo_faults": "; ".join(health.faults),
         "n_control_steps": int(stats[St.N]),

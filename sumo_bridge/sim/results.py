@@ -35,11 +35,15 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps",
     "saturated_fraction", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
-    "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
+    "max_sumo_drift_m", "n_drift_over_1cm", "n_off_route_steps", "first_off_route_time_s", "sumo_coupled",
+    "collisions", "sumo_faults",
     "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
-variation per second, the chattering measure."""
+variation per second, the chattering measure. The coupling health: ``max_sumo_drift_m`` and
+``n_drift_over_1cm`` (SUMO's pose against the model's), ``n_off_route_steps`` and ``first_off_route_time_s``
+(SUMO steps on which SUMO did not hold the ego on its route, so the traffic could not see it; NaN if none),
+``sumo_coupled`` (true only for a SUMO run with neither drift nor off-route steps, nor a fatal SUMO fault)."""
 
 RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "status")
 """First columns of a batch's ``runs.csv``. ``status``: ``ok`` (the run produced its results; see

@@ -83,7 +83,7 @@ class SumoBackend:
         if self.subscriptions:
             import traci.constants as tc
 
-            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID])
+            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION])
             api.vehicle.subscribeLeader(EGO, self.leader_range_m)
             api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
                                       tc.VAR_COLLIDING_VEHICLES_NUMBER, tc.VAR_ARRIVED_VEHICLES_IDS])
@@ -92,13 +92,36 @@ class SumoBackend:
         # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
         self.edges = edges
         self.edge_len = [api.lane.getLength(f"{e}_0") for e in edges]
+        self._cum_len = np.concatenate([[0.0], np.cumsum(self.edge_len)])
         self.route_pos = -1
+        self.route_end = 0
         self._trim_route(api.vehicle.getRoadID(EGO))
 
     ROUTE_HORIZON_M = 500.0
+    """The ego's SUMO route spans at least this far from the start of its current edge [m]."""
+    LEADER_MARGIN_M = 50.0
+    """... and at least the leader range plus this beyond the current edge's end [m], so the leader search
+    (which follows the route) sees the whole range from anywhere on the current edge."""
+
+    def _horizon_end(self, i: int) -> int:
+        """End (exclusive) of the ego's SUMO route horizon from route edge ``i``: the current edge, the next
+        one, then on until ROUTE_HORIZON_M from the current edge's start and leader_range_m +
+        LEADER_MARGIN_M beyond its end (or the route's end).
+
+        The next edge is always included: with the current edge alone, moveToXY (keepRoute 3) cannot
+        match the ego once it passes the edge's end, and SUMO keeps it on the old edge with an invalid lane
+        position (issue 17: any edge longer than the horizon)."""
+        n, length, ahead = len(self.edges), self.edge_len[i], 0.0
+        ahead_m = self.leader_range_m + self.LEADER_MARGIN_M
+        j = i + 1
+        while j < n and (j < i + 2 or length < self.ROUTE_HORIZON_M or ahead < ahead_m):
+            length += self.edge_len[j]
+            ahead += self.edge_len[j]
+            j += 1
+        return j
 
     def _trim_route(self, cur: str) -> None:
-        """setRoute(ego, the route from its edge ``cur`` to ROUTE_HORIZON_M ahead) when it changed edge."""
+        """setRoute(ego, the horizon from its edge ``cur``, :meth:`_horizon_end`) when it changed edge."""
         api = self.api
         if not cur or cur.startswith(":") or (0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur):
             return
@@ -106,12 +129,32 @@ class SumoBackend:
             i = self.edges.index(cur, max(self.route_pos, 0))
         except ValueError:
             return
-        j, length = i + 1, self.edge_len[i]
-        while j < len(self.edges) and length < self.ROUTE_HORIZON_M:
-            length += self.edge_len[j]
-            j += 1
+        j = self._horizon_end(i)
         api.vehicle.setRoute(EGO, self.edges[i:j])
-        self.route_pos = i
+        self.route_pos, self.route_end = i, j
+
+    LANE_POS_EPS_M = 0.1
+
+    def _coupling(self, road: str, lane_pos_m: float) -> str:
+        """Why SUMO no longer holds the ego on its route ("" while it does): the ego must be on a lane
+        (its road id not empty) at a valid lane position, on the current edge of its route or a junction
+        lane, and its SUMO route must reach the leader range ahead of it (the leader search follows it).
+        SUMO marks a vehicle it could not map with the lane position -2^30 (INVALID_DOUBLE)."""
+        if not road:
+            return "ego on no SUMO lane"
+        if not lane_pos_m >= -self.LANE_POS_EPS_M:  # NaN included
+            return f"ego's SUMO lane position invalid ({lane_pos_m:.6g} m on edge {road})"
+        i = self.route_pos
+        if not road.startswith(":"):
+            if not (0 <= i < len(self.edges)) or self.edges[i] != road:
+                return f"ego on SUMO edge {road}, not on its route"
+            ahead = self.edge_len[i] - lane_pos_m
+        else:
+            ahead = 0.0
+        ahead += float(self._cum_len[self.route_end] - self._cum_len[i + 1])
+        if self.route_end < len(self.edges) and ahead < self.leader_range_m:
+            return f"ego's SUMO route ends {ahead:.0f} m ahead, short of the {self.leader_range_m:g} m leader range"
+        return ""
 
     def _add_traffic(self, setup, edges) -> None:
         add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m)
@@ -130,10 +173,11 @@ class SumoBackend:
         got = self._read_after_step()
         if got[1] is None:
             return TrafficContext(sumo_time_s=got[0] - self.t0, fault="ego removed by SUMO", fatal=True)
-        t_sumo, (bx, by), road, teleported, lead, n_colliding, arrived = got
+        t_sumo, (bx, by), road, lane_pos, teleported, lead, n_colliding, arrived = got
         if self.refill is not None:
             self.refill(arrived)
         self._trim_route(road)
+        off_route = self._coupling(road, lane_pos)
         fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
         v_cap, gap = self._follow_cap(lead, vx_mps)
@@ -142,7 +186,8 @@ class SumoBackend:
             fault = fault or "collision with traffic"
         return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
                               sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
-                              collisions=n, fault=fault, fatal=fatal)
+                              collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
+                              fatal=fatal)
 
     def _follow_cap(self, lead, vx_mps: float) -> tuple[float, float]:
         """(speed cap [m/s], gap [m]) behind the leader: SUMO's follow speed where it is below the ego's
@@ -167,9 +212,9 @@ class SumoBackend:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))
 
     def _read_after_step(self):
-        """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
-        teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived); arrivals
-        are read only when the traffic is refilled."""
+        """(time, ego front-bumper position or None if the ego is gone, ego road id, ego lane position,
+        ids starting a teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived);
+        arrivals are read only when the traffic is refilled."""
         api = self.api
         refill = self.refill is not None
         if self.subscriptions:
@@ -178,16 +223,18 @@ class SumoBackend:
             t = sim[tc.VAR_TIME]
             ego = api.vehicle.getSubscriptionResults(EGO)  # empty once the ego is gone
             if not ego or tc.VAR_POSITION not in ego:
-                return t, None, "", (), None, 0, ()
-            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
+                return t, None, "", math.nan, (), None, 0, ()
+            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], ego[tc.VAR_LANEPOSITION],
+                    sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
                     ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER],
                     sim[tc.VAR_ARRIVED_VEHICLES_IDS] if refill else ())
         t = api.simulation.getTime()
         try:
             pos = api.vehicle.getPosition(EGO)
         except Exception:
-            return t, None, "", (), None, 0, ()
-        return (t, pos, api.vehicle.getRoadID(EGO), api.simulation.getStartingTeleportIDList(),
+            return t, None, "", math.nan, (), None, 0, ()
+        return (t, pos, api.vehicle.getRoadID(EGO), api.vehicle.getLanePosition(EGO),
+                api.simulation.getStartingTeleportIDList(),
                 api.vehicle.getLeader(EGO, self.leader_range_m), api.simulation.getCollidingVehiclesNumber(),
                 api.simulation.getArrivedIDList() if refill else ())
 
