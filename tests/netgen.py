@@ -105,3 +105,75 @@ def circuit_net(folder: Path, n_edges: int, pts: np.ndarray | None = None, speed
                     f'speed="{speed_mps}" width="{width_m}" spreadType="center" shape="{shape}"/>\n')
         f.write("</edges>\n")
     return netconvert(nod, edg, folder / f"{name}.net.xml")
+
+
+def write_net(folder: Path, name: str, nodes: dict, edges: list[dict], connections: list[dict] = ()) -> Path:
+    """A network from plain descriptions: ``nodes`` {id: (x, y)}; ``edges`` dicts of edge attributes
+    (``id``, ``from``, ``to``, ``numLanes``, ...) with an optional ``lanes`` {index: {attribute: value}}
+    (e.g. ``{0: {"allow": "bus"}}``); ``connections`` dicts of connection attributes (explicit
+    connections replace netconvert's guess for their edge pair)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    nod, edg, con = (folder / f"{name}.{k}.xml" for k in ("nod", "edg", "con"))
+    nod.write_text("<nodes>\n" + "".join(f'  <node id="{k}" x="{x:.4f}" y="{y:.4f}" type="priority"/>\n'
+                                         for k, (x, y) in nodes.items()) + "</nodes>\n")
+    lines = ["<edges>"]
+    for e in edges:
+        e = dict(e)
+        lanes = e.pop("lanes", {})
+        attrs = " ".join(f'{k}="{v}"' for k, v in e.items())
+        if lanes:
+            lines.append(f"  <edge {attrs}>")
+            for i, la in sorted(lanes.items()):
+                lines.append(f'    <lane index="{i}" ' + " ".join(f'{k}="{v}"' for k, v in la.items()) + "/>")
+            lines.append("  </edge>")
+        else:
+            lines.append(f"  <edge {attrs}/>")
+    edg.write_text("\n".join(lines + ["</edges>"]) + "\n")
+    con.write_text("<connections>\n" + "".join("  <connection " + " ".join(f'{k}="{v}"' for k, v in c.items())
+                                               + "/>\n" for c in connections) + "</connections>\n")
+    out = folder / f"{name}.net.xml"
+    cmd = [sumolib.checkBinary("netconvert"), "-n", str(nod), "-e", str(edg), "-x", str(con), "-o", str(out),
+           "--offset.disable-normalization", "true", "--no-turnarounds", "true", "--no-warnings", "true"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return out
+
+
+def lane_addition_net(folder: Path) -> Path:
+    """A motorway piece: A (2 lanes) gains a lane on the right from an on-ramp (B, 3 lanes: A's lanes
+    continue on B_1, B_2) and drops it again (C, 2 lanes: B_0 and B_1 merge into C_0), then D (2 lanes)."""
+    nodes = {"a": (0.0, 0.0), "b": (300.0, 0.0), "c": (600.0, 0.0), "d": (900.0, 0.0), "e": (1300.0, 0.0),
+             "r": (150.0, -60.0)}
+    edges = [dict(id="A", **{"from": "a"}, to="b", numLanes=2, speed=30),
+             dict(id="ramp", **{"from": "r"}, to="b", numLanes=1, speed=30),
+             dict(id="B", **{"from": "b"}, to="c", numLanes=3, speed=30),
+             dict(id="C", **{"from": "c"}, to="d", numLanes=2, speed=30),
+             dict(id="D", **{"from": "d"}, to="e", numLanes=2, speed=30)]
+    conns = [{"from": "A", "to": "B", "fromLane": 0, "toLane": 1}, {"from": "A", "to": "B", "fromLane": 1, "toLane": 2},
+             {"from": "ramp", "to": "B", "fromLane": 0, "toLane": 0},
+             {"from": "B", "to": "C", "fromLane": 0, "toLane": 0}, {"from": "B", "to": "C", "fromLane": 1, "toLane": 0},
+             {"from": "B", "to": "C", "fromLane": 2, "toLane": 1}]
+    return write_net(folder, "laneadd", nodes, edges, conns)
+
+
+def restricted_lanes_net(folder: Path, length_m: float = 400.0, n_edges: int = 3) -> Path:
+    """A straight road of ``n_edges`` edges with three lanes: lane 0 a bike lane, lane 1 bus-only, lane 2
+    for everyone else (passenger cars)."""
+    nodes = {f"n{i}": (i * length_m, 0.0) for i in range(n_edges + 1)}
+    lanes = {0: {"allow": "bicycle", "width": "1.5"}, 1: {"allow": "bus"}, 2: {"disallow": "bicycle bus"}}
+    edges = [dict(id=f"e{i}", **{"from": f"n{i}"}, to=f"n{i + 1}", numLanes=3, speed=20, lanes=lanes)
+             for i in range(n_edges)]
+    return write_net(folder, "restricted", nodes, edges)
+
+
+def forced_lane_change_net(folder: Path) -> Path:
+    """Z and A (2 lanes each): both of Z's lanes lead into A's right lane A_0 only, and only A's left lane
+    A_1 continues into B (A_0 turns off to a side road S): a route Z, A, B must change lane on A."""
+    nodes = {"z": (0.0, 0.0), "a": (200.0, 0.0), "b": (600.0, 0.0), "c": (900.0, 0.0), "s": (650.0, -200.0)}
+    edges = [dict(id="Z", **{"from": "z"}, to="a", numLanes=2, speed=20),
+             dict(id="A", **{"from": "a"}, to="b", numLanes=2, speed=20),
+             dict(id="B", **{"from": "b"}, to="c", numLanes=1, speed=20),
+             dict(id="S", **{"from": "b"}, to="s", numLanes=1, speed=20)]
+    conns = [{"from": "Z", "to": "A", "fromLane": 0, "toLane": 0}, {"from": "Z", "to": "A", "fromLane": 1, "toLane": 0},
+             {"from": "A", "to": "B", "fromLane": 1, "toLane": 0},
+             {"from": "A", "to": "S", "fromLane": 0, "toLane": 0}]
+    return write_net(folder, "forcedlc", nodes, edges, conns)

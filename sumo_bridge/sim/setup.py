@@ -35,8 +35,9 @@ class Road:
     ``path`` carries the lane speed limits (``PathCol.VREF_MPS``, before the speed profile), friction
     and half widths per grid point; ``lane_idx`` gives, per grid point, the index of its SUMO lane in
     ``lane_ids``; ``route_edges`` is the edge list SUMO gets (a circuit repeated for its laps);
-    ``lane_friction`` the per-lane friction the run sets in SUMO (a network's named friction profile).
-    ``net_file`` None: an offline road (no SUMO).
+    ``lane_friction`` the per-lane friction the run sets in SUMO (a network's named friction profile);
+    ``lap_edges``: on a closed circuit the number of edges of one lap (``route_edges`` repeats them), 0 on
+    an open route. ``net_file`` None: an offline road (no SUMO).
     """
 
     path: ReferencePath
@@ -46,6 +47,7 @@ class Road:
     lane_ids: tuple[str, ...] = ()
     lane_idx: np.ndarray | None = None
     lane_friction: Mapping[str, float] = field(default_factory=dict)
+    lap_edges: int = 0
 
     @classmethod
     def offline(cls, path: ReferencePath, start_s_m: float = 10.0) -> "Road":

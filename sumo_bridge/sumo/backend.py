@@ -70,10 +70,11 @@ class SumoBackend:
                 api.lane.setFriction(lid, float(sc.mu))
         for lid, fr in setup.road.lane_friction.items():  # the network's friction profile sc.mu_profile
             api.lane.setFriction(lid, float(fr))
+        self.vclass = vclass
         self._add_traffic(setup, edges)
-        self.refill = TrafficRefill.for_scenario(api, sc, edges)
+        self.refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
-                        departLane="0")
+                        departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
         x, y, psi = pose0
@@ -157,7 +158,8 @@ class SumoBackend:
         return ""
 
     def _add_traffic(self, setup, edges) -> None:
-        add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m)
+        add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m, self.vclass,
+                    setup.road.lap_edges, setup.scenario.traffic_speed_factor)
 
 
     # ------------------------------------------------------------------ per step
@@ -254,21 +256,21 @@ class TrafficRefill:
     ROUTE = "r_refill"
 
     @classmethod
-    def for_scenario(cls, api, sc, edges):
+    def for_scenario(cls, api, sc, edges, vclass: str = "passenger"):
         """The refill a scenario asks for (traffic > 0 and ``traffic_refill``), else None."""
-        return cls(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
+        return cls(api, sc.seed, edges, vclass) if (sc.traffic > 0 and sc.traffic_refill) else None
 
-    def __init__(self, api, seed: int, edges):
+    def __init__(self, api, seed: int, edges, vclass: str = "passenger"):
         self.api = api
         self.rng = np.random.default_rng([int(seed), 0x7EF111])  # its own stream: placement is unchanged
-        self.lanes = api.edge.getLaneNumber(edges[0])
+        self.lanes = usable_lanes(api, edges[0], vclass)
         api.route.add(self.ROUTE, list(edges))
         self.n = 0
 
     def __call__(self, arrived) -> None:
         for vid in arrived:
             if vid.startswith("bg"):
-                lane = int(self.rng.integers(0, self.lanes))
+                lane = self.lanes[int(self.rng.integers(0, len(self.lanes)))]
                 self.api.vehicle.add(f"bgr{self.n:05d}", self.ROUTE, typeID=BG_TYPE, depart="now",
                                      departPos="base", departLane=str(lane), departSpeed="max")
                 self.n += 1
@@ -281,23 +283,52 @@ def add_traffic_type(api, sc) -> None:
         api.vehicletype.setSpeedFactor(BG_TYPE, float(sc.traffic_speed_factor))
 
 
-def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:
-    """``n`` background vehicles spread along the route (:func:`place_traffic`), each on the rest of the
-    route from its edge. They are added front to back with departSpeed "max" (the highest speed that is
-    safe behind the vehicle ahead, at most the desired speed), so all ``n`` are on the road from the first
-    step; at high density they start slower and accelerate."""
+def lane_index(lane_id: str) -> int:
+    """The index of a lane from its id (``edge_2`` -> 2)."""
+    return int(lane_id.rsplit("_", 1)[1])
+
+
+def usable_lanes(api, edge: str, vclass: str) -> list[int]:
+    """Indices of the lanes of ``edge`` that vehicles of ``vclass`` may use (all if none allows it, so
+    SUMO's own error names the problem)."""
+    n = api.edge.getLaneNumber(edge)
+    ok = [k for k in range(n) if vclass in api.lane.getAllowed(f"{edge}_{k}")]
+    return ok or list(range(n))
+
+
+TRAFFIC_LAP_FACTOR = 1.5
+"""On a circuit each background vehicle's route runs this many times (times the mean speed factor, at
+least 1) as far as the ego's, plus a lap, so even a fast one does not reach its route's end."""
+
+
+def add_traffic(api, n: int, seed: int, edges, s_ego: float, vclass: str = "passenger", lap_edges: int = 0,
+                speed_factor: float = 1.0) -> None:
+    """``n`` background vehicles spread along the route (:func:`place_traffic`) on the lanes ``vclass``
+    may use, each on the rest of the route from its edge. They are added front to back with departSpeed
+    "max" (the highest speed that is safe behind the vehicle ahead, at most the desired speed), so all
+    ``n`` are on the road from the first step; at high density they start slower and accelerate.
+
+    On a closed circuit (``lap_edges`` > 0: ``edges`` repeats a lap of that many edges) the vehicles are
+    placed on one lap, so the spacing and the 25 m clearance to the ego hold around it, and each drives
+    on for TRAFFIC_LAP_FACTOR x the ego's laps."""
     if n <= 0:
         return
-    net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
-    lanes = [api.edge.getLaneNumber(e) for e in edges]
+    lap = list(edges[:lap_edges]) if lap_edges else list(edges)
+    net_lengths = [api.lane.getLength(f"{e}_0") for e in lap]
+    lanes = [usable_lanes(api, e, vclass) for e in lap]
     space = api.vehicletype.getLength(BG_TYPE) + api.vehicletype.getMinGap(BG_TYPE) + 1.0
     cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
-    starts = sorted(place_traffic(n, seed, net_lengths, lanes, s_ego, space), key=lambda p: (-p[0], p[1]))
+    lap_m = float(cum[-1]) if lap_edges else None
+    starts = sorted(place_traffic(n, seed, net_lengths, lanes, s_ego, space, lap_m), key=lambda p: (-p[0], p[1]))
+    route = list(edges)
+    if lap_edges:
+        laps = len(edges) / lap_edges
+        route = lap * (int(math.ceil(laps * TRAFFIC_LAP_FACTOR * max(1.0, speed_factor))) + 1)
     for i, (s, lane) in enumerate(starts):
-        j = min(int(np.searchsorted(cum, s, side="right") - 1), len(edges) - 1)
+        j = min(int(np.searchsorted(cum, s, side="right") - 1), len(lap) - 1)
         vid = f"bg{i:03d}"
         rid = f"r_{vid}"
-        api.route.add(rid, edges[j:])
+        api.route.add(rid, route[j:])
         api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{s - cum[j]:.2f}",
                         departLane=str(lane), departSpeed="max")
 
@@ -316,10 +347,16 @@ def run_sumo_alone(sc, setup, counts: list | None = None) -> float:
         api.route.add(ROUTE, edges)
         api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
         add_traffic_type(api, sc)
-        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
+        vclass = setup.path.info.get("vclass", "passenger")
+        if vclass != "passenger":
+            api.vehicletype.setVehicleClass(EGO_TYPE, vclass)
+            api.vehicletype.setVehicleClass(BG_TYPE, vclass)
+        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m, vclass, setup.road.lap_edges,
+                    sc.traffic_speed_factor)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
-                        departSpeed="desired")
-        refill = TrafficRefill.for_scenario(api, sc, edges)
+                        departSpeed="desired",
+                        departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
+        refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
         api.simulationStep()
         n = int(round(sc.duration_s / sc.sumo_step_s))
         t0 = time.perf_counter()

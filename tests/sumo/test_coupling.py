@@ -138,3 +138,37 @@ def test_spreewaldring_long_edge_is_crossed_on_route_with_traffic(monkeypatch):
     roads = [r for r, _ in seen]
     assert "172927073#3" in roads and "172927073#4" in roads  # it did cross the long edge's end
     assert all(p >= 0.0 for _, p in seen)
+
+
+def test_circuit_traffic_is_all_on_the_road_and_clear_of_the_ego_for_every_seed():
+    """The Spreewaldring circuit with 20 cars: for each seed all 20 are in SUMO at the first step (none
+    waiting), each at least 25 m from the ego around the lap, on routes that outlast the ego's (before:
+    placed along the repeated route, 9-18 of 20 on the road and one 2.9 m from the ego)."""
+    import numpy as np
+
+    from sumo_bridge.sim.traffic import EGO_CLEARANCE_M
+
+    setup0 = runner.prepare(Scenario(network="spreewaldring", route="circuit", traffic=20, duration_s=150.0))
+    lap = list(setup0.route_edges[:setup0.road.lap_edges])
+    assert setup0.road.lap_edges == 8 and len(setup0.route_edges) % 8 == 0
+    for seed in range(6):
+        setup = dataclasses.replace(setup0, scenario=dataclasses.replace(setup0.scenario, seed=seed))
+        b = SumoBackend()
+        try:
+            b.start(setup, setup.path.pose(setup.start_s_m, 0.0, 0.0))
+            api = b.api
+            cum = dict(zip(lap, np.concatenate([[0.0], np.cumsum([api.lane.getLength(f"{e}_0") for e in lap])])))
+            L = sum(api.lane.getLength(f"{e}_0") for e in lap)
+
+            def s_of(v):
+                return cum[api.vehicle.getRoadID(v)] + api.vehicle.getLanePosition(v)
+
+            bg = [v for v in api.vehicle.getIDList() if v != EGO]
+            assert len(bg) == 20 and not api.simulation.getPendingVehicles(), seed
+            s_ego = s_of(EGO)
+            for v in bg:
+                d = abs(s_of(v) - s_ego) % L
+                assert min(d, L - d) >= EGO_CLEARANCE_M - 2.2, (seed, v)  # SUMO: the ego's front bumper, 2.1 m ahead of its CG
+                assert len(api.vehicle.getRoute(v)) >= 1.5 * len(setup.route_edges) - 8
+        finally:
+            b.close()
