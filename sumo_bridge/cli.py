@@ -51,7 +51,8 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scenario", type=Path, help="scenario TOML file (command-line options override it)")
     g.add_argument("--network", help="catalogue name or path to a .net.xml, .net.xml.gz or .osm (default paper_track)")
     g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves) or an edge "
-                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps)")
+                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps; ids may "
+                                   "start with '-', as OSM ids do)")
     g.add_argument("--controller", help=f"one of: {', '.join(CONTROLLERS)} (default st-smc)")
     g.add_argument("--config", help=f"one of: {', '.join(CONFIGS)} (default realistic)")
     g.add_argument("--duration", type=float, dest="duration_s", help="simulated time [s] (default 90)")
@@ -135,6 +136,8 @@ def cmd_run(a) -> int:
     summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
     for w in filter(None, summary.get("warnings", "").split("; ")):
         print(f"warning: {w}", file=sys.stderr)
+    if a.verbose:
+        _print_import_warnings(sc.network)
     status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
     print(f"{sc.controller} [{sc.config}] on {sc.network}: {status}")
     print(f"  max |e_y| = {summary['max_abs_e_y_m']:.4g} m, rms e_y = {summary['rms_e_y_m']:.4g} m, "
@@ -149,6 +152,14 @@ def cmd_run(a) -> int:
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png"))
     return 0
+
+
+def _print_import_warnings(network: str) -> None:
+    """--verbose: every warning of an OSM import (netconvert's and ours), one per line on stderr."""
+    from .sumo.network import resolve_network
+
+    for w in resolve_network(network).import_warnings:
+        print(f"warning: OSM import: {w}", file=sys.stderr)
 
 
 def cmd_networks(a) -> int:
@@ -197,6 +208,10 @@ def _networks_show(a, netmod) -> int:
           f"length {path.length_m:.1f} m, drives as vClass {inf.get('vclass')}")
     if rspec.note:
         print(f"  {rspec.note}")
+    if entry.warnings_summary:
+        print(f"  {entry.warnings_summary}")
+        if a.verbose:
+            _print_import_warnings(a.name)
     print(f"  edges: {','.join(rspec.edges)}")
     print(f"  smoothing: max deviation from SUMO's lane centre {inf['smoothing_max_dev_m']:.3f} m "
           f"(tolerance {inf['tol_m']:g} m" + (f", relaxed from {inf['tol_requested_m']:g} m to keep the radius "
@@ -321,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs --backend traci)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="time a co-simulated run against SUMO's own step cost (six figures)")
     b.add_argument("--quick", action="store_true", help="short version (under 30 s)")
@@ -337,6 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="catalogue name, or (show) a path to a .net.xml/.net.xml.gz/.osm file")
     n.add_argument("--route", help="show: route name, edge list or 'auto' (default: the network's default)")
     n.add_argument("--no-plot", action="store_true", help="show: print only")
+    n.add_argument("--verbose", action="store_true", help="show: list every warning of an OSM import (netconvert's)")
     n.add_argument("--out", help="output folder for build; output PNG for show")
     n.set_defaults(func=cmd_networks)
     b = sub.add_parser("batch", help="run a study spec (base scenario x sweep) into DIR: runs.csv, runs/, manifest.json",
@@ -375,8 +392,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+DASH_VALUE_OPTIONS = ("--route",)
+"""Options whose value may start with '-' (OpenStreetMap edge ids such as -26842749 do)."""
+
+
+def _attach_dash_values(argv: list[str]) -> list[str]:
+    """``--route -a,b`` -> ``--route=-a,b``: argparse would take a value that starts with '-' for an
+    option of its own."""
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in DASH_VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") \
+                and not argv[i + 1].startswith("--") and argv[i + 1] != "-h":
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _attach_dash_values(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     if not argv:
         argv = ["run"]

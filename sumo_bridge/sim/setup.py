@@ -37,7 +37,8 @@ class Road:
     ``lane_ids``; ``route_edges`` is the edge list SUMO gets (a circuit repeated for its laps);
     ``lane_friction`` the per-lane friction the run sets in SUMO (a network's named friction profile);
     ``lap_edges``: on a closed circuit the number of edges of one lap (``route_edges`` repeats them), 0 on
-    an open route. ``net_file`` None: an offline road (no SUMO).
+    an open route; ``warnings``: what the road's import had to say (e.g. the OSM import's one-line
+    summary), carried into the run's warnings. ``net_file`` None: an offline road (no SUMO).
     """
 
     path: ReferencePath
@@ -48,6 +49,7 @@ class Road:
     lane_idx: np.ndarray | None = None
     lane_friction: Mapping[str, float] = field(default_factory=dict)
     lap_edges: int = 0
+    warnings: tuple[str, ...] = ()
 
     @classmethod
     def offline(cls, path: ReferencePath, start_s_m: float = 10.0) -> "Road":
@@ -186,7 +188,7 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
     if spec.preview is not None:
         nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
     return RunSetup(sc, road, path, vehicle, plant_vehicle, plant, nom, spec, gains, gains_to_array(gains),
-                    demand, feasible, tuple(stability_warnings(sc, gains, vehicle, plant_vehicle)))
+                    demand, feasible, tuple(road.warnings) + tuple(stability_warnings(sc, gains, vehicle, plant_vehicle)))
 
 
 __all__ = ["Road", "RunSetup", "prepare", "controller_gains", "finish_path", "feasibility", "reachable",

@@ -40,7 +40,7 @@ import sumolib
 from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, build_path, polyline_curvature_estimate
 
 from ..errors import UserError
-from .osm import import_osm, sumo_home
+from .osm import import_osm, import_warnings, summarise_warnings, sumo_home
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -79,6 +79,13 @@ class NetworkEntry:
     kind: str = "catalogue"  # catalogue | net | osm
     # named friction profiles: {name: {lane id: mu}}, from the entry's [mu_profiles.NAME] tables
     mu_profiles: dict = field(default_factory=dict)
+    # an OSM import's netconvert warnings (osm.import_warnings), all of them
+    import_warnings: tuple[str, ...] = ()
+
+    @property
+    def warnings_summary(self) -> str:
+        """The import warnings in one line ("" if none)."""
+        return summarise_warnings(list(self.import_warnings))
 
 
 def _wheel_path(rel: str) -> Path:
@@ -168,7 +175,8 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
         if is_osm:
             net = import_osm(p)
             return NetworkEntry(name=p.name.split(".")[0], net_file=net, osm_file=p.resolve(), kind="osm",
-                                source=f"imported from {p} by netconvert", licence="as the OSM extract's", **kw)
+                                source=f"imported from {p} by netconvert", licence="as the OSM extract's",
+                                import_warnings=tuple(import_warnings(net)), **kw)
         return NetworkEntry(name=p.name.split(".")[0], net_file=p.resolve(), kind="net", **kw)
     raise UserError(f"unknown network {name_or_path!r}; catalogue: {', '.join(cat) or '(empty)'}; "
                     "or give a path to a .net.xml, .net.xml.gz or .osm file")

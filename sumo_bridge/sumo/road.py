@@ -85,7 +85,8 @@ def road_of(sc: Scenario) -> Road:
     return Road(path=path, start_s_m=rspec.start_s_m, net_file=entry.net_file,
                 route_edges=sumo_route_edges(rspec, path, rspec.start_s_m, sc.duration_s),  # laps repeated
                 lane_ids=tuple(geom.lanes_in_order), lane_idx=lane_idx, lane_friction=profile,
-                lap_edges=len(rspec.edges) if rspec.closed else 0)
+                lap_edges=len(rspec.edges) if rspec.closed else 0,
+                warnings=(entry.warnings_summary,) if entry.warnings_summary else ())
 
 
 __all__ = ["resolve_route", "road_of", "check_network", "mu_profile_of"]
