@@ -65,9 +65,13 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "catches up and follows)")
     g.add_argument("--seed", type=int, help="random seed for traffic and SUMO (default 0)")
     g.add_argument("--speed-profile", dest="speed_profile", choices=["feasible", "as-stated"],
-                   help="feasible (default): lane limits capped by sqrt(friction_margin mu g/|kappa|); as-stated: limits only")
+                   help="feasible (default): lane limits capped by sqrt(friction_margin mu g/|kappa|) and the "
+                        "steering limits; as-stated: limits only")
     g.add_argument("--friction-margin", type=float, dest="friction_margin", metavar="F",
                    help="feasible profile: curves at most at sqrt(F mu g/|kappa|) (default 0.8)")
+    g.add_argument("--steering-margin", type=float, dest="steering_margin", metavar="F",
+                   help="feasible profile: the path's steady-state steering at most F x the configuration's "
+                        "steering angle and rate limits (default 0.8)")
     g.add_argument("--mu", type=float, help="constant tyre-road friction on the route (default: lane friction)")
     g.add_argument("--uncertainty", type=float, help="plant m, Cf, Cr scaled by (1 + this), e.g. 0.15")
     g.add_argument("--tyre", choices=["linear", "linear-mu", "dugoff"], help="plant tyre (default: config's)")
@@ -89,7 +93,8 @@ def _scenario_from_args(a):
     base = load_scenario_toml(a.scenario).asdict() if a.scenario else {}
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
-              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin"):
+              "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin",
+              "steering_margin"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v
@@ -191,17 +196,19 @@ def _networks_show(a, netmod) -> int:
     import numpy as np
 
     from vehiclemodel.path import PathCol
-    from vehiclemodel.profile import speed_profile
 
+    from .sim.scenario import Scenario
+    from .sim.setup import finish_path, profile_report
     from .sumo.road import resolve_route
 
+    sc = Scenario(network=a.name, route=a.route or "", config=a.config or "realistic")
     entry = netmod.resolve_network(a.name)
     net = netmod.read_net(entry.net_file)
     rspec = resolve_route(entry, a.route, net)
     geom, path, _ = netmod.route_path(entry, net, rspec)
     k = path.col(PathCol.KAPPA_1PM)
     v_lim = path.col(PathCol.VREF_MPS)
-    v = speed_profile(path.ds_m, v_lim, k, path.col(PathCol.MU), "feasible", 3.0, 3.0, closed=path.closed)
+    v = finish_path(path, sc).col(PathCol.VREF_MPS)
     i = int(np.argmax(np.abs(k)))
     inf = path.info
     print(f"{entry.name} route {rspec.name}: {len(rspec.edges)} edges, {'closed circuit' if path.closed else 'open'}, "
@@ -220,7 +227,9 @@ def _networks_show(a, netmod) -> int:
           f"s = {path.s_m[i]:.1f} m; tightest corner of the raw lane centre (10 m chords) "
           f"{inf.get('real_min_radius_m', float('nan')):.1f} m")
     print(f"  speed: lane limit {v_lim.min():.1f}-{v_lim.max():.1f} m/s, feasible profile "
-          f"{v.min():.1f}-{v.max():.1f} m/s (0.8 mu g, 3 m/s^2), lap time {np.sum(path.ds_m / np.maximum(v, 0.1)):.1f} s")
+          f"{v.min():.1f}-{v.max():.1f} m/s, lap time {np.sum(path.ds_m / np.maximum(v, 0.1)):.1f} s")
+    for line in profile_report(path, sc):
+        print(f"  {line}")
     if a.no_plot:
         return 0
     import matplotlib
@@ -353,6 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="catalogue name, or (show) a path to a .net.xml/.net.xml.gz/.osm file")
     n.add_argument("--route", help="show: route name, edge list or 'auto' (default: the network's default)")
     n.add_argument("--no-plot", action="store_true", help="show: print only")
+    n.add_argument("--config", help="show: the configuration whose steering limits the speed profile respects "
+                                    "(default realistic)")
     n.add_argument("--verbose", action="store_true", help="show: list every warning of an OSM import (netconvert's)")
     n.add_argument("--out", help="output folder for build; output PNG for show")
     n.set_defaults(func=cmd_networks)

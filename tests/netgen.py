@@ -177,3 +177,20 @@ def forced_lane_change_net(folder: Path) -> Path:
              {"from": "A", "to": "B", "fromLane": 1, "toLane": 0},
              {"from": "A", "to": "S", "fromLane": 0, "toLane": 0}]
     return write_net(folder, "forcedlc", nodes, edges, conns)
+
+
+def s_bend_net(folder: Path, radius_m: float = 10.0, angle_deg: float = 60.0, step_m: float = 10.0,
+               speed_mps: float = 12.0, lead_in_m: float = 120.0) -> Path:
+    """An S-bend drawn as sparsely as OpenStreetMap draws one: a straight lead-in, a left arc and a right
+    arc of ``radius_m`` and ``angle_deg`` each (a vertex every ``step_m``), 200 m straight on; edges
+    e0..e3. Its smoothed curvature reverses within a few metres: at the lane speed the path's
+    steady-state steering rate is above what a 0.7 rad/s actuator gives."""
+    ang = math.radians(angle_deg)
+    lead = np.c_[np.linspace(-lead_in_m, 0.0, 7), np.zeros(7)]
+    a = np.linspace(-math.pi / 2, -math.pi / 2 + ang, max(int(ang * radius_m / step_m), 2) + 1)
+    left = np.c_[radius_m * np.cos(a), radius_m + radius_m * np.sin(a)]
+    c2 = left[-1] + radius_m * np.array([math.sin(ang), -math.cos(ang)])
+    b = np.linspace(math.pi / 2 + ang, math.pi / 2, len(a))
+    right = np.c_[c2[0] + radius_m * np.cos(b), c2[1] + radius_m * np.sin(b)]
+    tail = np.c_[right[-1, 0] + np.linspace(0.0, 200.0, 9), np.full(9, right[-1, 1])]
+    return write_chain(folder, "sbend", [lead, left, right, tail], speed_mps=speed_mps)

@@ -80,6 +80,9 @@ class Scenario:
     speed_profile: str = "feasible"
     # the feasible profile's lateral-acceleration margin: curves driven at most at sqrt(margin mu g/|kappa|)
     friction_margin: float = 0.8
+    # ... and its steering margin: the profile asks at most this fraction of the configuration's steering
+    # angle and rate limits for the path's steady-state steering (the rest is the controller's)
+    steering_margin: float = 0.8
     mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
     # "none", or the name of a friction profile the network ships (one value per lane; the paper track's
     # "paper-cos" is test 1's mu in [0.8, 1]); SUMO's lanes and the plant get the same values
@@ -188,6 +191,7 @@ def validate(sc: Scenario) -> None:
     _finite("sumo_lateral_resolution_m", sc.sumo_lateral_resolution_m, nonneg=True)
     _finite("traffic_speed_factor", sc.traffic_speed_factor, positive=True, hi=2.0)
     _finite("friction_margin", sc.friction_margin, positive=True, hi=1.0)
+    _finite("steering_margin", sc.steering_margin, positive=True, hi=1.0)
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:
@@ -241,7 +245,7 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin"):
+                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "steering_margin"):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:

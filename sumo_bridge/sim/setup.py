@@ -22,7 +22,10 @@ from controllers.blocks import input_gain_b1
 from vehiclemodel.dynamics import plant_array
 from vehiclemodel.params import G_MPS2, VehicleParams
 from vehiclemodel.path import PathCol, ReferencePath
-from vehiclemodel.profile import speed_profile
+from vehiclemodel.profile import (
+    SteerLimits, binding_limits, speed_caps, speed_profile, steer_angle_demand_rad, steer_rate_demand_radps,
+    steering_infeasible,
+)
 
 from ..errors import UserError
 from .scenario import Scenario
@@ -110,16 +113,83 @@ def controller_gains(sc: Scenario):
     return spec, gains
 
 
-def finish_path(path: ReferencePath, sc: Scenario) -> ReferencePath:
-    """Fill friction (scenario override) and the speed profile (lane limits -> feasible/as-stated)."""
+def steer_limits(sc: Scenario, vehicle: VehicleParams) -> SteerLimits:
+    """The steering limits the feasible profile respects: the configuration's actuator (no rate limit in
+    ``direct`` mode), the nominal vehicle's wheelbase and understeer gradient, ``steering_margin``."""
+    return SteerLimits.of(vehicle, sc.run_config.actuator, sc.steering_margin)
+
+
+def _profile_inputs(path: ReferencePath, sc: Scenario, vehicle: VehicleParams | None):
     g = path.grid.copy()
     if sc.mu is not None:
         g[PathCol.MU] = sc.mu
+    return g, steer_limits(sc, vehicle if vehicle is not None else VehicleParams())
+
+
+def finish_path(path: ReferencePath, sc: Scenario, vehicle: VehicleParams | None = None) -> ReferencePath:
+    """Fill friction (scenario override) and the speed profile (lane limits -> feasible/as-stated; the
+    feasible one within the friction and steering margins of the nominal ``vehicle``, default
+    :class:`VehicleParams`, and the configuration's actuator, :mod:`vehiclemodel.profile`)."""
+    g, lim = _profile_inputs(path, sc, vehicle)
     v = speed_profile(path.ds_m, g[PathCol.VREF_MPS], g[PathCol.KAPPA_1PM], g[PathCol.MU],
-                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, ay_frac=sc.friction_margin, closed=path.closed)
+                      sc.speed_profile, sc.a_acc_mps2, sc.a_dec_mps2, ay_frac=sc.friction_margin, closed=path.closed,
+                      dkappa_ds_1pm2=g[PathCol.DKAPPA_DS_1PM2], steer=lim)
     g[PathCol.VREF_MPS] = v
     g[PathCol.DVREF_DS_1PS] = np.gradient(v, path.ds_m)
     return ReferencePath(path.ds_m, g, path.closed, dict(path.info))
+
+
+def _stretches(mask: np.ndarray, s: np.ndarray, closed: bool, max_n: int = 3) -> list[tuple[float, float]]:
+    """The longest runs of True in ``mask`` as (s0, s1) [m], longest first (at most ``max_n``)."""
+    if not mask.any():
+        return []
+    idx = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    runs = [(int(a), int(b) - 1) for a, b in zip(idx[::2], idx[1::2])]
+    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][1] == len(mask) - 1:  # joined over the seam
+        runs = [(runs[-1][0], runs[0][1])] + runs[1:-1]
+    runs.sort(key=lambda r: -((r[1] - r[0]) % len(mask)))
+    return [(float(s[a]), float(s[b])) for a, b in runs[:max_n]]
+
+
+def profile_report(path: ReferencePath, sc: Scenario, vehicle: VehicleParams | None = None) -> list[str]:
+    """The feasibility report of a road's speed profile: which limit binds where (share of the route and
+    its longest stretches), the steering the profile asks for against the actuator, and the corners no
+    speed makes steerable. ``path``: the road's path before the profile (lane limits in VREF)."""
+    g, lim = _profile_inputs(path, sc, vehicle)
+    k, dk, mu = g[PathCol.KAPPA_1PM], g[PathCol.DKAPPA_DS_1PM2], g[PathCol.MU]
+    caps = speed_caps(g[PathCol.VREF_MPS], k, mu, sc.friction_margin, dk, lim)
+    v = finish_path(path, sc, vehicle).col(PathCol.VREF_MPS)
+    s = path.s_m
+    cfg = sc.run_config
+    rate = "no rate limit" if not np.isfinite(lim.rate_max_radps) else f"{lim.rate_max_radps:g} rad/s"
+    lines = [f"speed profile {sc.speed_profile} [{cfg.name}]: {sc.friction_margin:g} mu g; steering "
+             f"{lim.delta_max_rad:g} rad, {rate}, margin {lim.margin:g}; {sc.a_acc_mps2:g} / {sc.a_dec_mps2:g} m/s^2"]
+    if sc.speed_profile == "feasible":
+        bind = binding_limits(v, caps)
+        parts = []
+        for name in [*caps, "braking", "accelerating"]:
+            m = bind == name
+            if not m.any():
+                continue
+            where = ""
+            if name.startswith("steering") or name == "lateral friction":
+                st = _stretches(m, s, path.closed)
+                where = " (s = " + ", ".join(f"{a:.0f}-{b:.0f} m" for a, b in st) +                         (", ..." if len(st) == 3 else "") + f"; v >= {v[m].min():.1f} m/s)"
+            parts.append(f"{name} {100.0 * m.mean():.0f} %{where}")
+        lines.append("  binds: " + ", ".join(parts))
+    ang = np.abs(steer_angle_demand_rad(k, v, lim))
+    rt = steer_rate_demand_radps(dk, v, lim)
+    i, j = int(np.argmax(ang)), int(np.argmax(rt))
+    lines.append(f"  steering the profile asks: max |delta_ss| {ang[i]:.3f} rad at s = {s[i]:.0f} m (limit "
+                 f"{lim.delta_max_rad:g}), max rate {rt[j]:.3f} rad/s at s = {s[j]:.0f} m ("
+                 + (f"limit {rate})" if np.isfinite(lim.rate_max_radps) else "no rate limit)"))
+    bad = steering_infeasible(k, lim)
+    if bad.any():
+        st = _stretches(bad, s, path.closed)
+        lines.append(f"  not steerable at any speed (L |kappa| > {lim.margin:g} x {lim.delta_max_rad:g} rad, radius "
+                     f"< {lim.wheelbase_m / (lim.margin * lim.delta_max_rad):.1f} m): s = "
+                     + ", ".join(f"{a:.0f}-{b:.0f} m" for a, b in st))
+    return lines
 
 
 def reachable(path: ReferencePath, start_s_m: float, duration_s: float) -> np.ndarray:
@@ -177,7 +247,7 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
         vehicle = VehicleParams(**sc.vehicle_dict())
     except (TypeError, ValueError) as exc:
         raise UserError(f"vehicle: {exc}") from None
-    path = finish_path(road.path, sc)
+    path = finish_path(road.path, sc, vehicle)
     demand, feasible = feasibility(path, road.start_s_m, sc.duration_s)
     plant_vehicle = vehicle.perturbed(sc.uncertainty)
     plant = plant_array(plant_vehicle, rc.actuator, tyre=sc.resolved_tyre,
@@ -192,4 +262,5 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
 
 
 __all__ = ["Road", "RunSetup", "prepare", "controller_gains", "finish_path", "feasibility", "reachable",
+           "profile_report", "steer_limits",
            "b1_of", "loop_gain_e4", "stability_warnings"]
