@@ -430,6 +430,8 @@ def route_geometry(net, route: RouteSpec) -> RouteGeometry:
     pts, lids, spd, wid, eids, order = [], [], [], [], [], []
 
     def add(points, ids):
+        if pts:
+            points, ids = _join(pts[-1], points, ids)
         for (x, y, *_), lid in zip(points, ids):
             ln = net.getLane(lid)
             pts.append((x, y))
@@ -458,6 +460,33 @@ def route_geometry(net, route: RouteSpec) -> RouteGeometry:
     geom.laps = int(route.laps)
     geom.vclass = vclass
     return geom
+
+
+JOIN_STEP_M = 0.05
+"""A lane piece that starts farther than this from where the previous one ended is joined by a blend."""
+JOIN_BLEND = 8.0
+"""... over this many times the step along the new piece (at least 5 m, at most 40 m or the piece)."""
+
+
+def _join(end, points, ids) -> tuple[list, list]:
+    """The start of a lane piece joined to the end of the previous one.
+
+    SUMO's junction lanes meet the next lane's centre where both have the same width; where they do not
+    (a 5 m connection into a 10 m lane: the connection keeps to one side), the next centre starts up to
+    half the width difference to the side. Joining the centres there is a sideways step the smoothing
+    turns into a sub-metre radius; instead the piece's first JOIN_BLEND x step metres are replaced by a
+    straight line from the previous end onto it."""
+    q = np.asarray([p[:2] for p in points], float)
+    step = float(np.hypot(*(q[0] - np.asarray(end, float))))
+    if step <= JOIN_STEP_M or len(q) < 2:
+        return points, ids
+    u = arc_length_of_points(q)
+    blend = min(max(JOIN_BLEND * step, 5.0), 40.0, float(u[-1]))
+    k = int(np.searchsorted(u, blend, side="left"))
+    if k >= len(q):
+        return [tuple(q[-1])], [ids[-1]]
+    p0 = q[k - 1] + (q[k] - q[k - 1]) * (blend - u[k - 1]) / max(u[k] - u[k - 1], 1e-12)
+    return [tuple(p0)] + [tuple(x) for x in q[k:]], [ids[k]] + list(ids[k:])
 
 
 def _undrivable(net, route: RouteSpec) -> str:

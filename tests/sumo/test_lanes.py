@@ -103,3 +103,22 @@ def test_road_no_car_may_use_is_one_clear_error(tmp_path):
     with pytest.raises(UserError, match=r"no lane of edge 'y' allows passenger or vip \(its lanes allow: bicycle, "
                                         r"pedestrian\)"):
         _geometry(net, "x,y")
+
+
+def test_a_connection_into_a_wider_lane_is_joined_without_a_step(tmp_path):
+    """SUMO's junction lane from a 5 m lane into a 10 m lane keeps to one side: it ends 2.5 m from the
+    wide lane's centre (the OSM Spreewaldring's pit exit). The join blends onto that centre over 20 m
+    instead of stepping sideways (before: a 2.5 m step, smoothed into a radius under 1 m)."""
+    net = write_net(tmp_path, "widths", {"a": (0.0, 0.0), "b": (300.0, 0.0), "c": (700.0, 0.0)},
+                    [dict(id="A", **{"from": "a"}, to="b", numLanes=2, speed=20, width=5),
+                     dict(id="B", **{"from": "b"}, to="c", numLanes=1, speed=20, width=10)],
+                    [{"from": "A", "to": "B", "fromLane": 1, "toLane": 0}])
+    g = _geometry(net, "A,B")
+    assert g.lanes_in_order == ["A_1", ":b_0_0", "B_0"]
+    d = np.diff(g.xy, axis=0)
+    d = d[np.hypot(*d.T) > 1e-9]
+    turn = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))))
+    assert turn.max() < 8.0  # 2.5 m across over 20 m along: 7.1 degrees (a step: 90)
+    path, _ = N.reference_path_from_route(g, tol_m=0.2)
+    assert 1.0 / np.abs(path.col(PathCol.KAPPA_1PM)).max() > 50.0
+    assert path.col(PathCol.Y_M)[-1] == pytest.approx(-5.0, abs=0.05)
