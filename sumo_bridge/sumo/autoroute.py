@@ -27,7 +27,8 @@ city and motorway networks of 500-1943 edges):
    radius >= the network's minimum radius, default 8 m) with the tightest radius wins, a circuit
    preferred within 5 % of that radius, then the larger total turning.
 
-The route's ``note`` says in one line what was chosen and why.
+The route starts 10 m in, or later where the path is straight (:func:`_with_start`). Its ``note`` says
+in one line what was chosen and why.
 """
 
 from __future__ import annotations
@@ -294,7 +295,7 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
         r_min = 1.0 / max(float(k.max()), 1e-12)
         turning = float(np.sum(k) * path.ds_m)
         if r_min >= (lap_min_r if kind == "lap" else min_r) * 0.999:
-            drivable.append((rs, kind, r_min, turning, path.length_m))
+            drivable.append((_with_start(rs, path), kind, r_min, turning, path.length_m))
         elif kind == "lap":
             last_err = f"the lap's tightest smoothed radius is {r_min:.1f} m, under {lap_min_r:.2f} m"
         else:
@@ -317,8 +318,32 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
         why = f"the sharpest drivable route (smoothed radius >= {min_r:g} m)"
     what = "circuit" if rs.closed else "open route"
     note = (f"auto: {what} of {len(rs.edges)} edges, {length:.0f} m, tightest smoothed radius {r_min:.1f} m: "
-            f"{why}; {search}")
+            f"{why}; start at s = {rs.start_s_m:g} m; {search}")
     return RouteSpec("auto", rs.edges, rs.start_s_m, rs.lane, 1, rs.closed, note)
+
+
+START_STRAIGHT_M = 15.0
+START_MAX_KAPPA_1PM = 0.01
+
+
+def _with_start(rs: RouteSpec, path) -> RouteSpec:
+    """The route starting where the ego can settle: the first point from 10 m on (within the first 40 %
+    of the route) followed by START_STRAIGHT_M of path with |kappa| <= START_MAX_KAPPA_1PM, else the
+    straightest such stretch (the ego starts with its wheels straight: started in a 15 m radius curve at
+    11 m/s, a 0.7 rad/s actuator lets it drift 1.3 m out before it has steered in)."""
+    k = np.abs(path.col(PathCol.KAPPA_1PM))
+    s = path.s_m
+    w = max(int(round(START_STRAIGHT_M / path.ds_m)), 1)
+    i0, i1 = int(round(10.0 / path.ds_m)), int(0.4 * len(s))
+    if i1 <= i0 or len(k) < i0 + w:
+        return rs
+    # the largest |kappa| over the window ahead of each candidate start
+    win = np.lib.stride_tricks.sliding_window_view(k, w)[i0:i1]
+    worst = win.max(axis=1)
+    ok = np.flatnonzero(worst <= START_MAX_KAPPA_1PM)
+    i = int(ok[0]) if ok.size else int(np.argmin(worst))
+    start = float(s[i0 + i])
+    return RouteSpec(rs.name, rs.edges, round(start, 2), rs.lane, rs.laps, rs.closed, rs.note)
 
 
 def _open_proxy(xy: np.ndarray) -> float:

@@ -77,3 +77,20 @@ def test_no_drivable_route_says_what_was_searched(tmp_path):
     net_file = circuit_net(tmp_path, 4, stadium_points(300.0, 2.0, 1.0), speed_mps=15.0, name="tight")
     with pytest.raises(UserError, match=r"no drivable route .*candidates from \d+ seeds, \d+ smoothed, 0 drivable"):
         _auto(net_file)
+
+
+def test_an_auto_route_starts_where_the_path_is_straight():
+    """Started inside a curve with its wheels straight, the ego drifts out before a rate-limited actuator
+    has steered in (the wheel's A10KW: st-smc left the road 4.4 s into its auto route): the start moves
+    to the first 15 m straight after 10 m, within the route's first 40 %."""
+    from vehiclemodel.path import ReferencePath
+
+    n, ds = 4000, 0.25
+    s = np.arange(n) * ds
+    g = np.zeros((len(PathCol), n))
+    g[PathCol.KAPPA_1PM] = np.where(s < 60.0, 0.07, 0.0) + np.where((s > 300) & (s < 340), 0.05, 0.0)
+    path = ReferencePath(ds, g, False, {})
+    rs = A._with_start(N.RouteSpec("auto", ("a", "b")), path)
+    assert rs.start_s_m == pytest.approx(60.0, abs=ds)
+    g[PathCol.KAPPA_1PM] = 0.0
+    assert A._with_start(N.RouteSpec("auto", ("a", "b")), ReferencePath(ds, g, False, {})).start_s_m == 10.0

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -138,14 +139,16 @@ def test_spreewaldring_long_edge_is_crossed_on_route_with_traffic(monkeypatch):
     roads = [r for r, _ in seen]
     assert "172927073#3" in roads and "172927073#4" in roads  # it did cross the long edge's end
     assert all(p >= 0.0 for _, p in seen)
+    # and it sees its leader on every step, before and after (with the ego lost, SUMO finds none)
+    from sumo_bridge.sim.results import Col
+
+    assert np.isfinite(rows[1:, Col.GAP_FRONT_M]).all()
 
 
 def test_circuit_traffic_is_all_on_the_road_and_clear_of_the_ego_for_every_seed():
     """The Spreewaldring circuit with 20 cars: for each seed all 20 are in SUMO at the first step (none
     waiting), each at least 25 m from the ego around the lap, on routes that outlast the ego's (before:
     placed along the repeated route, 9-18 of 20 on the road and one 2.9 m from the ego)."""
-    import numpy as np
-
     from sumo_bridge.sim.traffic import EGO_CLEARANCE_M
 
     setup0 = runner.prepare(Scenario(network="spreewaldring", route="circuit", traffic=20, duration_s=150.0))
