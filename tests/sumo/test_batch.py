@@ -25,8 +25,9 @@ from sumo_bridge.studies.spec import load_study, run_id_of
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "networks" / "studies" / "traffic_density.toml"
-# legitimately empty for a completed run: no failure time (text metrics such as failure_reason are "")
-MAY_BE_EMPTY = {"failure_time_s"}
+# legitimately empty for a completed, coupled run: no failure time, no first off-route time (text metrics
+# such as failure_reason are "")
+MAY_BE_EMPTY = {"failure_time_s", "first_off_route_time_s"}
 
 SPEC = """\
 [study]
