@@ -175,7 +175,8 @@ def profile_report(path: ReferencePath, sc: Scenario, vehicle: VehicleParams | N
             if name.startswith("steering") or name == "lateral friction":
                 st = _stretches(m, s, path.closed)
                 where = " (s = " + ", ".join(f"{a:.0f}-{b:.0f} m" for a, b in st) +                         (", ..." if len(st) == 3 else "") + f"; v >= {v[m].min():.1f} m/s)"
-            parts.append(f"{name} {100.0 * m.mean():.0f} %{where}")
+            share = 100.0 * m.mean()
+            parts.append(f"{name} {share:.0f} %{where}" if share >= 0.5 else f"{name} <1 %{where}")
         lines.append("  binds: " + ", ".join(parts))
     ang = np.abs(steer_angle_demand_rad(k, v, lim))
     rt = steer_rate_demand_radps(dk, v, lim)
