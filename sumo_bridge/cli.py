@@ -84,7 +84,8 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                                       "examples`); command-line options override it")
     g.add_argument("--network", help="catalogue name or path to a .net.xml, .net.xml.gz or .osm (default paper_track)")
     g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves) or an edge "
-                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps)")
+                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps; ids may "
+                                   "start with '-', as OSM ids do)")
     g.add_argument("--controller", help=f"one of: {', '.join(CONTROLLERS)} (default st-smc)")
     g.add_argument("--config", help=f"one of: {', '.join(CONFIGS)} (default realistic)")
     g.add_argument("--duration", type=float, dest="duration_s", help="simulated time [s] (default 90)")
@@ -97,9 +98,13 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "catches up and follows)")
     g.add_argument("--seed", type=int, help="random seed for traffic and SUMO (default 0)")
     g.add_argument("--speed-profile", dest="speed_profile", choices=["feasible", "as-stated"],
-                   help="feasible (default): lane limits capped by sqrt(friction_margin mu g/|kappa|); as-stated: limits only")
+                   help="feasible (default): lane limits capped by sqrt(friction_margin mu g/|kappa|) and the "
+                        "steering limits; as-stated: limits only")
     g.add_argument("--friction-margin", type=float, dest="friction_margin", metavar="F",
                    help="feasible profile: curves at most at sqrt(F mu g/|kappa|) (default 0.8)")
+    g.add_argument("--steering-margin", type=float, dest="steering_margin", metavar="F",
+                   help="feasible profile: the path's steady-state steering at most F x the configuration's "
+                        "steering angle and rate limits (default 0.8)")
     g.add_argument("--mu", type=float, help="constant tyre-road friction on the route (default: lane friction)")
     g.add_argument("--uncertainty", type=float, help="plant m, Cf, Cr scaled by (1 + this), e.g. 0.15")
     g.add_argument("--tyre", choices=["linear", "linear-mu", "dugoff"], help="plant tyre (default: config's)")
@@ -133,7 +138,7 @@ def _scenario_from_args(a):
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
               "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin",
-              "delay_periods"):
+              "steering_margin", "delay_periods"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v
@@ -191,6 +196,8 @@ def cmd_run(a) -> int:
             (out / f).unlink()
     for w in filter(None, summary.get("warnings", "").split("; ")):
         print(f"warning: {w}", file=sys.stderr)
+    if a.verbose:
+        _print_import_warnings(sc.network)
     status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
     print(f"{sc.controller} [{sc.config}] on {sc.network}: {status}")
     print(f"  max |e_y| = {summary['max_abs_e_y_m']:.4g} m, rms e_y = {summary['rms_e_y_m']:.4g} m, "
@@ -198,9 +205,22 @@ def cmd_run(a) -> int:
     drift = summary["max_sumo_drift_m"]
     print(f"  max SUMO drift = {drift:.3g} m, collisions = {summary['collisions']}, wall = {summary['wall_s']:.2f} s"
           if drift == drift else f"  wall = {summary['wall_s']:.2f} s")
+    if drift == drift:
+        n_off = summary["n_off_route_steps"]
+        print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
+              f"NOT healthy: {n_off} off-route steps" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
+                                                       if n_off else "") + f"; {summary['sumo_faults']}"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
     return 0
+
+
+def _print_import_warnings(network: str) -> None:
+    """--verbose: every warning of an OSM import (netconvert's and ours), one per line on stderr."""
+    from .sumo.network import resolve_network
+
+    for w in resolve_network(network).import_warnings:
+        print(f"warning: OSM import: {w}", file=sys.stderr)
 
 
 def cmd_networks(a) -> int:
@@ -236,23 +256,29 @@ def _networks_show(a, netmod) -> int:
     import numpy as np
 
     from vehiclemodel.path import PathCol
-    from vehiclemodel.profile import speed_profile
 
+    from .sim.scenario import Scenario
+    from .sim.setup import finish_path, profile_report
     from .sumo.road import resolve_route
 
+    sc = Scenario(network=a.name, route=a.route or "", config=a.config or "realistic")
     entry = netmod.resolve_network(a.name)
     net = netmod.read_net(entry.net_file)
     rspec = resolve_route(entry, a.route, net)
     geom, path, _ = netmod.route_path(entry, net, rspec)
     k = path.col(PathCol.KAPPA_1PM)
     v_lim = path.col(PathCol.VREF_MPS)
-    v = speed_profile(path.ds_m, v_lim, k, path.col(PathCol.MU), "feasible", 3.0, 3.0, closed=path.closed)
+    v = finish_path(path, sc).col(PathCol.VREF_MPS)
     i = int(np.argmax(np.abs(k)))
     inf = path.info
     print(f"{entry.name} route {rspec.name}: {len(rspec.edges)} edges, {'closed circuit' if path.closed else 'open'}, "
           f"length {path.length_m:.1f} m, drives as vClass {inf.get('vclass')}")
     if rspec.note:
         print(f"  {rspec.note}")
+    if entry.warnings_summary:
+        print(f"  {entry.warnings_summary}")
+        if a.verbose:
+            _print_import_warnings(a.name)
     print(f"  edges: {','.join(rspec.edges)}")
     print(f"  smoothing: max deviation from SUMO's lane centre {inf['smoothing_max_dev_m']:.3f} m "
           f"(tolerance {inf['tol_m']:g} m" + (f", relaxed from {inf['tol_requested_m']:g} m to keep the radius "
@@ -261,7 +287,9 @@ def _networks_show(a, netmod) -> int:
           f"s = {path.s_m[i]:.1f} m; tightest corner of the raw lane centre (10 m chords) "
           f"{inf.get('real_min_radius_m', float('nan')):.1f} m")
     print(f"  speed: lane limit {v_lim.min():.1f}-{v_lim.max():.1f} m/s, feasible profile "
-          f"{v.min():.1f}-{v.max():.1f} m/s (0.8 mu g, 3 m/s^2), lap time {np.sum(path.ds_m / np.maximum(v, 0.1)):.1f} s")
+          f"{v.min():.1f}-{v.max():.1f} m/s, lap time {np.sum(path.ds_m / np.maximum(v, 0.1)):.1f} s")
+    for line in profile_report(path, sc):
+        print(f"  {line}")
     if a.no_plot:
         return 0
     import matplotlib
@@ -528,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs --backend traci)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="time a co-simulated run against SUMO's own step cost (six figures)")
     b.add_argument("--quick", action="store_true", help="short version (under 30 s)")
@@ -547,6 +576,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="catalogue name, or a path to a .net.xml/.net.xml.gz/.osm file (default paper_track)")
     ns.add_argument("--route", help="route name, edge list or 'auto' (default: the network's default)")
     ns.add_argument("--no-plot", action="store_true", help="print only")
+    ns.add_argument("--config", help="the configuration whose steering limits the speed profile respects "
+                                     "(default realistic)")
+    ns.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
     ns.add_argument("--out", help="output PNG (default ./lateral-study-out/networks/NAME_ROUTE.png)")
     ns.add_argument("--overwrite", action="store_true", help="replace an existing PNG")
     nb = nsub.add_parser("build", help="rebuild the paper track with netconvert (the catalogue's copy is "
@@ -661,8 +693,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+DASH_VALUE_OPTIONS = ("--route",)
+"""Options whose value may start with '-' (OpenStreetMap edge ids such as -26842749 do)."""
+
+
+def _attach_dash_values(argv: list[str]) -> list[str]:
+    """``--route -a,b`` -> ``--route=-a,b``: argparse would take a value that starts with '-' for an
+    option of its own."""
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in DASH_VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") \
+                and not argv[i + 1].startswith("--") and argv[i + 1] != "-h":
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _attach_dash_values(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     if not argv:
         argv = ["run"]

@@ -50,7 +50,8 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "saturated_fraction", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "cmd_reversals_per_s",
     "mean_cmd_p2p_rad", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
-    "max_sumo_drift_m", "n_drift_over_1cm", "collisions", "sumo_faults",
+    "max_sumo_drift_m", "n_drift_over_1cm", "n_off_route_steps", "first_off_route_time_s", "sumo_coupled",
+    "collisions", "sumo_faults",
     "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
@@ -60,7 +61,12 @@ steady-state steering for the curvature). Chattering: ``cmd_reversals_per_s`` co
 applied command's direction per second (a sign law switching every period reverses at the control rate),
 ``mean_cmd_p2p_rad`` is the mean over SUMO steps of the applied command's peak-to-peak within the step.
 ``end_reason`` is a short code of why the run ended (one of :data:`END_REASONS`); ``failure_reason`` says
-the same in words, with details."""
+the same in words, with details.
+
+The coupling health: ``max_sumo_drift_m`` and ``n_drift_over_1cm`` (SUMO's pose against the model's),
+``n_off_route_steps`` and ``first_off_route_time_s`` (SUMO steps on which SUMO did not hold the ego on its
+route, so the traffic could not see it; NaN if none), ``sumo_coupled`` (true only for a SUMO run with
+neither drift nor off-route steps, nor a fatal SUMO fault)."""
 
 END_REASONS: dict[str, str] = {
     "duration": "the run reached its duration (completed)",
