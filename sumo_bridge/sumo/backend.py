@@ -70,13 +70,15 @@ class SumoBackend:
                 api.lane.setFriction(lid, float(sc.mu))
         for lid, fr in setup.road.lane_friction.items():  # the network's friction profile sc.mu_profile
             api.lane.setFriction(lid, float(fr))
+        self.vclass = vclass
         self._add_traffic(setup, edges)
-        self.refill = TrafficRefill.for_scenario(api, sc, edges)
+        self.refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
         # issue 19: with no other vehicle loaded and none to come (no refill) the ego stays alone in SUMO
-        # and has no leader; its leader query (a search along its lanes, 3-5 us a step) is skipped
+        # and has no leader: its leader query (a search along its lanes, 3-5 us a step) is skipped and its
+        # route horizon needs no leader range (_horizon_end, _coupling)
         self.alone = self.refill is None and api.simulation.getMinExpectedNumber() == 0
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos="0", departSpeed="0",
-                        departLane="0")
+                        departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
         x, y, psi = pose0
@@ -86,7 +88,7 @@ class SumoBackend:
         if self.subscriptions:
             import traci.constants as tc
 
-            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID])
+            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION])
             if not self.alone:
                 api.vehicle.subscribeLeader(EGO, self.leader_range_m)
             api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
@@ -96,15 +98,40 @@ class SumoBackend:
         # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
         self.edges = edges
         self.edge_len = [api.lane.getLength(f"{e}_0") for e in edges]
+        self._cum_len = np.concatenate([[0.0], np.cumsum(self.edge_len)])
         self.route_pos = -1
+        self.route_end = 0
         self._trim_route(api.vehicle.getRoadID(EGO))
 
-    ROUTE_HORIZON_M = 200.0  # issue 19: 500 -> 200 m, -15 % CPU per step without traffic on the paper track
-    # (moveToXY scans every lane of the route; the next edge is always kept, see _trim_route); still beyond
-    # a car's braking distance from 40 m/s, so the junctions the ego approaches are on its route
+    ROUTE_HORIZON_M = 500.0
+    """The ego's SUMO route spans at least this far from the start of its current edge [m]."""
+    LEADER_MARGIN_M = 50.0
+    """... and at least the leader range plus this beyond the current edge's end [m], so the leader search
+    (which follows the route) sees the whole range from anywhere on the current edge."""
+
+    def _horizon_end(self, i: int) -> int:
+        """End (exclusive) of the ego's SUMO route horizon from route edge ``i``: the current edge, the next
+        one, then on until ROUTE_HORIZON_M from the current edge's start and leader_range_m +
+        LEADER_MARGIN_M beyond its end (or the route's end).
+
+        The next edge is always included: with the current edge alone, moveToXY (keepRoute 3) cannot
+        match the ego once it passes the edge's end, and SUMO keeps it on the old edge with an invalid lane
+        position (issue 17: any edge longer than the horizon)."""
+        n, length, ahead = len(self.edges), self.edge_len[i], 0.0
+        if self.alone:
+            # issue 19: no leader to search for, so only what moveToXY's matching needs (it scans every lane
+            # of the route): the current and the next edge; -15 % CPU a SUMO step without traffic
+            return min(i + 2, n)
+        ahead_m = self.leader_range_m + self.LEADER_MARGIN_M
+        j = i + 1
+        while j < n and (j < i + 2 or length < self.ROUTE_HORIZON_M or ahead < ahead_m):
+            length += self.edge_len[j]
+            ahead += self.edge_len[j]
+            j += 1
+        return j
 
     def _trim_route(self, cur: str) -> None:
-        """setRoute(ego, the route from its edge ``cur`` to ROUTE_HORIZON_M ahead) when it changed edge."""
+        """setRoute(ego, the horizon from its edge ``cur``, :meth:`_horizon_end`) when it changed edge."""
         api = self.api
         if not cur or cur.startswith(":") or (0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur):
             return
@@ -112,17 +139,36 @@ class SumoBackend:
             i = self.edges.index(cur, max(self.route_pos, 0))
         except ValueError:
             return
-        # the next edge always (issue 19): with only an edge longer than the horizon on its route, moveToXY
-        # kept the ego at that edge's end in SUMO (position right, lane and edge wrong) for the rest of the run
-        j, length = i + 1, self.edge_len[i]
-        while j < len(self.edges) and (j == i + 1 or length < self.ROUTE_HORIZON_M):
-            length += self.edge_len[j]
-            j += 1
+        j = self._horizon_end(i)
         api.vehicle.setRoute(EGO, self.edges[i:j])
-        self.route_pos = i
+        self.route_pos, self.route_end = i, j
+
+    LANE_POS_EPS_M = 0.1
+
+    def _coupling(self, road: str, lane_pos_m: float) -> str:
+        """Why SUMO no longer holds the ego on its route ("" while it does): the ego must be on a lane
+        (its road id not empty) at a valid lane position, on the current edge of its route or a junction
+        lane, and its SUMO route must reach the leader range ahead of it (the leader search follows it).
+        SUMO marks a vehicle it could not map with the lane position -2^30 (INVALID_DOUBLE)."""
+        if not road:
+            return "ego on no SUMO lane"
+        if not lane_pos_m >= -self.LANE_POS_EPS_M:  # NaN included
+            return f"ego's SUMO lane position invalid ({lane_pos_m:.6g} m on edge {road})"
+        i = self.route_pos
+        if not road.startswith(":"):
+            if not (0 <= i < len(self.edges)) or self.edges[i] != road:
+                return f"ego on SUMO edge {road}, not on its route"
+            ahead = self.edge_len[i] - lane_pos_m
+        else:
+            ahead = 0.0
+        ahead += float(self._cum_len[self.route_end] - self._cum_len[i + 1])
+        if self.route_end < len(self.edges) and ahead < self.leader_range_m and not self.alone:
+            return f"ego's SUMO route ends {ahead:.0f} m ahead, short of the {self.leader_range_m:g} m leader range"
+        return ""
 
     def _add_traffic(self, setup, edges) -> None:
-        add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m)
+        add_traffic(self.api, setup.scenario.traffic, setup.scenario.seed, edges, setup.start_s_m, self.vclass,
+                    setup.road.lap_edges, setup.scenario.traffic_speed_factor)
 
 
     # ------------------------------------------------------------------ per step
@@ -138,10 +184,11 @@ class SumoBackend:
         got = self._read_after_step()
         if got[1] is None:
             return TrafficContext(sumo_time_s=got[0] - self.t0, fault="ego removed by SUMO", fatal=True)
-        t_sumo, (bx, by), road, teleported, lead, n_colliding, arrived = got
+        t_sumo, (bx, by), road, lane_pos, teleported, lead, n_colliding, arrived = got
         if self.refill is not None:
             self.refill(arrived)
         self._trim_route(road)
+        off_route = self._coupling(road, lane_pos)
         fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
         v_cap, gap = self._follow_cap(lead, vx_mps)
@@ -150,7 +197,8 @@ class SumoBackend:
             fault = fault or "collision with traffic"
         return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
                               sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
-                              collisions=n, fault=fault, fatal=fatal)
+                              collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
+                              fatal=fatal)
 
     def _follow_cap(self, lead, vx_mps: float) -> tuple[float, float]:
         """(speed cap [m/s], gap [m]) behind the leader: SUMO's follow speed where it is below the ego's
@@ -175,9 +223,9 @@ class SumoBackend:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))
 
     def _read_after_step(self):
-        """(time, ego front-bumper position or None if the ego is gone, ego road id, ids starting a
-        teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived); arrivals
-        are read only when the traffic is refilled."""
+        """(time, ego front-bumper position or None if the ego is gone, ego road id, ego lane position,
+        ids starting a teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived);
+        arrivals are read only when the traffic is refilled."""
         api = self.api
         refill = self.refill is not None
         if self.subscriptions:
@@ -186,16 +234,18 @@ class SumoBackend:
             t = sim[tc.VAR_TIME]
             ego = api.vehicle.getSubscriptionResults(EGO)  # empty once the ego is gone
             if not ego or tc.VAR_POSITION not in ego:
-                return t, None, "", (), None, 0, ()
-            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
+                return t, None, "", math.nan, (), None, 0, ()
+            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], ego[tc.VAR_LANEPOSITION],
+                    sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
                     ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER],
                     sim[tc.VAR_ARRIVED_VEHICLES_IDS] if refill else ())
         t = api.simulation.getTime()
         try:
             pos = api.vehicle.getPosition(EGO)
         except Exception:
-            return t, None, "", (), None, 0, ()
-        return (t, pos, api.vehicle.getRoadID(EGO), api.simulation.getStartingTeleportIDList(),
+            return t, None, "", math.nan, (), None, 0, ()
+        return (t, pos, api.vehicle.getRoadID(EGO), api.vehicle.getLanePosition(EGO),
+                api.simulation.getStartingTeleportIDList(),
                 None if self.alone else api.vehicle.getLeader(EGO, self.leader_range_m),
                 api.simulation.getCollidingVehiclesNumber(),
                 api.simulation.getArrivedIDList() if refill else ())
@@ -216,21 +266,21 @@ class TrafficRefill:
     ROUTE = "r_refill"
 
     @classmethod
-    def for_scenario(cls, api, sc, edges):
+    def for_scenario(cls, api, sc, edges, vclass: str = "passenger"):
         """The refill a scenario asks for (traffic > 0 and ``traffic_refill``), else None."""
-        return cls(api, sc.seed, edges) if (sc.traffic > 0 and sc.traffic_refill) else None
+        return cls(api, sc.seed, edges, vclass) if (sc.traffic > 0 and sc.traffic_refill) else None
 
-    def __init__(self, api, seed: int, edges):
+    def __init__(self, api, seed: int, edges, vclass: str = "passenger"):
         self.api = api
         self.rng = np.random.default_rng([int(seed), 0x7EF111])  # its own stream: placement is unchanged
-        self.lanes = api.edge.getLaneNumber(edges[0])
+        self.lanes = usable_lanes(api, edges[0], vclass)
         api.route.add(self.ROUTE, list(edges))
         self.n = 0
 
     def __call__(self, arrived) -> None:
         for vid in arrived:
             if vid.startswith("bg"):
-                lane = int(self.rng.integers(0, self.lanes))
+                lane = self.lanes[int(self.rng.integers(0, len(self.lanes)))]
                 self.api.vehicle.add(f"bgr{self.n:05d}", self.ROUTE, typeID=BG_TYPE, depart="now",
                                      departPos="base", departLane=str(lane), departSpeed="max")
                 self.n += 1
@@ -243,23 +293,52 @@ def add_traffic_type(api, sc) -> None:
         api.vehicletype.setSpeedFactor(BG_TYPE, float(sc.traffic_speed_factor))
 
 
-def add_traffic(api, n: int, seed: int, edges, s_ego: float) -> None:
-    """``n`` background vehicles spread along the route (:func:`place_traffic`), each on the rest of the
-    route from its edge. They are added front to back with departSpeed "max" (the highest speed that is
-    safe behind the vehicle ahead, at most the desired speed), so all ``n`` are on the road from the first
-    step; at high density they start slower and accelerate."""
+def lane_index(lane_id: str) -> int:
+    """The index of a lane from its id (``edge_2`` -> 2)."""
+    return int(lane_id.rsplit("_", 1)[1])
+
+
+def usable_lanes(api, edge: str, vclass: str) -> list[int]:
+    """Indices of the lanes of ``edge`` that vehicles of ``vclass`` may use (all if none allows it, so
+    SUMO's own error names the problem)."""
+    n = api.edge.getLaneNumber(edge)
+    ok = [k for k in range(n) if vclass in api.lane.getAllowed(f"{edge}_{k}")]
+    return ok or list(range(n))
+
+
+TRAFFIC_LAP_FACTOR = 1.5
+"""On a circuit each background vehicle's route runs this many times (times the mean speed factor, at
+least 1) as far as the ego's, plus a lap, so even a fast one does not reach its route's end."""
+
+
+def add_traffic(api, n: int, seed: int, edges, s_ego: float, vclass: str = "passenger", lap_edges: int = 0,
+                speed_factor: float = 1.0) -> None:
+    """``n`` background vehicles spread along the route (:func:`place_traffic`) on the lanes ``vclass``
+    may use, each on the rest of the route from its edge. They are added front to back with departSpeed
+    "max" (the highest speed that is safe behind the vehicle ahead, at most the desired speed), so all
+    ``n`` are on the road from the first step; at high density they start slower and accelerate.
+
+    On a closed circuit (``lap_edges`` > 0: ``edges`` repeats a lap of that many edges) the vehicles are
+    placed on one lap, so the spacing and the 25 m clearance to the ego hold around it, and each drives
+    on for TRAFFIC_LAP_FACTOR x the ego's laps."""
     if n <= 0:
         return
-    net_lengths = [api.lane.getLength(f"{e}_0") for e in edges]
-    lanes = [api.edge.getLaneNumber(e) for e in edges]
+    lap = list(edges[:lap_edges]) if lap_edges else list(edges)
+    net_lengths = [api.lane.getLength(f"{e}_0") for e in lap]
+    lanes = [usable_lanes(api, e, vclass) for e in lap]
     space = api.vehicletype.getLength(BG_TYPE) + api.vehicletype.getMinGap(BG_TYPE) + 1.0
     cum = np.concatenate([[0.0], np.cumsum(net_lengths)])
-    starts = sorted(place_traffic(n, seed, net_lengths, lanes, s_ego, space), key=lambda p: (-p[0], p[1]))
+    lap_m = float(cum[-1]) if lap_edges else None
+    starts = sorted(place_traffic(n, seed, net_lengths, lanes, s_ego, space, lap_m), key=lambda p: (-p[0], p[1]))
+    route = list(edges)
+    if lap_edges:
+        laps = len(edges) / lap_edges
+        route = lap * (int(math.ceil(laps * TRAFFIC_LAP_FACTOR * max(1.0, speed_factor))) + 1)
     for i, (s, lane) in enumerate(starts):
-        j = min(int(np.searchsorted(cum, s, side="right") - 1), len(edges) - 1)
+        j = min(int(np.searchsorted(cum, s, side="right") - 1), len(lap) - 1)
         vid = f"bg{i:03d}"
         rid = f"r_{vid}"
-        api.route.add(rid, edges[j:])
+        api.route.add(rid, route[j:])
         api.vehicle.add(vid, rid, typeID=BG_TYPE, depart="now", departPos=f"{s - cum[j]:.2f}",
                         departLane=str(lane), departSpeed="max")
 
@@ -278,10 +357,16 @@ def run_sumo_alone(sc, setup, counts: list | None = None) -> float:
         api.route.add(ROUTE, edges)
         api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
         add_traffic_type(api, sc)
-        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m)
+        vclass = setup.path.info.get("vclass", "passenger")
+        if vclass != "passenger":
+            api.vehicletype.setVehicleClass(EGO_TYPE, vclass)
+            api.vehicletype.setVehicleClass(BG_TYPE, vclass)
+        add_traffic(api, sc.traffic, sc.seed, edges, setup.start_s_m, vclass, setup.road.lap_edges,
+                    sc.traffic_speed_factor)
         api.vehicle.add(EGO, ROUTE, typeID=EGO_TYPE, depart="now", departPos=str(setup.start_s_m),
-                        departSpeed="desired")
-        refill = TrafficRefill.for_scenario(api, sc, edges)
+                        departSpeed="desired",
+                        departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
+        refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
         api.simulationStep()
         n = int(round(sc.duration_s / sc.sumo_step_s))
         t0 = time.perf_counter()
