@@ -120,7 +120,7 @@ class SumoBackend:
         n, length, ahead = len(self.edges), self.edge_len[i], 0.0
         if self.alone:
             # issue 19: no leader to search for, so only what moveToXY's matching needs (it scans every lane
-            # of the route): the current and the next edge; -15 % CPU a SUMO step without traffic
+            # of the route): the current and the next edge; -11 % CPU a SUMO step without traffic
             return min(i + 2, n)
         ahead_m = self.leader_range_m + self.LEADER_MARGIN_M
         j = i + 1
