@@ -73,9 +73,12 @@ def road_of(sc: Scenario) -> Road:
     """The road of a scenario on its SUMO network (UserError on bad input)."""
     entry = resolve_network(sc.network)
     friction = lane_frictions(entry.net_file)
-    rspec = resolve_route(entry, sc.route)  # reads the network only for an edge list or "auto"
-    # by content, on disk; the network is parsed only if the path has to be built
-    geom, path, lane_idx = cached_route_path(entry, lambda: read_net(entry.net_file), rspec, sc.path_tol_m)
+    # a network given as a file is parsed (and so checked) first; a catalogue one only when needed: for an
+    # edge list or "auto", or when its path is not cached yet (the parse is 26 ms of every start-up)
+    net = None if entry.kind == "catalogue" else read_net(entry.net_file)
+    rspec = resolve_route(entry, sc.route, net)
+    geom, path, lane_idx = cached_route_path(entry, lambda: net if net is not None else read_net(entry.net_file),
+                                             rspec, sc.path_tol_m)  # by content, on disk
     profile = {}
     if sc.mu_profile != "none":
         prof = mu_profile_of(entry, sc.mu_profile)
