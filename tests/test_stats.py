@@ -98,3 +98,16 @@ mu = { normal = [0.8, 0.05] }
     spec.write_text(spec.read_text().replace('mu = { normal = [0.8, 0.05] }', 'mu = { lognormal = [0, 1] }'))
     with pytest.raises(UserError, match=r"normal = \[mean, std\]"):
         load_study(spec)
+
+
+def test_tuned_gains_at_a_search_bound_are_flagged():
+    """The fair report flags a tuned gain at the edge of its range (the optimum may lie beyond it); log-scaled
+    gains are judged on their log10 range."""
+    from sumo_bridge.studies.fair_report import at_bounds
+    from sumo_bridge.studies.tune import Bound
+
+    bounds = (Bound("c_1ps", 1.0, 20.0, log=True), Bound("k", 0.0, 10.0, log=False))
+    assert at_bounds("c_1ps=19.9;k=5", bounds) == ["c_1ps (upper 20)"]
+    assert at_bounds("c_1ps=1.01;k=0.1", bounds) == ["c_1ps (lower 1)", "k (lower 0)"]
+    assert at_bounds("c_1ps=4.6;k=9.7", bounds) == []  # 9.7 is 3 % of the range from 10
+    assert at_bounds("c_1ps=18.2;other=1", bounds) == []  # log10(20/18.2) is 3 % of log10(20)

@@ -59,7 +59,28 @@ def ranking(df, metric: str = METRIC, seed: int = 0) -> list[dict]:
     return sorted(out, key=lambda r: (r["median"], r["mean"]))
 
 
-def _tuned_rows(d: Path, measures) -> list[list]:
+AT_BOUND = 0.02
+"""A tuned gain within this share of its search range (log10 range for a log-scaled gain) of a bound is
+flagged: the optimum may lie outside the range searched."""
+
+
+def at_bounds(tuned_gains: str, bounds) -> list[str]:
+    """The gains of ``tuned_gains`` ("name=value;...") that sit at a search bound, as "name (lo|hi)"."""
+    vals = dict(kv.split("=") for kv in tuned_gains.split(";") if kv)
+    out = []
+    for b in bounds:
+        if b.name not in vals:
+            continue
+        lo, hi = b.search_bounds
+        u = b.to_search(float(vals[b.name]))
+        if u - lo <= AT_BOUND * (hi - lo):
+            out.append(f"{b.name} (lower {b.lo:g})")
+        elif hi - u <= AT_BOUND * (hi - lo):
+            out.append(f"{b.name} (upper {b.hi:g})")
+    return out
+
+
+def _tuned_rows(d: Path, measures, bounds: dict) -> list[list]:
     import pandas as pd
 
     rows = []
@@ -67,9 +88,11 @@ def _tuned_rows(d: Path, measures) -> list[list]:
         t = pd.read_csv(d / "tune" / m.name / "tuned.csv")
         for r in t.itertuples():
             within = abs(r.effort_over_budget - 1.0) <= 0.1
+            edge = at_bounds(r.tuned_gains, bounds.get(r.controller, ()))
             rows.append([m.name, r.controller, r.tuned_gains.replace(";", ", "), _g(r.objective, "m"),
                          f"{_g(r.effort)} ({r.effort_over_budget:.0%})", "yes" if within else "no",
-                         _g(r.saturated_fraction), _g(r.loop_gain), _g(r.default_cost, "m"), r.n_evals])
+                         ", ".join(edge) or "-", _g(r.saturated_fraction), _g(r.loop_gain),
+                         _g(r.default_cost, "m"), r.n_evals])
     return rows
 
 
@@ -118,9 +141,12 @@ def write_fair_report(spec, d: Path) -> Path:
          f"p < {ALPHA}.\n"]
     L.append("## Tuned gains and the effort they use (training set)\n")
     L.append(_md(["measure", "law", "tuned gains", "training cost", "effort (of budget)", "within 10 %",
-                  "saturated", "loop gain", "default gains' cost", "candidates"], _tuned_rows(d, ms)))
+                  "at a search bound", "saturated", "loop gain", "default gains' cost", "candidates"],
+                 _tuned_rows(d, ms, spec.tune.bounds)))
     L.append("\nA law that ends well below its budget found no lower cost with more effort inside its bounds "
-             "and its discrete-time bound; one above it pays the penalty (10 m per 100 %).\n")
+             "and its discrete-time bound; one above it pays the penalty (10 m per 100 %). A gain \"at a "
+             f"search bound\" (within {AT_BOUND:.0%} of its range) means the optimum may lie outside the range "
+             "searched: widen `[tune.bounds.<law>]` to know.\n")
     verdicts = _test_section(spec, d, L)
     _mc_section(spec, d, L, verdicts)
     _ablation_section(spec, d, L)
