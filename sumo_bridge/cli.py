@@ -198,7 +198,9 @@ def cmd_run(a) -> int:
         print(f"warning: {w}", file=sys.stderr)
     if a.verbose:
         _print_import_warnings(sc.network)
-    status = "completed" if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}"
+    status = ("completed" + (f" at the end of the route, t = {summary['t_end_s']:.2f} s"
+                             if summary.get("end_reason") == "route_end" else "")
+              if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}")
     print(f"{sc.controller} [{sc.config}] on {sc.network}: {status}")
     print(f"  max |e_y| = {summary['max_abs_e_y_m']:.4g} m, rms e_y = {summary['rms_e_y_m']:.4g} m, "
           f"max |y_L| = {summary['max_abs_y_l_m']:.4g} m, rms delta = {summary['rms_delta_rad']:.4g} rad")

@@ -302,7 +302,8 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
             pose = ep.record_state(i, t)
             if status != Status.OK:
                 ep.record_traffic(i, ctx)
-                failure_time, reason = t, FAILURE_REASONS[status]
+                if status != Status.END_OF_PATH:  # the end of an open route completes the run
+                    failure_time, reason = t, FAILURE_REASONS[status]
                 break
             try:
                 ctx = backend.step(t, pose, ep.x[X.VX_MPS], ep.x[X.S_M])
@@ -364,11 +365,11 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     stats = ep.stats
     n = max(stats[St.N], 1.0)
     t_end = float(rows[-1, Col.T_S])
-    completed = bool((not reason) and status == Status.OK)
+    completed = bool((not reason) and status in (Status.OK, Status.END_OF_PATH))
     if completed:
-        end = "duration"
+        end = "route_end" if status == Status.END_OF_PATH else "duration"
     elif status != Status.OK:
-        end = status.name.lower()  # left_road, spin, nonfinite_state, nonfinite_command, end_of_path
+        end = status.name.lower()  # left_road, spin, nonfinite_state, nonfinite_command
     else:
         end = health.end_reason or "sumo_fault"
     return {

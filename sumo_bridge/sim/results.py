@@ -70,16 +70,20 @@ neither drift nor off-route steps, nor a fatal SUMO fault)."""
 
 END_REASONS: dict[str, str] = {
     "duration": "the run reached its duration (completed)",
+    "route_end": "the ego reached the end of its open route before the duration (completed)",
     "interrupted": "stopped by Ctrl-C or SIGTERM; the rows up to then are kept",
     "left_road": "|e_y| beyond the lane (max_e_y_m)",
     "spin": "|side-slip| beyond beta_max_rad",
     "nonfinite_state": "the plant state became NaN or infinite (numerical divergence)",
     "nonfinite_command": "the controller's output was NaN or infinite",
-    "end_of_path": "the ego reached the end of the route before the duration",
     "collision": "a collision with traffic, with on_sumo_fault = stop",
     "sumo_fault": "SUMO removed the ego, could not move it, or raised",
 }
-"""The values of a summary's ``end_reason``: ``duration`` for a completed run, else the kind of stop."""
+"""The values of a summary's ``end_reason``: ``duration`` or ``route_end`` for a completed run (``completed``
+true), else the kind of stop (``completed`` false)."""
+
+COMPLETED_END_REASONS: tuple[str, ...] = ("duration", "route_end")
+"""The end reasons of a completed run: it drove its duration, or its whole open route."""
 
 RUNS_ID_COLUMNS: tuple[str, ...] = ("run_id", "name", "status")
 """First columns of a batch's ``runs.csv``. ``name``: the run's readable name (controller, other spec

@@ -114,9 +114,10 @@ def test_interrupted_run_keeps_its_rows(net, tmp_path, sig):
 def test_every_kernel_status_has_an_end_reason():
     assert "end_reason" in SUMMARY_METRICS and "end_reason" in RUNS_METRICS
     for st in Status:
-        if st != Status.OK:
+        if st not in (Status.OK, Status.END_OF_PATH):  # the end of an open route is "route_end", completed
             assert st.name.lower() in END_REASONS, st
-    assert {"duration", "interrupted", "sumo_fault", "collision"} <= set(END_REASONS)
+    assert {"duration", "route_end", "interrupted", "sumo_fault", "collision"} <= set(END_REASONS)
+    assert "end_of_path" not in END_REASONS
 
 
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640), (0o077, 0o600)])
