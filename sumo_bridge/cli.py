@@ -83,13 +83,25 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scenario", help="scenario TOML file, or the name of a shipped example (`lateral-study "
                                       "examples`); command-line options override it")
     g.add_argument("--network", help="catalogue name or path to a .net.xml, .net.xml.gz or .osm (default paper_track)")
-    g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves) or an edge "
-                                   "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps; ids may "
-                                   "start with '-', as OSM ids do)")
+    g.add_argument("--route", help="route name from the catalogue, 'auto' (sharpest drivable curves), "
+                                   "'FROM..TO' or 'FROM..VIA..TO' (edges; routed by SUMO's duarouter for a "
+                                   "passenger car) or an edge list 'e1,e2,...' (a closing list is a circuit; "
+                                   "'@N' = N laps; ids may start with '-', as OSM ids do)")
+    g.add_argument("--sumocfg", help="your own SUMO scenario: a .sumocfg (its net, route and additional files, "
+                                     "relative to it, and its options), or a catalogue network that ships one "
+                                     "(a10kw_exit); its demand is the traffic")
+    g.add_argument("--routes", metavar="FILE[,FILE]",
+                   help="SUMO route files (vehicles, flows, trips; beside --network, or replacing the .sumocfg's)")
+    g.add_argument("--additional", metavar="FILE[,FILE]",
+                   help="SUMO additional files (vTypes, calibrators, ...; beside --network, or replacing the .sumocfg's)")
+    g.add_argument("--ego-depart", type=float, dest="ego_depart_s", metavar="S",
+                   help="SUMO time at which the ego enters its route [s] (default: SUMO's begin); the demand "
+                        "runs from the begin, so the road has filled by then")
     g.add_argument("--controller", help=f"one of: {', '.join(CONTROLLERS)} (default st-smc)")
     g.add_argument("--config", help=f"one of: {', '.join(CONFIGS)} (default realistic)")
     g.add_argument("--duration", type=float, dest="duration_s", help="simulated time [s] (default 90)")
-    g.add_argument("--traffic", type=int, help="background vehicles on the route's roads (default 20)")
+    g.add_argument("--traffic", type=int, help="synthetic background vehicles on the route's roads (default 20; "
+                                               "0 with --sumocfg or --routes, whose demand is the traffic)")
     g.add_argument("--no-traffic-refill", action="store_false", dest="traffic_refill", default=None,
                    help="let the traffic thin out as vehicles reach the route's end (default: each is "
                         "replaced by one entering at the start)")
@@ -132,16 +144,19 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def _scenario_from_args(a):
-    from .sim.scenario import Scenario, load_scenario_toml, scenario_from_mapping
+    from .sim.scenario import Scenario, has_demand, load_scenario_toml, scenario_from_mapping
 
     base = load_scenario_toml(resolve_toml(a.scenario, "scenarios")).asdict() if a.scenario else {}
+    before = dict(base)
     for k in ("network", "route", "controller", "config", "duration_s", "traffic", "seed", "speed_profile",
               "mu", "uncertainty", "tyre", "disturbance", "lookahead_m", "dt_control_s", "sumo_step_s", "e_y0_m",
               "sumo_lateral_resolution_m", "traffic_refill", "traffic_speed_factor", "friction_margin",
-              "steering_margin", "delay_periods"):
+              "steering_margin", "delay_periods", "sumocfg", "routes", "additional", "ego_depart_s"):
         v = getattr(a, k, None)
         if v is not None:
             base[k] = v
+    if (a.sumocfg or a.routes) and a.traffic is None and not has_demand(before):
+        base["traffic"] = 0  # the demand given here is the traffic; synthetic vehicles only if asked
     for k, v in a.noise:
         base[k] = v
     if getattr(a, "trace", None):
@@ -553,9 +568,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(r)
     r.add_argument("--out", type=Path, help="output folder (default ./lateral-study-out/run)")
     r.add_argument("--overwrite", action="store_true", help="write into a non-empty output folder, replacing its run")
-    r.add_argument("--backend", choices=["libsumo", "traci", "none"], default="libsumo",
-                   help="libsumo (default), traci (socket; enables --gui) or none (offline, no traffic)")
-    r.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs --backend traci)")
+    r.add_argument("--backend", choices=["libsumo", "traci", "none"], default=None,
+                   help="libsumo (default), traci (socket; the default with --gui) or none (offline, no traffic)")
+    r.add_argument("--gui", action="store_true",
+                   help="watch in sumo-gui (runs through TraCI): the view follows the ego, near real time; the "
+                        "window stays open at the end")
+    r.add_argument("--gui-delay", type=float, dest="gui_delay_ms", metavar="MS",
+                   help="sumo-gui's delay between SUMO steps [ms] (default: the step length, near real time; 0 = "
+                        "as fast as it goes)")
+    r.add_argument("--gui-close", action="store_true", help="close sumo-gui when the run ends")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
@@ -715,6 +736,27 @@ def _attach_dash_values(argv: list[str]) -> list[str]:
     return out
 
 
+def _resolve_gui(a) -> None:
+    """``run``: --gui implies the TraCI backend (libsumo has no GUI); --gui-delay / --gui-close need --gui.
+    ``a.gui`` becomes False or the sumo-gui options."""
+    if not a.gui:
+        if a.gui_delay_ms is not None or a.gui_close:
+            raise UserError("--gui-delay and --gui-close need --gui")
+        a.backend = a.backend or "libsumo"
+        return
+    if a.backend not in (None, "traci"):
+        raise UserError(f"--gui runs through TraCI; --backend {a.backend} has no GUI (drop --backend)")
+    if a.gui_delay_ms is not None and not (a.gui_delay_ms >= 0 and a.gui_delay_ms < 1e6):
+        raise UserError(f"--gui-delay must be a delay in ms >= 0, got {a.gui_delay_ms:g}")
+    from .sumo.session import GuiOptions, display_available
+
+    if not display_available():  # before anything is built: fail at once
+        raise UserError("--gui needs a display and none is set (DISPLAY is empty): run on a desktop, under "
+                        "xvfb-run, or without --gui")
+    a.backend = "traci"
+    a.gui = GuiOptions(delay_ms=a.gui_delay_ms, close=a.gui_close)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = _attach_dash_values(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
@@ -725,8 +767,8 @@ def main(argv: list[str] | None = None) -> int:
         if not getattr(a, "func", None):
             parser.print_help()
             return 2
-        if getattr(a, "gui", False) and getattr(a, "backend", "libsumo") != "traci":
-            raise UserError("--gui needs --backend traci (libsumo has no GUI here)")
+        if a.cmd == "run":
+            _resolve_gui(a)
         return a.func(a)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -34,7 +34,7 @@ def prepare(sc: Scenario, path: ReferencePath | None = None, start_s_m: float = 
     return prepare_on(sc, road(sc))
 
 
-ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s")
+ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s", "sumocfg", "routes", "additional")
 """The Scenario fields a Road depends on (``sumo_bridge.sumo.road.road_of``)."""
 
 
@@ -261,6 +261,6 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     """The backend a run uses: ``sumo`` as given, except ``auto``, which runs a scenario without traffic
     offline (``none``: the kernel alone; SUMO would only add the traffic, so the lateral errors are the
     same) and one with traffic through libsumo."""
-    if sumo == "auto":
-        return "none" if sc.traffic == 0 else "libsumo"
+    if sumo == "auto":  # the user's own demand is traffic too
+        return "none" if sc.traffic == 0 and not (sc.sumocfg or sc.routes or sc.additional) else "libsumo"
     return sumo

@@ -45,7 +45,9 @@ class TrafficContext:
     position on its SUMO lane [m]; ``off_route``: why SUMO no longer holds the ego on its route ("" while
     it does: on a route edge or junction lane at a valid lane position, with the leader range ahead on its
     route), the coupling health check of every step; ``fault``: a SUMO-side fault ("" if none),
-    ``fatal``: the run cannot go on (the ego is gone).
+    ``fatal``: the run cannot go on (the ego is gone). Safety: ``leader_gap_m`` the bumper-to-bumper gap
+    to the leader (``gap_front_m`` is SUMO's, after the ego's minGap), ``ttc_s`` the time to collision
+    with it while closing in (NaN otherwise); ``n_vehicles``: vehicles in SUMO's network, the ego included.
     """
 
     sumo_time_s: float = math.nan
@@ -59,6 +61,9 @@ class TrafficContext:
     off_route: str = ""
     fault: str = ""
     fatal: bool = False
+    leader_gap_m: float = math.nan
+    ttc_s: float = math.nan
+    n_vehicles: float = math.nan
 
 
 NO_TRAFFIC = TrafficContext()
@@ -359,6 +364,12 @@ class RunInterrupted(KeyboardInterrupt):
         self.summary = summary
 
 
+def _nanmin(col: np.ndarray) -> float:
+    """The least finite value of a column (NaN if it has none)."""
+    v = col[np.isfinite(col)]
+    return float(v.min()) if v.size else math.nan
+
+
 def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, reason: str,
              failure_time: float, health: _Coupling, backend: TrafficBackend) -> dict:
     """The run's summary (results.SUMMARY_METRICS but the wall times), statistics at the control rate."""
@@ -404,6 +415,8 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
                          and not health.lost),
         "collisions": health.collisions,
         "sumo_faults": "; ".join(health.faults),
+        "min_ttc_s": _nanmin(rows[:, Col.TTC_S]),
+        "min_leader_gap_m": _nanmin(rows[:, Col.LEADER_GAP_M]),
         "n_control_steps": int(stats[St.N]),
         "warnings": "; ".join(setup.warnings),
     }

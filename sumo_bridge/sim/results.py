@@ -17,7 +17,7 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
     "e_y_m", "e_psi_rad", "y_l_m", "kappa_1pm", "delta_rad", "delta_cmd_rad",
     "delta_cmd_min_rad", "delta_cmd_max_rad", "delta_ff_rad",
     "sigma", "d_true", "d_hat", "theta_norm", "mu", "v_ref_mps", "v_cap_mps",
-    "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m",
+    "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m", "leader_gap_m", "ttc_s", "n_vehicles",
 )
 """One row per SUMO step. ``delta_cmd_rad`` is the law's last (unclipped) command of the step;
 ``delta_cmd_min_rad`` / ``delta_cmd_max_rad`` the envelope of the applied (clipped) command over the step's
@@ -25,14 +25,19 @@ control periods, so chattering at the control rate is visible at the SUMO step; 
 feed-forward steering kappa (L + K_v v_x^2) of the nominal model (the part of delta the road demands).
 ``sigma`` [m/s], ``d_true``/``d_hat`` [m/s] (the mismatched disturbance on
 e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline run has no such value.
-``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position)."""
+``sumo_x_m, sumo_y_m`` is the CG that SUMO reports back (from its front-bumper position). The leader
+(within 200 m ahead on the ego's route): ``gap_front_m`` SUMO's gap (from the ego's front bumper plus its
+minGap to the leader's back), ``leader_gap_m`` the bumper-to-bumper gap (gap_front_m + minGap),
+``ttc_s`` the time to collision leader_gap_m / (v_ego - v_leader) while the ego closes in (NaN when it
+does not, or without a leader); ``n_vehicles`` the vehicles in SUMO's network after the step (the ego
+included). NaN where a law or an offline run has no such value."""
 
 _SUFFIX_UNITS = (("_radps", "rad/s"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_1pm", "1/m"), ("_rad", "rad"),
                  ("_m", "m"), ("_s", "s"))
 TIMESERIES_UNITS: dict[str, str] = {
     c: next((u for suf, u in _SUFFIX_UNITS if c.endswith(suf)), "")
     for c in TIMESERIES_COLUMNS
-} | {"sigma": "m/s", "d_true": "m/s", "d_hat": "m/s", "theta_norm": "m/s^2", "mu": "-"}
+} | {"sigma": "m/s", "d_true": "m/s", "d_hat": "m/s", "theta_norm": "m/s^2", "mu": "-", "n_vehicles": "-"}
 """The unit of every time-series column (from its name's suffix; the four diagnostics as documented
 above; ``mu`` is dimensionless)."""
 
@@ -40,7 +45,8 @@ Col = IntEnum("Col", [(c.upper(), i) for i, c in enumerate(TIMESERIES_COLUMNS)])
 """Index of each time-series column (``Col.E_Y_M``...), generated from :data:`TIMESERIES_COLUMNS`: the
 kernel writes a row by column name, so inserting a column cannot shift the others."""
 
-TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m")
+TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m",
+                                    "leader_gap_m", "ttc_s", "n_vehicles")
 """The columns filled from a step's :class:`~sumo_bridge.sim.loop.TrafficContext` (same names)."""
 
 SUMMARY_METRICS: tuple[str, ...] = (
@@ -51,7 +57,7 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "mean_cmd_p2p_rad", "max_abs_ay_mps2", "max_abs_beta_rad",
     "max_lateral_demand_mps2", "feasible",
     "max_sumo_drift_m", "n_drift_over_1cm", "n_off_route_steps", "first_off_route_time_s", "sumo_coupled",
-    "collisions", "sumo_faults",
+    "collisions", "sumo_faults", "min_ttc_s", "min_leader_gap_m",
     "n_control_steps", "warnings", "wall_s", "wall_loop_s",
 )
 """Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
@@ -66,7 +72,11 @@ the same in words, with details.
 The coupling health: ``max_sumo_drift_m`` and ``n_drift_over_1cm`` (SUMO's pose against the model's),
 ``n_off_route_steps`` and ``first_off_route_time_s`` (SUMO steps on which SUMO did not hold the ego on its
 route, so the traffic could not see it; NaN if none), ``sumo_coupled`` (true only for a SUMO run with
-neither drift nor off-route steps, nor a fatal SUMO fault)."""
+neither drift nor off-route steps, nor a fatal SUMO fault).
+
+Safety (per SUMO step, over the run): ``min_ttc_s`` the least time to collision with the ego's leader
+(NaN/null if the ego never closed in on one), ``min_leader_gap_m`` the least bumper-to-bumper gap to it
+(NaN/null without a leader); the time-series columns ``ttc_s`` and ``leader_gap_m``."""
 
 END_REASONS: dict[str, str] = {
     "duration": "the run reached its duration (completed)",

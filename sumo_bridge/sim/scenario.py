@@ -128,6 +128,17 @@ class Scenario:
     # ``uncertainty`` (the controller keeps the nominal model; Monte Carlo draws live here)
     plant: tuple = ()
     actuator_tau_s: float | None = None  # steering lag tau of the rate-limited actuator; None = the configuration's
+    # your own SUMO scenario: a .sumocfg (its net, demand and options; or the name of a catalogue network
+    # that ships one) and/or comma-separated route and additional (vType, calibrator, ...) files beside
+    # ``network``, which replace the configuration's lists. The demand runs as written; ``traffic`` adds
+    # synthetic vehicles on top (0 when a demand is given and traffic is not, see scenario_from_mapping).
+    # Relative paths are relative to the current folder; inside the .sumocfg, to its folder (as in SUMO).
+    sumocfg: str = ""
+    routes: str = ""
+    additional: str = ""
+    # SUMO time at which the ego is inserted on its route [s] (the run's t_s = 0 from then on; the demand
+    # runs from SUMO's begin, so the road has filled by then); None: at SUMO's begin
+    ego_depart_s: float | None = None
 
     def __post_init__(self) -> None:
         validate(self)
@@ -272,6 +283,12 @@ def validate(sc: Scenario) -> None:
         if k not in known:
             raise UserError(f"unknown plant parameter {k!r}; known: {', '.join(known)}")
         _finite(f"plant {k} (a factor)", v, positive=True, hi=10.0)
+    for name in ("sumocfg", "routes", "additional"):
+        if not isinstance(getattr(sc, name), str):
+            raise UserError(f"{name} must be a string (a file path; routes and additional: comma-separated), "
+                            f"got {getattr(sc, name)!r}")
+    if sc.ego_depart_s is not None:
+        _finite("ego_depart_s", sc.ego_depart_s, nonneg=True)
     if sc.actuator_tau_s is not None:
         _finite("actuator_tau_s", sc.actuator_tau_s, positive=True, hi=1.0)
         if sc.run_config.actuator.mode != "rate":
@@ -290,13 +307,15 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
     if unknown:
         raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
     kw = dict(d)
+    if has_demand(kw) and "traffic" not in kw:  # the user's demand is the traffic; synthetic only if asked
+        kw["traffic"] = 0
     for table in SCENARIO_TABLES:
         if table in kw:
             kw[table] = _number_table(kw[table], table, where)
     for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
                  "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
                  "mu", "dt_control_s", "max_e_y_m", "friction_margin", "steering_margin", "actuator_tau_s",
-                 "trace_start_s", "trace_duration_s", *NOISE_FIELDS):
+                 "trace_start_s", "trace_duration_s", "ego_depart_s", *NOISE_FIELDS):
         if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
             kw[name] = float(kw[name])
     try:
@@ -305,6 +324,13 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
         raise UserError(f"{where}: {exc}") from None
     except TypeError as exc:
         raise UserError(f"{where}: {exc}") from None
+
+
+def has_demand(mapping) -> bool:
+    """Whether a scenario (or a mapping of its fields) brings its own SUMO demand (``sumocfg`` or
+    ``routes``); its ``traffic`` then defaults to 0 (the synthetic vehicles are added on top only if asked)."""
+    get = mapping.get if isinstance(mapping, dict) else (lambda k, d=None: getattr(mapping, k, d))
+    return bool(get("sumocfg", "") or get("routes", ""))
 
 
 def _number_table(g, table: str, where: str) -> tuple:

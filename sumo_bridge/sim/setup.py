@@ -42,6 +42,10 @@ class Road:
     ``lap_edges``: on a closed circuit the number of edges of one lap (``route_edges`` repeats them), 0 on
     an open route; ``warnings``: what the road's import had to say (e.g. the OSM import's one-line
     summary), carried into the run's warnings. ``net_file`` None: an offline road (no SUMO).
+
+    The user's own SUMO scenario (``sumo_bridge.sumo.demand``): ``sumo_config`` the ``.sumocfg`` SUMO also
+    reads (None: none), ``route_files`` / ``additional_files`` the demand it loads, ``begin_s`` the
+    simulation's begin time [s].
     """
 
     path: ReferencePath
@@ -53,6 +57,15 @@ class Road:
     lane_friction: Mapping[str, float] = field(default_factory=dict)
     lap_edges: int = 0
     warnings: tuple[str, ...] = ()
+    sumo_config: Path | None = None
+    route_files: tuple[Path, ...] = ()
+    additional_files: tuple[Path, ...] = ()
+    begin_s: float = 0.0
+
+    @property
+    def has_demand(self) -> bool:
+        """Whether SUMO loads the user's own demand (route or additional files)."""
+        return bool(self.route_files or self.additional_files)
 
     @classmethod
     def offline(cls, path: ReferencePath, start_s_m: float = 10.0) -> "Road":

@@ -11,8 +11,9 @@ from vehiclemodel.path import PathCol
 
 from ..sim.loop import TrafficContext, one_line
 from ..sim.traffic import place_traffic
+from .demand import SumoFiles, sumo_command_extra
 from .ego import bumper_to_cog, push_ego
-from .session import sumo_command, sumo_session
+from .session import GuiOptions, sumo_command, sumo_session
 
 EGO = "ego"
 EGO_TYPE = "ego_type"
@@ -30,10 +31,11 @@ class SumoBackend:
 
     name = "sumo"
 
-    def __init__(self, api_name: str = "libsumo", gui: bool = False, leader_range_m: float = 200.0,
+    def __init__(self, api_name: str = "libsumo", gui: "bool | GuiOptions" = False, leader_range_m: float = 200.0,
                  subscriptions: bool | None = None):
         self.api_name = api_name
         self.gui = gui
+        self.gui_opts = gui if isinstance(gui, GuiOptions) else (GuiOptions() if gui else None)
         self.leader_range_m = leader_range_m
         # TraCI only: subscriptions deliver the per-step reads with the step's reply, saving 5 socket round
         # trips a step (about 0.4 ms with 50 vehicles). Through libsumo they gain nothing measurable, and
@@ -44,15 +46,26 @@ class SumoBackend:
         self.api = None
         self._session = None
         self._decel: dict[str, float] = {}
+        self.leader_ids: set[str] = set()  # every vehicle that led the ego during the run
 
     # ------------------------------------------------------------------ set-up
     def start(self, setup, pose0) -> None:
         sc = setup.scenario
-        cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui,
-                           lateral_resolution_m=sc.sumo_lateral_resolution_m)
-        self._session = sumo_session(cmd, self.api_name)
+        road = setup.road
+        # the user's own scenario (a .sumocfg, route and additional files): its demand runs from SUMO's
+        # begin; the ego enters at ego_depart_s (or the begin) and the run's time starts there
+        t_insert = max(road.begin_s, road.begin_s if sc.ego_depart_s is None else sc.ego_depart_s)
+        files = SumoFiles(routes=road.route_files, additional=road.additional_files, config=road.sumo_config,
+                          begin_s=road.begin_s)
+        cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui_opts or False,
+                           lateral_resolution_m=sc.sumo_lateral_resolution_m,
+                           extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
+        self._session = sumo_session(cmd, self.api_name,
+                                     keep_gui_open=self.gui_opts is not None and not self.gui_opts.close)
         api = self.api = self._session.__enter__()
         self.setup = setup
+        if t_insert > api.simulation.getTime() + 1e-9:
+            api.simulationStep(t_insert)
         self.d_bumper = setup.vehicle.cog_to_bumper_m
         edges = list(setup.route_edges)
         api.route.add(ROUTE, edges)
@@ -62,9 +75,10 @@ class SumoBackend:
         api.vehicletype.setColor(EGO_TYPE, (255, 40, 40, 255))
         add_traffic_type(api, sc)
         vclass = setup.path.info.get("vclass", "passenger")  # issue 6: race tracks allow only vip
-        if vclass != "passenger":
-            api.vehicletype.setVehicleClass(EGO_TYPE, vclass)
-            api.vehicletype.setVehicleClass(BG_TYPE, vclass)
+        for vt in (EGO_TYPE, BG_TYPE):  # (a user's vType file may have redefined DEFAULT_VEHTYPE)
+            if api.vehicletype.getVehicleClass(vt) != vclass:
+                api.vehicletype.setVehicleClass(vt, vclass)
+        self.ego_min_gap_m = api.vehicletype.getMinGap(EGO_TYPE)
         if sc.mu is not None:
             for lid in setup.lane_ids:
                 api.lane.setFriction(lid, float(sc.mu))
@@ -97,6 +111,15 @@ class SumoBackend:
         self.route_pos = -1
         self.route_end = 0
         self._trim_route(api.vehicle.getRoadID(EGO))
+        if self.gui_opts is not None:
+            self._gui_follow(x, y)
+
+    def _gui_follow(self, x: float, y: float) -> None:
+        """sumo-gui: the view around the ego (GuiOptions.view_m across), then following it."""
+        api, h = self.api, 0.5 * self.gui_opts.view_m
+        view = api.gui.DEFAULT_VIEW
+        api.gui.setBoundary(view, x - h, y - h, x + h, y + h)
+        api.gui.trackVehicle(view, EGO)
 
     ROUTE_HORIZON_M = 500.0
     """The ego's SUMO route spans at least this far from the start of its current edge [m]."""
@@ -182,33 +205,50 @@ class SumoBackend:
         off_route = self._coupling(road, lane_pos)
         fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
-        v_cap, gap = self._follow_cap(lead, vx_mps)
+        v_cap, gap, v_lead = self._follow_cap(lead, vx_mps)
         n = self._ego_collisions() if n_colliding > 0 else 0
         if n:
             fault = fault or "collision with traffic"
+        bumper_gap, ttc = self._safety(gap, v_lead, vx_mps)
         return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
                               sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
                               collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
-                              fatal=fatal)
+                              fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
+                              n_vehicles=float(api.vehicle.getIDCount()))
 
-    def _follow_cap(self, lead, vx_mps: float) -> tuple[float, float]:
-        """(speed cap [m/s], gap [m]) behind the leader: SUMO's follow speed where it is below the ego's
-        speed (inf otherwise), and the gap (NaN without a leader)."""
+    def _safety(self, gap_m: float, v_lead_mps: float, vx_mps: float) -> tuple[float, float]:
+        """(bumper-to-bumper gap to the leader [m], time to collision [s]) after a step.
+
+        SUMO's leader gap is measured from the ego's front bumper *plus its minGap*, so the physical gap is
+        g = gap + minGap; the time to collision at constant speeds is TTC = g / (v_ego - v_leader) while
+        the ego is faster (closing in), NaN otherwise (and both NaN without a leader). This is the TTC of
+        SUMO's SSM device for a leader on the same lane (checked in tests/sumo/test_own_scenario.py)."""
+        if gap_m != gap_m:
+            return math.nan, math.nan
+        g = gap_m + self.ego_min_gap_m
+        dv = vx_mps - v_lead_mps
+        return g, (max(g, 0.0) / dv if dv > 0.0 else math.nan)
+
+    def _follow_cap(self, lead, vx_mps: float) -> tuple[float, float, float]:
+        """(speed cap [m/s], gap [m], leader speed [m/s]) behind the leader: SUMO's follow speed where it is
+        below the ego's speed (inf otherwise), the gap and the leader's speed (NaN without a leader)."""
         if not (lead and lead[0]):
-            return math.inf, math.nan
+            return math.inf, math.nan, math.nan
         api = self.api
         lid, gap = lead
+        self.leader_ids.add(lid)
+        v_lead = math.nan
         try:
             decel = self._decel.get(lid)
             if decel is None:  # a vehicle type's decel does not change during a run
                 decel = self._decel[lid] = api.vehicle.getDecel(lid)
-            v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), api.vehicle.getSpeed(lid),
-                                                  decel, lid)
+            v_lead = api.vehicle.getSpeed(lid)
+            v_follow = api.vehicle.getFollowSpeed(EGO, vx_mps, max(gap, 0.0), v_lead, decel, lid)
         except Exception:
             v_follow = math.inf
         # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
         # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
-        return (v_follow if v_follow < vx_mps else math.inf), gap
+        return (v_follow if v_follow < vx_mps else math.inf), gap, v_lead
 
     def _ego_collisions(self) -> int:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))

@@ -82,6 +82,8 @@ class NetworkEntry:
     mu_profiles: dict = field(default_factory=dict)
     # an OSM import's netconvert warnings (osm.import_warnings), all of them
     import_warnings: tuple[str, ...] = ()
+    # a SUMO configuration shipped with the entry (its net and demand: --sumocfg NAME), from ``sumocfg``
+    sumocfg: Path | None = None
 
     @property
     def warnings_summary(self) -> str:
@@ -133,6 +135,7 @@ def load_entry(toml_path: Path) -> NetworkEntry:
             osm_file=_entry_file(toml_path, doc, "osm"),
             mu_profiles={str(k): {str(lid): float(v) for lid, v in t["lanes"].items()}
                          for k, t in doc.get("mu_profiles", {}).items()},
+            sumocfg=_entry_file(toml_path, doc, "sumocfg"),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{toml_path}: bad network catalogue entry ({type(exc).__name__}: {exc})") from None
@@ -167,7 +170,8 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
     p = Path(name_or_path).expanduser()
     name = p.name.lower()
     is_osm = name.endswith((".osm", ".osm.xml"))
-    if is_osm or name.endswith((".xml", ".gz")) or p.exists() or "/" in name_or_path:
+    if is_osm or name.endswith((".xml", ".gz", ".sumocfg")) or p.exists() or "/" in name_or_path:
+        refuse_non_network(p)  # a .sumocfg or a demand file: say which option takes it
         if not p.is_file():
             raise UserError(f"{'OSM' if is_osm else 'network'} file {p} does not exist")
         if p.stat().st_size == 0:
@@ -181,6 +185,42 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
         return NetworkEntry(name=p.name.split(".")[0], net_file=p.resolve(), kind="net", **kw)
     raise UserError(f"unknown network {name_or_path!r}; catalogue: {', '.join(cat) or '(empty)'}; "
                     "or give a path to a .net.xml, .net.xml.gz or .osm file")
+
+
+CONFIG_ROOTS = ("configuration", "sumoConfiguration")
+"""Root elements of a SUMO configuration file (sumo writes ``<configuration>``; older files and libsumo
+write ``<sumoConfiguration>`` / ``<libsumoConfiguration>``)."""
+
+DEMAND_ROOTS = ("routes", "additional")
+"""Root elements of a route file and of an additional file (vehicle types, calibrators, detectors, ...)."""
+
+
+def xml_root_tag(path: Path) -> str:
+    """The root element's tag of an XML file ("" if it is not XML or cannot be read)."""
+    try:
+        opener = gzip.open if str(path).endswith(".gz") else open
+        with opener(path, "rb") as fh:
+            for _ev, el in ET.iterparse(fh, events=("start",)):
+                return el.tag
+    except (ET.ParseError, OSError, EOFError):
+        return ""
+    return ""
+
+
+def refuse_non_network(path: Path) -> None:
+    """A UserError naming the right option if ``path`` is a SUMO configuration or a demand file rather than
+    a network (called before a file given to ``--network`` is read as one)."""
+    name = path.name.lower()
+    tag = xml_root_tag(path) if path.is_file() else ""
+    if name.endswith(".sumocfg") or tag in CONFIG_ROOTS or tag.endswith("Configuration"):
+        raise UserError(f"{path} is a SUMO configuration, not a network: pass it as --sumocfg {path} "
+                        "(sumocfg = ... in a scenario file); it names its own net and demand")
+    if name.endswith((".rou.xml", ".rou.alt.xml", ".trips.xml", ".flows.xml")) or tag == "routes":
+        raise UserError(f"{path} is a route (demand) file, not a network: pass it as --routes {path} beside "
+                        "--network NET (routes = ... in a scenario file)")
+    if name.endswith((".add.xml", ".vtype.xml", ".vtypes.xml")) or tag == "additional":
+        raise UserError(f"{path} is an additional file (vehicle types, calibrators, ...), not a network: pass "
+                        f"it as --additional {path} beside --network NET (additional = ... in a scenario file)")
 
 
 _NET_CACHE: dict = {}

@@ -11,6 +11,7 @@ from ..errors import UserError
 from ..sim.scenario import Scenario
 from ..sim.setup import Road
 from .autoroute import auto_route
+from .demand import network_of, scenario_files
 from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network, route_path, sumo_route_edges
 
 
@@ -62,7 +63,8 @@ def mu_profile_of(entry: NetworkEntry, name: str) -> dict[str, float]:
 def check_network(sc: Scenario) -> None:
     """That the scenario's network, route and friction profile resolve (reads the catalogue entry and,
     for an edge list, the network; builds no path)."""
-    entry = resolve_network(sc.network)
+    entry = resolve_network(network_of(sc))
+    scenario_files(sc)
     resolve_route(entry, sc.route)
     if sc.mu_profile != "none":
         mu_profile_of(entry, sc.mu_profile)
@@ -70,7 +72,8 @@ def check_network(sc: Scenario) -> None:
 
 def road_of(sc: Scenario) -> Road:
     """The road of a scenario on its SUMO network (UserError on bad input)."""
-    entry = resolve_network(sc.network)
+    entry = resolve_network(network_of(sc))
+    files = scenario_files(sc)
     friction = lane_frictions(entry.net_file)
     net = read_net(entry.net_file)
     rspec = resolve_route(entry, sc.route, net)
@@ -86,7 +89,9 @@ def road_of(sc: Scenario) -> Road:
                 route_edges=sumo_route_edges(rspec, path, rspec.start_s_m, sc.duration_s),  # laps repeated
                 lane_ids=tuple(geom.lanes_in_order), lane_idx=lane_idx, lane_friction=profile,
                 lap_edges=len(rspec.edges) if rspec.closed else 0,
-                warnings=(entry.warnings_summary,) if entry.warnings_summary else ())
+                warnings=(entry.warnings_summary,) if entry.warnings_summary else (),
+                sumo_config=files.config, route_files=files.routes, additional_files=files.additional,
+                begin_s=files.begin_s)
 
 
 __all__ = ["resolve_route", "road_of", "check_network", "mu_profile_of"]

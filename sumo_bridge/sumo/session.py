@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import sumolib
@@ -32,10 +34,11 @@ def sumo_binary(gui: bool = False) -> str:
     return sumolib.checkBinary("sumo-gui" if gui else "sumo")
 
 
-def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: bool = False,
+def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: "bool | GuiOptions" = False,
                  extra: list[str] | None = None, lateral_resolution_m: float = 0.8) -> list[str]:
     """The SUMO command line: sublane model on (unless ``lateral_resolution_m`` is 0), collisions warned
-    and checked at junctions, no jam teleports (sumo-coupling.md 3.1), seeded."""
+    and checked at junctions, no jam teleports (sumo-coupling.md 3.1), seeded. ``gui`` (True or a
+    :class:`GuiOptions`): sumo-gui, started at once, with its step delay and quit-on-end."""
     cmd = [
         sumo_binary(gui), "-n", str(net_file),
         "--step-length", repr(float(step_length_s)),
@@ -52,8 +55,33 @@ def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: bool = Fa
         "--duration-log.disable", "true",
     ]
     if gui:
-        cmd += ["--start", "true", "--quit-on-end", "true"]
+        opts = gui if isinstance(gui, GuiOptions) else GuiOptions()
+        delay_ms = opts.delay_ms if opts.delay_ms is not None else 1000.0 * float(step_length_s)
+        cmd += ["--start", "true", "--quit-on-end", "true" if opts.close else "false",
+                "--delay", repr(float(delay_ms))]
     return cmd + list(extra or [])
+
+
+@dataclass(frozen=True)
+class GuiOptions:
+    """How sumo-gui shows a run: ``delay_ms`` between SUMO steps [ms] (None: the step length, so the
+    replay runs near real time when SUMO and the loop are faster than that); ``close``: quit sumo-gui at
+    the end (False: the window stays open, the command returns); ``view_m``: the width and height of the
+    view around the ego [m], which the view then follows."""
+
+    delay_ms: float | None = None
+    close: bool = False
+    view_m: float = 120.0
+
+
+def display_available() -> bool:
+    """Whether a GUI can open here: always on Windows and macOS, elsewhere only with DISPLAY or
+    WAYLAND_DISPLAY set."""
+    import os
+
+    if sys.platform.startswith(("win", "darwin")):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class _Capture:
@@ -90,8 +118,11 @@ def _captured_stderr():
 
 
 @contextmanager
-def sumo_session(cmd: list[str], backend: str = "libsumo"):
-    """Context manager yielding the started SUMO API module (``libsumo`` or ``traci``); always closes."""
+def sumo_session(cmd: list[str], backend: str = "libsumo", keep_gui_open: bool = False):
+    """Context manager yielding the started SUMO API module (``libsumo`` or ``traci``); always closes.
+
+    With sumo-gui (``cmd[0]``): no display is one UserError at once; ``keep_gui_open`` closes the
+    connection without waiting for the window (started with quit-on-end false) to be closed."""
     if backend == "libsumo":
         import libsumo as api
     elif backend == "traci":
@@ -99,17 +130,31 @@ def sumo_session(cmd: list[str], backend: str = "libsumo"):
     else:
         raise UserError(f"unknown SUMO backend {backend!r}; expected 'libsumo' or 'traci'")
     err_text = ""
+    gui = "sumo-gui" in Path(cmd[0]).name
+    kw = {}
+    if gui:
+        if not display_available():
+            raise UserError("--gui needs a display and none is set (DISPLAY is empty): run on a desktop, "
+                            "under xvfb-run, or without --gui")
+        # a fixed port: if sumo-gui dies (no usable display, bad input) traci.start gives up at once
+        # instead of launching it again on 60 other ports, one second apart
+        kw["port"] = sumolib.miscutils.getFreeSocketPort()
     try:
         with _captured_stderr() as cap, contextlib.redirect_stdout(io.StringIO()):  # TraCI's "Retrying"
-            api.start(cmd)
+            api.start(cmd, **kw)
     except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError types
         err_text = cap.read()
         detail = (err_text.strip().splitlines() or [str(exc).strip() or type(exc).__name__])[0]
-        raise UserError(f"SUMO failed to start on {cmd[2]}: {detail}") from None
+        raise UserError(f"{'sumo-gui' if gui else 'SUMO'} failed to start on {cmd[2]}: {detail}") from None
     try:
         yield api
     finally:
         try:
-            api.close()
+            if gui and not keep_gui_open:
+                api.close()
+            elif gui:  # the window stays open (quit-on-end false): do not wait for the user to close it
+                api.close(False)
+            else:
+                api.close()
         except Exception:
             pass

@@ -98,7 +98,7 @@ CASES = [
     ("net-empty", ["run", "--network", "{empty.net.xml}"], "is empty"),
     ("net-truncated", ["run", "--network", "{trunc.net.xml}"], "malformed"),
     ("net-malformed", ["run", "--network", "{malformed.net.xml}"], "malformed"),
-    ("net-not-a-network", ["run", "--network", "{routes.net.xml}"], "not a readable SUMO network"),
+    ("net-not-a-network", ["run", "--network", "{routes.net.xml}"], "is a route (demand) file, not a network: pass it as --routes"),
     ("net-bad-gzip", ["run", "--network", "{notgzip.net.xml.gz}"], "malformed"),
     ("osm-empty", ["run", "--network", "{empty.osm}"], "is empty"),
     ("osm-truncated", ["run", "--network", "{trunc.osm}"], "OSM file"),
@@ -164,7 +164,8 @@ CASES = [
     ("toml-gain-nan", ["run", "--scenario", "{gain_nan.toml}"], "must be finite"),
     ("toml-mass-zero", ["run", "--scenario", "{mass_zero.toml}"], "mass_kg must be > 0"),
     ("toml-inertia-negative", ["run", "--scenario", "{inertia_neg.toml}"], "yaw_inertia_kgm2 must be > 0"),
-    ("gui-without-traci", ["run", *S, "--gui"], "--gui needs --backend traci"),
+    ("gui-with-libsumo", ["run", *S, "--gui", "--backend", "libsumo"], "--gui runs through TraCI"),
+    ("gui-delay-without-gui", ["run", *S, "--gui-delay", "5"], "need --gui"),
     # --- an output folder that cannot be written (root ignores permission bits: use a regular file)
     ("out-is-file", ["run", *S, "--duration", "1", "--out", "{afile}"], "not a folder"),
     ("out-under-file", ["run", *S, "--duration", "1", "--out", "{afile}/sub"], "cannot create output folder"),

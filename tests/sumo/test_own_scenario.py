@@ -35,3 +35,141 @@ def test_leaving_the_road_is_still_a_failure(short_road, tmp_path):
     summ = run_to_dir(sc, tmp_path, plot=False)
     assert summ["completed"] is False and summ["end_reason"] == "left_road"
     assert math.isfinite(summ["failure_time_s"])
+
+
+def write_truck_scenario(folder, net):
+    """A .sumocfg in ``folder`` with its own net (``net``, copied in), a vType file of a truck and a route
+    file with a flow of those trucks entering on e0 every 8 s at up to 12 m/s; SUMO writes its summary
+    output (vehicles running per step) to summary.xml. Paths inside are relative, as users write them."""
+    import shutil
+
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copy(net, folder / "road.net.xml")
+    (folder / "types.add.xml").write_text(
+        '<additional>\n  <vType id="truck" vClass="truck" length="12" maxSpeed="12" accel="1.0" decel="4.0" '
+        'sigma="0"/>\n</additional>\n')
+    (folder / "demand").mkdir(exist_ok=True)
+    (folder / "demand" / "trucks.rou.xml").write_text(
+        '<routes>\n  <route id="r_trucks" edges="e0 e1 e2"/>\n'
+        '  <flow id="trucks" type="truck" route="r_trucks" begin="0" end="200" period="8" departSpeed="max"/>\n'
+        '</routes>\n')
+    (folder / "scenario.sumocfg").write_text(
+        '<configuration>\n  <input>\n    <net-file value="road.net.xml"/>\n'
+        '    <route-files value="demand/trucks.rou.xml"/>\n    <additional-files value="types.add.xml"/>\n'
+        '  </input>\n  <output>\n    <summary-output value="summary.xml"/>\n  </output>\n'
+        '  <time>\n    <begin value="0"/>\n    <end value="30"/>\n  </time>\n</configuration>\n')
+    return folder / "scenario.sumocfg"
+
+
+@pytest.fixture(scope="module")
+def truck_cfg(tmp_path_factory):
+    # lead-in e0 (300 m) where the trucks enter, then e1, e2 (the ego's route: 1200 m)
+    net = straight_net(tmp_path_factory.mktemp("trucknet"), length_m=1500.0, n_edges=5)
+    return write_truck_scenario(tmp_path_factory.mktemp("trucks"), net)
+
+
+def _summary_running(path):
+    """SUMO's own count of running vehicles per step, from its summary output: {step begin time: count}."""
+    import xml.etree.ElementTree as ET
+
+    return {round(float(e.get("time")), 3): int(e.get("running")) for e in ET.parse(path).getroot().iter("step")}
+
+
+def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
+    from sumo_bridge.runner import prepare
+    from sumo_bridge.sim.loop import run_episode
+    from sumo_bridge.sim.results import Col
+    from sumo_bridge.sim.scenario import scenario_from_mapping
+    from sumo_bridge.sumo.backend import SumoBackend
+
+    sc = scenario_from_mapping({"sumocfg": str(truck_cfg), "route": "e1,e2,e3,e4", "ego_depart_s": 40.0,
+                                "duration_s": 25.0})
+    assert sc.traffic == 0  # the demand is the traffic: no synthetic vehicles unless asked
+    be = SumoBackend("libsumo")
+    rows, summ = run_episode(prepare(sc), be)
+    assert summ["completed"] and summ["sumo_coupled"] and summ["collisions"] == 0
+    # the ego entered at 40 s (the configuration's end, 30 s, did not cut the run short) ...
+    assert be.t0 == pytest.approx(40.0 + sc.sumo_step_s)
+    # ... behind the trucks of the flow (12 m/s, the ego's profile 20 m/s): it followed them
+    assert be.leader_ids and all(lid.startswith("trucks.") for lid in be.leader_ids), be.leader_ids
+    assert (rows[1:, Col.V_CAP_MPS] < 19.0).any()
+    assert math.isfinite(summ["min_ttc_s"]) and summ["min_leader_gap_m"] > 0.0
+    # the vehicle count is SUMO's own (its summary output, written for the step that begins dt earlier)
+    running = _summary_running(truck_cfg.parent / "summary.xml")
+    t_abs = rows[1:, Col.SUMO_TIME_S] + be.t0
+    counts = rows[1:, Col.N_VEHICLES]
+    got = [running[round(t - sc.sumo_step_s, 3)] for t in t_abs]
+    assert list(counts) == got and max(got) >= 6
+
+
+def test_sumocfg_run_from_the_command_line_libsumo_and_traci_identical(truck_cfg, tmp_path):
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "sumo_bridge.cli", "run", "--sumocfg", str(truck_cfg), "--route", "e1,e2,e3,e4",
+            "--ego-depart", "40", "--duration", "10", "--no-plot", "--quiet"]
+    for backend in ("libsumo", "traci"):
+        r = subprocess.run(args + ["--backend", backend, "--out", str(tmp_path / backend)], capture_output=True,
+                           text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert "completed" in r.stdout
+    a = (tmp_path / "libsumo" / "timeseries.csv").read_bytes()
+    assert a == (tmp_path / "traci" / "timeseries.csv").read_bytes()
+    df = pd.read_csv(tmp_path / "libsumo" / "timeseries.csv")
+    assert df.n_vehicles.iloc[1:].min() >= 2 and df.leader_gap_m.notna().any()
+    saved = json.loads((tmp_path / "libsumo" / "scenario.json").read_text())
+    assert saved["traffic"] == 0 and saved["sumocfg"] == str(truck_cfg) and saved["ego_depart_s"] == 40.0
+
+
+def test_synthetic_traffic_on_top_of_the_demand_when_asked(truck_cfg, tmp_path):
+    sc_mapping = {"sumocfg": str(truck_cfg), "route": "e1,e2,e3,e4", "ego_depart_s": 40.0, "duration_s": 2.0}
+    from sumo_bridge.sim.scenario import scenario_from_mapping
+
+    base = run_to_dir(scenario_from_mapping(sc_mapping), tmp_path / "a", plot=False)
+    more = run_to_dir(scenario_from_mapping({**sc_mapping, "traffic": 4}), tmp_path / "b", plot=False)
+    n0 = pd.read_csv(tmp_path / "a" / "timeseries.csv").n_vehicles.iloc[1]
+    n1 = pd.read_csv(tmp_path / "b" / "timeseries.csv").n_vehicles.iloc[1]
+    assert base["completed"] and more["completed"] and n1 == n0 + 4
+
+
+@pytest.mark.parametrize("name, option", [("scenario.sumocfg", "--sumocfg"), ("demand/trucks.rou.xml", "--routes"),
+                                          ("types.add.xml", "--additional")])
+def test_a_scenario_or_demand_file_given_as_network_names_the_right_option(truck_cfg, name, option):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--network", str(truck_cfg.parent / name),
+                        "--no-plot", "--quiet"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], r.stderr
+    assert "no edges" not in lines[0]
+
+
+def test_min_ttc_behind_a_braking_leader_matches_sumos_ssm_device(tmp_path):
+    """A leader stops for 5 s ahead of the ego; the SSM device (enabled in the .sumocfg, which SUMO reads
+    too) logs the ego's minimum TTC, which must be the run's min_ttc_s (SSM rounds to 0.01 s)."""
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    net = straight_net(tmp_path / "net", length_m=1500.0, n_edges=5)
+    shutil.copy(net, tmp_path / "road.net.xml")
+    (tmp_path / "lead.rou.xml").write_text(
+        '<routes>\n  <vehicle id="lead" depart="0" departPos="120" departSpeed="max">\n'
+        '    <route edges="e1 e2 e3 e4"/>\n    <stop lane="e2_0" endPos="250" duration="5"/>\n  </vehicle>\n</routes>\n')
+    (tmp_path / "s.sumocfg").write_text(
+        '<configuration>\n  <input><net-file value="road.net.xml"/><route-files value="lead.rou.xml"/></input>\n'
+        '  <device.ssm.explicit value="ego"/>\n  <device.ssm.measures value="TTC"/>\n'
+        '  <device.ssm.thresholds value="30"/>\n  <device.ssm.file value="ssm.xml"/>\n</configuration>\n')
+    sc = Scenario(sumocfg=str(tmp_path / "s.sumocfg"), route="e1,e2,e3,e4", duration_s=30.0, traffic=0)
+    summ = run_to_dir(sc, tmp_path / "out", plot=False)
+    assert summ["completed"] and summ["collisions"] == 0
+    df = pd.read_csv(tmp_path / "out" / "timeseries.csv")
+    assert summ["min_ttc_s"] == pytest.approx(df.ttc_s.min()) and summ["min_ttc_s"] < 3.0
+    assert summ["min_leader_gap_m"] == pytest.approx(df.leader_gap_m.min())
+    assert df.vx_mps.min() < 10.0  # the ego braked behind it (from 20 m/s)
+    ssm = [m for c in ET.parse(tmp_path / "ssm.xml").getroot().iter("conflict") if c.get("foe") == "lead"
+           for m in c.iter("minTTC")]
+    assert ssm, "SSM logged no conflict with the leader"
+    ssm_min = min(float(m.get("value")) for m in ssm)
+    assert abs(ssm_min - summ["min_ttc_s"]) <= 0.006
