@@ -16,12 +16,15 @@ from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_
 
 
 def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec:
-    """A route name from the catalogue entry, ``auto``, or a comma/space separated edge list.
+    """A route name from the catalogue entry, ``auto``, ``FROM..TO`` / ``FROM..VIA..TO`` (routed by SUMO,
+    :func:`routed`), or a comma/space separated edge list.
 
     An edge list whose last edge connects back to its first is a closed circuit (add ``@N`` to drive it
     for N laps, e.g. ``a,b,c@3``)."""
     if route and route.strip().lower().startswith("auto"):
         return auto_route(net if net is not None else read_net(entry.net_file), entry)
+    if route and ".." in route and route not in entry.routes:
+        return routed(entry, route, net if net is not None else read_net(entry.net_file))
     if not route:
         if not entry.default_route:
             raise UserError(f"network {entry.name} has no default route; pass --route EDGE1,EDGE2,...")
@@ -48,6 +51,58 @@ def resolve_route(entry: NetworkEntry, route: str | None, net=None) -> RouteSpec
         raise UserError(f"route with {laps} laps does not close: no connection from its last edge "
                         f"{edges[-1]!r} back to its first {edges[0]!r}")
     return RouteSpec("custom", edges, laps=laps, closed=closed)
+
+
+ROUTER_VCLASSES = ("passenger", "vip")
+"""The vehicle classes a FROM..TO route is routed for, in order (vip: race tracks allow nothing else)."""
+
+
+def routed(entry: NetworkEntry, text: str, net) -> RouteSpec:
+    """``FROM..TO`` or ``FROM..VIA..TO`` (any number of vias): the route SUMO's router (duarouter, the
+    fastest route on the empty network) finds for a passenger car (else a vip) through those edges, on
+    the network's lane permissions."""
+    parts = [p.strip() for p in text.split("..")]
+    if len(parts) < 2 or not all(parts) or any("," in p or " " in p for p in parts):
+        raise UserError(f"route {text!r}: expected FROM..TO or FROM..VIA..TO (edge ids)")
+    missing = [p for p in parts if not net.hasEdge(p)]
+    if missing:
+        raise UserError(f"route {text!r}: no edge {missing[0]!r} in network {entry.name}")
+    errors = []
+    for vclass in ROUTER_VCLASSES:
+        edges, err = _duarouter(entry.net_file, parts, vclass)
+        if edges:
+            length = sum(net.getEdge(e).getLength() for e in edges)
+            return RouteSpec(text, tuple(edges), note=f"routed by SUMO's duarouter for a {vclass} car: "
+                                                       f"{len(edges)} edges, {length:.0f} m")
+        errors.append(err)
+    raise UserError(f"route {text!r}: SUMO's router found no route for a car: {errors[0]}")
+
+
+def _duarouter(net_file, parts: list[str], vclass: str) -> tuple[list[str], str]:
+    """(edges, "") of duarouter's route for one trip through ``parts``, or ([], its first error line)."""
+    import subprocess
+    import tempfile
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+    from xml.sax.saxutils import quoteattr
+
+    import sumolib
+
+    with tempfile.TemporaryDirectory(prefix="lateral-study-route-") as tmp:
+        trips, out = Path(tmp) / "trip.xml", Path(tmp) / "route.rou.xml"
+        via = f" via={quoteattr(' '.join(parts[1:-1]))}" if len(parts) > 2 else ""
+        trips.write_text(f'<routes>\n  <vType id="t" vClass="{vclass}"/>\n  <trip id="ego" type="t" depart="0" '
+                         f'from={quoteattr(parts[0])} to={quoteattr(parts[-1])}{via}/>\n</routes>\n')
+        cmd = [sumolib.checkBinary("duarouter"), "-n", str(net_file), "--route-files", str(trips), "-o", str(out),
+               "--no-step-log", "true", "--no-warnings", "true", "--write-trips", "false"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        err = next((ln.strip() for ln in (r.stderr + r.stdout).splitlines() if ln.startswith("Error")), "")
+        if r.returncode != 0 or not out.is_file():
+            return [], err or f"duarouter exit code {r.returncode}"
+        route = ET.parse(out).getroot().find("./vehicle/route")
+        if route is None:
+            return [], err or "no route"
+        return route.get("edges", "").split(), ""
 
 
 def mu_profile_of(entry: NetworkEntry, name: str) -> dict[str, float]:

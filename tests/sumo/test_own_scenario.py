@@ -173,3 +173,55 @@ def test_min_ttc_behind_a_braking_leader_matches_sumos_ssm_device(tmp_path):
     assert ssm, "SSM logged no conflict with the leader"
     ssm_min = min(float(m.get("value")) for m in ssm)
     assert abs(ssm_min - summ["min_ttc_s"]) <= 0.006
+
+
+def test_from_to_route_is_sumos_route_on_a_real_network():
+    """--route FROM..TO on the A10 interchange (OpenStreetMap): the route is the one libsumo's router
+    (simulation.findRoute, a passenger car) finds, for the catalogue's exit and for pairs of fringe edges."""
+    import libsumo
+
+    from sumo_bridge.sumo.network import read_net, resolve_network
+    from sumo_bridge.sumo.road import resolve_route
+
+    entry = resolve_network("a10kw")
+    net = read_net(entry.net_file)
+    exit_route = entry.routes["exit"].edges
+    sources = sorted(e.getID() for e in net.getEdges() if not e.getIncoming() and e.allows("passenger"))
+    sinks = sorted(e.getID() for e in net.getEdges() if not e.getOutgoing() and e.allows("passenger"))
+    libsumo.start(["sumo", "-n", str(entry.net_file), "--no-step-log", "true", "--no-warnings", "true"])
+    try:
+        def sumo_route(a, b):
+            return tuple(libsumo.simulation.findRoute(a, b, vType="DEFAULT_VEHTYPE").edges)
+
+        pairs = [(exit_route[0], exit_route[-1])]
+        for a in sources:
+            b = next((b for b in sinks if b != a and len(sumo_route(a, b)) >= 6), None)
+            if b is not None:
+                pairs.append((a, b))
+            if len(pairs) == 4:
+                break
+        assert len(pairs) == 4
+        for a, b in pairs:
+            want = sumo_route(a, b)
+            got = resolve_route(entry, f"{a}..{b}", net)
+            assert got.edges == want, (a, b)
+            assert "duarouter" in got.note
+        # a via edge: the route passes through it, and is libsumo's route to it then on from it
+        a, b = pairs[1]
+        via = sumo_route(a, b)[len(sumo_route(a, b)) // 2]
+        got = resolve_route(entry, f"{a}..{via}..{b}", net).edges
+        assert got == sumo_route(a, via) + sumo_route(via, b)[1:]
+    finally:
+        libsumo.close()
+    assert resolve_route(entry, f"{exit_route[0]}..{exit_route[-1]}", net).edges == exit_route
+
+
+@pytest.mark.parametrize("route, needle", [("nope..38234312", "no edge 'nope'"), ("38234312..264308375", "no route"),
+                                           ("a..", "expected FROM..TO")])
+def test_from_to_route_errors_are_one_line(route, needle):
+    from sumo_bridge.errors import UserError
+    from sumo_bridge.sumo.network import resolve_network
+    from sumo_bridge.sumo.road import resolve_route
+
+    with pytest.raises(UserError, match=needle):
+        resolve_route(resolve_network("a10kw"), route)
