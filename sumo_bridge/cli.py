@@ -25,6 +25,8 @@ examples (every one runs as written; `lateral-study controllers` lists each law'
   lateral-study run --controller stanley --traffic 30 --traffic-speed-factor 0.7
   lateral-study run --scenario example                    the shipped example scenario (lateral-study examples example)
   lateral-study run --network spreewaldring --route auto --duration 60
+  lateral-study run --sumocfg a10kw_exit --ego-depart 120 --duration 60   your own scenario: its net and demand
+  lateral-study run --network a10kw --route 264308375..38234312 --traffic 0 --controller stanley   routed by SUMO
 """
 
 
@@ -185,7 +187,7 @@ def _check_out_dir(out: Path, refuse_nonempty: bool = False, hint: str = "pass -
 
 
 def cmd_run(a) -> int:
-    from .runner import RUN_FILES, run_to_dir
+    from .runner import RUN_FILES, run_to_dir, scenario_label
     from .sim.loop import RunInterrupted
 
     sc = _scenario_from_args(a)
@@ -197,7 +199,7 @@ def cmd_run(a) -> int:
         summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
     except RunInterrupted as exc:
         s = exc.summary
-        print(f"{sc.controller} [{sc.config}] on {sc.network}: interrupted at t = {s['t_end_s']:.2f} s")
+        print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: interrupted at t = {s['t_end_s']:.2f} s")
         print(f"  wrote {out}/timeseries.csv ({len(exc.rows)} rows), summary.json (completed: false, "
               "end_reason: interrupted)")
         raise
@@ -216,7 +218,7 @@ def cmd_run(a) -> int:
     status = ("completed" + (f" at the end of the route, t = {summary['t_end_s']:.2f} s"
                              if summary.get("end_reason") == "route_end" else "")
               if summary["completed"] else f"FAILED at t = {summary['failure_time_s']:.2f} s: {summary['failure_reason']}")
-    print(f"{sc.controller} [{sc.config}] on {sc.network}: {status}")
+    print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: {status}")
     print(f"  max |e_y| = {summary['max_abs_e_y_m']:.4g} m, rms e_y = {summary['rms_e_y_m']:.4g} m, "
           f"max |y_L| = {summary['max_abs_y_l_m']:.4g} m, rms delta = {summary['rms_delta_rad']:.4g} rad")
     drift = summary["max_sumo_drift_m"]

@@ -153,10 +153,15 @@ def stop_on_signals():
         signal.signal(signal.SIGTERM, old_term)
 
 
+def scenario_label(sc: Scenario) -> str:
+    """What a run drives on, for its summary and messages: the network, or the SUMO configuration."""
+    return f"{sc.network}" if not sc.sumocfg else f"sumocfg {sc.sumocfg}"
+
+
 def summary_header(sc: Scenario, setup: RunSetup) -> dict:
     """The scenario's identifying fields at the head of a run's summary."""
     return {
-        "network": sc.network, "route": sc.route or "default", "controller": sc.controller,
+        "network": scenario_label(sc), "route": sc.route or "default", "controller": sc.controller,
         "config": sc.config, "speed_profile": sc.speed_profile, "seed": sc.seed, "traffic": sc.traffic,
         "uncertainty": sc.uncertainty, "tyre": sc.resolved_tyre, "disturbance": sc.disturbance,
         "dt_control_s": sc.resolved_dt_control_s, "sumo_step_s": sc.sumo_step_s,

@@ -149,6 +149,9 @@ def network_of(sc: Scenario) -> str:
         p = Path(sc.network).expanduser()
         if not (p.is_file() and p.resolve() == files.net):
             raise UserError(f"give either --sumocfg (its net is {files.net}) or --network {sc.network}, not both")
+    entry = catalogue().get(sc.sumocfg)
+    if entry is not None and entry.net_file == files.net:  # a catalogue scenario: its entry's routes too
+        return entry.name
     return str(files.net)
 
 

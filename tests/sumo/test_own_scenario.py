@@ -225,3 +225,22 @@ def test_from_to_route_errors_are_one_line(route, needle):
 
     with pytest.raises(UserError, match=needle):
         resolve_route(resolve_network("a10kw"), route)
+
+
+def test_shipped_example_scenario_runs_the_ego_in_its_demand():
+    """networks/a10kw_exit: the README's "bring your own scenario" example, by catalogue name."""
+    from sumo_bridge.runner import prepare
+    from sumo_bridge.sim.loop import run_episode
+    from sumo_bridge.sim.results import Col
+    from sumo_bridge.sim.scenario import scenario_from_mapping
+    from sumo_bridge.sumo.backend import SumoBackend
+
+    sc = scenario_from_mapping({"sumocfg": "a10kw_exit", "ego_depart_s": 120.0, "duration_s": 8.0})
+    setup = prepare(sc)
+    assert setup.road.route_files and setup.road.additional_files and setup.route_edges[0] == "264306385"
+    be = SumoBackend("libsumo")
+    rows, summ = run_episode(setup, be)
+    assert summ["completed"] and summ["sumo_coupled"] and summ["collisions"] == 0
+    assert rows[1:, Col.N_VEHICLES].min() >= 30  # the demand has filled the road by 120 s
+    assert be.leader_ids and all(lid.startswith(("car", "truck")) for lid in be.leader_ids)
+    assert summ["min_leader_gap_m"] > 0.0
