@@ -244,3 +244,75 @@ def test_shipped_example_scenario_runs_the_ego_in_its_demand():
     assert rows[1:, Col.N_VEHICLES].min() >= 30  # the demand has filled the road by 120 s
     assert be.leader_ids and all(lid.startswith(("car", "truck")) for lid in be.leader_ids)
     assert summ["min_leader_gap_m"] > 0.0
+
+
+def test_gui_without_a_display_fails_at_once_with_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--gui", "--out", str(tmp_path / "g")],
+                       capture_output=True, text=True, timeout=60, env=env)
+    wall = time.perf_counter() - t0
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "needs a display" in lines[0], r.stderr
+    assert wall < 2.0, f"took {wall:.2f} s"
+    assert not (tmp_path / "g").exists()
+
+
+def test_gui_follows_the_ego_under_a_virtual_display(tmp_path, short_road):
+    """sumo-gui under Xvfb (skipped where the machine has none): the run completes through TraCI, and a
+    screenshot taken through TraCI has the ego (red, 255/40/40) in view, near the centre."""
+    import os
+    import shutil
+    import subprocess
+    import time
+
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("no Xvfb on this machine")
+    display = ":%d" % (90 + os.getpid() % 100)
+    proc = subprocess.Popen([xvfb, display, "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    old = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = display
+    try:
+        time.sleep(1.0)
+        from sumo_bridge.runner import prepare
+        from sumo_bridge.sim.loop import run_episode
+        from sumo_bridge.sumo.backend import SumoBackend
+        from sumo_bridge.sumo.session import GuiOptions
+
+        shot = tmp_path / "shot.png"
+
+        class Shooting(SumoBackend):  # a real sumo-gui, with one screenshot through TraCI after 2 s
+            n = 0
+
+            def step(self, t_s, pose, vx_mps, s_m):
+                self.n += 1
+                if self.n == 200:
+                    self.api.gui.screenshot(self.api.gui.DEFAULT_VIEW, str(shot), 640, 480)
+                return super().step(t_s, pose, vx_mps, s_m)
+
+        sc = Scenario(network=str(short_road), route="e0,e1", duration_s=3.0, traffic=0)
+        be = Shooting("traci", gui=GuiOptions(delay_ms=0.0, close=True))
+        rows, summ = run_episode(prepare(sc), be)
+        assert summ["completed"] and summ["sumo_coupled"]
+        import matplotlib.image as mpimg
+
+        img = mpimg.imread(shot)[:, :, :3]
+        red = (img[:, :, 0] > 0.8) & (img[:, :, 1] < 0.35) & (img[:, :, 2] < 0.35)
+        assert red.sum() > 20, "the ego is not in view"
+        ys, xs = red.nonzero()
+        h, w = red.shape
+        assert abs(xs.mean() - w / 2) < 0.25 * w and abs(ys.mean() - h / 2) < 0.25 * h  # followed: centred
+    finally:
+        if old is None:
+            os.environ.pop("DISPLAY", None)
+        else:
+            os.environ["DISPLAY"] = old
+        proc.terminate()
+        proc.wait(timeout=10)
