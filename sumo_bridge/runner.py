@@ -34,7 +34,7 @@ def prepare(sc: Scenario, path: ReferencePath | None = None, start_s_m: float = 
     return prepare_on(sc, road(sc))
 
 
-ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s")
+ROAD_KEY_FIELDS = ("network", "route", "path_tol_m", "mu_profile", "duration_s", "sumocfg", "routes", "additional")
 """The Scenario fields a Road depends on (``sumo_bridge.sumo.road.road_of``)."""
 
 
@@ -153,10 +153,15 @@ def stop_on_signals():
         signal.signal(signal.SIGTERM, old_term)
 
 
+def scenario_label(sc: Scenario) -> str:
+    """What a run drives on, for its summary and messages: the network, or the SUMO configuration."""
+    return f"{sc.network}" if not sc.sumocfg else f"sumocfg {sc.sumocfg}"
+
+
 def summary_header(sc: Scenario, setup: RunSetup) -> dict:
     """The scenario's identifying fields at the head of a run's summary."""
     return {
-        "network": sc.network, "route": sc.route or "default", "controller": sc.controller,
+        "network": scenario_label(sc), "route": sc.route or "default", "controller": sc.controller,
         "config": sc.config, "speed_profile": sc.speed_profile, "seed": sc.seed, "traffic": sc.traffic,
         "uncertainty": sc.uncertainty, "tyre": sc.resolved_tyre, "disturbance": sc.disturbance,
         "dt_control_s": sc.resolved_dt_control_s, "sumo_step_s": sc.sumo_step_s,
@@ -261,6 +266,6 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     """The backend a run uses: ``sumo`` as given, except ``auto``, which runs a scenario without traffic
     offline (``none``: the kernel alone; SUMO would only add the traffic, so the lateral errors are the
     same) and one with traffic through libsumo."""
-    if sumo == "auto":
-        return "none" if sc.traffic == 0 else "libsumo"
+    if sumo == "auto":  # the user's own demand is traffic too
+        return "none" if sc.traffic == 0 and not (sc.sumocfg or sc.routes or sc.additional) else "libsumo"
     return sumo
