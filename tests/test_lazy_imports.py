@@ -1,4 +1,5 @@
-"""Start-up: matplotlib, pandas and scipy load only in the commands that need them.
+"""Start-up: matplotlib, pandas and scipy load only in the commands that need them (scipy: where a reference
+path is built, or the LQR solves its Riccati equation).
 
 numba itself imports the ``scipy`` package (36 ms) and, at its first compile or cache load, probes
 ``scipy.linalg``'s BLAS; nothing of ours imports scipy on the run path (the LQR's Riccati solve and the
@@ -44,6 +45,8 @@ def _modules(args, tmp_path):
     ["networks", "list"],
 ])
 def test_no_plotting_or_dataframes_or_our_scipy_at_start_up(args, tmp_path):
+    """(After one run of the command: its reference path is then cached; building one imports scipy.)"""
+    _modules([a.format(tmp=tmp_path / "first") for a in args], tmp_path)
     mods = _modules([a.format(tmp=tmp_path) for a in args], tmp_path)
     assert not {m for m in mods if m.split(".")[0] in ("matplotlib", "pandas")}
     ours = {m for m in mods if m.startswith("scipy.") and not m.startswith(NUMBAS_SCIPY)}

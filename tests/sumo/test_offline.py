@@ -8,10 +8,10 @@ import pytest
 
 from netgen import circle_arc_net
 from sumo_bridge.runner import backend_for, run_scenario
-from sumo_bridge.sim.results import Col
+from sumo_bridge.sim.results import TRAFFIC_COLUMNS, Col
 from sumo_bridge.sim.scenario import Scenario
 
-MODEL_COLS = [c for c in Col if not c.name.startswith(("SUMO_", "GAP_", "V_CAP"))]
+MODEL_COLS = [c for c in Col if c.name.lower() not in (*TRAFFIC_COLUMNS, "v_cap_mps")]  # the model's columns
 
 
 @pytest.fixture(scope="module")
