@@ -191,6 +191,10 @@ def cmd_run(a) -> int:
     from .sim.loop import RunInterrupted
 
     sc = _scenario_from_args(a)
+    if sc.network and Path(sc.network).is_file():  # a wrong kind of file is the user's first error, not the folder
+        from .sumo.network import refuse_non_network
+
+        refuse_non_network(Path(sc.network))
     out = Path(a.out) if a.out else default_out("run")
     created = not out.exists()
     out = _check_out_dir(out, refuse_nonempty=not a.overwrite)

@@ -134,12 +134,16 @@ def test_synthetic_traffic_on_top_of_the_demand_when_asked(truck_cfg, tmp_path):
 
 @pytest.mark.parametrize("name, option", [("scenario.sumocfg", "--sumocfg"), ("demand/trucks.rou.xml", "--routes"),
                                           ("types.add.xml", "--additional")])
-def test_a_scenario_or_demand_file_given_as_network_names_the_right_option(truck_cfg, name, option):
+def test_a_scenario_or_demand_file_given_as_network_names_the_right_option(truck_cfg, name, option, tmp_path):
     import subprocess
     import sys
 
+    # the input error must come first, whatever the output folder holds: run where a finished run already sits
+    # (the README's own `lateral-study run` leaves one in ./lateral-study-out/run)
+    (tmp_path / "lateral-study-out" / "run").mkdir(parents=True)
+    (tmp_path / "lateral-study-out" / "run" / "summary.json").write_text("{}")
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--network", str(truck_cfg.parent / name),
-                        "--no-plot", "--quiet"], capture_output=True, text=True, timeout=120)
+                        "--no-plot", "--quiet"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert r.returncode == 2 and r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], r.stderr
