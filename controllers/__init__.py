@@ -1,5 +1,5 @@
 """Lateral controllers: pure numerics (numba), never SUMO."""
 
-import lateral_cache as _lateral_cache
+from vehiclemodel import jitcache as _jitcache
 
-_lateral_cache.configure_numba()  # before any @njit(cache=True) below: the cache is keyed on the sources
+_jitcache.configure_numba()  # before any @njit(cache=True) below: the cache is keyed on the sources

@@ -1,4 +1,4 @@
-"""numba's file cache keyed on the sources (``lateral_cache``) and the on-disk switch kernel
+"""numba's file cache keyed on the sources (``vehiclemodel.jitcache``) and the on-disk switch kernel
 (``sumo_bridge.sim.kernel_cache``): a stale entry is never used, and the generated kernel computes what
 the per-process closure kernel computes."""
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lateral_cache
+from vehiclemodel import jitcache as lateral_cache
 from controllers import registry
 from sumo_bridge.runner import prepare
 from sumo_bridge.sim import kernel, kernel_cache
@@ -56,7 +56,9 @@ def _probe(src: Path, env_extra: dict) -> dict:
 
 def _copy_controllers(dst: Path) -> Path:
     shutil.copytree(REPO / "controllers", dst / "controllers", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(REPO / "lateral_cache.py", dst / "lateral_cache.py")
+    (dst / "vehiclemodel").mkdir()
+    for f in ("__init__.py", "jitcache.py"):  # controllers' cache configuration, without the plant numerics
+        shutil.copy(REPO / "vehiclemodel" / f, dst / "vehiclemodel" / f)
     return dst
 
 
@@ -85,8 +87,8 @@ def test_without_the_source_key_numba_would_load_the_stale_entry(tmp_path):
     """The hazard the key removes (the control for the test above): the same edit with numba's plain
     cache directory loads the old machine code, which reads e_psi where e_y now is."""
     src = _copy_controllers(tmp_path / "src")
-    init = src / "controllers" / "__init__.py"
-    init.write_text(init.read_text().replace("_lateral_cache.configure_numba()", "pass"))
+    for init in (src / "controllers" / "__init__.py", src / "vehiclemodel" / "__init__.py"):
+        init.write_text(init.read_text().replace("_jitcache.configure_numba()", "pass"))
     plain = {"NUMBA_CACHE_DIR": str(tmp_path / "plain")}
     first = _probe(src, plain)
     _swap_obs_members(src)

@@ -93,7 +93,9 @@ def violations(sources: dict[str, str]) -> list[str]:
                 bad.append(f"{mod} imports {imp}: only sumo_bridge.sumo talks to SUMO")
             if top in ("controllers", "vehiclemodel"):
                 other = {"controllers": "vehiclemodel", "vehiclemodel": "controllers"}[top]
-                if head in ("sumo_bridge", other):
+                # vehiclemodel.jitcache (where the compiled code is cached, no numerics) is the one exception:
+                # both packages' numba functions must share its keyed cache
+                if head in ("sumo_bridge", other) and imp != "vehiclemodel.jitcache":
                     bad.append(f"{mod} imports {imp}: {top} is pure numerics and imports neither "
                                f"sumo_bridge nor {other}")
             if top == "sumo_bridge" and room_of(imp) is not None:
@@ -161,3 +163,13 @@ def test_a_forbidden_import_is_caught(mod, line, expect):
     src[mod] = src[mod] + "\n" + line + "\n"
     found = violations(src)
     assert any(expect in v for v in found), found
+
+
+def test_the_cache_module_controllers_may_import_holds_no_numerics():
+    """``vehiclemodel.jitcache``, the one exception to "controllers imports no vehiclemodel", imports only the
+    standard library and numba/numpy (for their versions and numba's config): no plant code."""
+    import sys
+
+    src = (REPO / "vehiclemodel" / "jitcache.py").read_text()
+    heads = {i.split(".")[0] for i in imports_of("vehiclemodel.jitcache", src, False, set())}
+    assert heads and heads <= set(sys.stdlib_module_names) | {"numba", "numpy", "__future__"}, heads

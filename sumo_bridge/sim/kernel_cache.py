@@ -36,7 +36,7 @@ import textwrap
 import time
 from pathlib import Path
 
-import lateral_cache
+from vehiclemodel import jitcache as lateral_cache
 
 from . import kernel as _kernel
 

@@ -28,7 +28,7 @@ from .setup import Road, prepare
 def warm_up(progress: Callable[[str], None] = print) -> dict:
     """Compile (or load) everything; returns {stage: seconds} and ``total_s``. ``progress`` gets a line
     per stage."""
-    import lateral_cache
+    from vehiclemodel import jitcache as lateral_cache
 
     from . import kernel_cache
 

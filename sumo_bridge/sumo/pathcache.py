@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-import lateral_cache
+from vehiclemodel import jitcache as lateral_cache
 from vehiclemodel.path import ReferencePath
 
 FORMAT = 1

@@ -1,7 +1,8 @@
 """Where lateral-study keeps what it computes once: numba's compiled functions and the reference paths.
 
-Standard library only, so that both pure-numerics packages (``vehiclemodel`` and ``controllers``, which may
-not import each other) and ``sumo_bridge`` can use it.
+Standard library only (numba is imported when it is configured). It lives in ``vehiclemodel`` but holds no
+numerics: it is the one module of ``vehiclemodel`` that ``controllers`` may import (tests/test_layering.py),
+because both packages' compiled functions must share one keyed cache; ``sumo_bridge`` uses it too.
 
 **The user cache dir** (:func:`user_cache_dir`): ``$LATERAL_STUDY_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/lateral-study``, else ``~/.cache/lateral-study``; if that is not writable (a read-only
@@ -30,10 +31,11 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent
+ROOT = Path(__file__).resolve().parents[1]
+"""The folder that holds the three packages (the checkout, or site-packages)."""
 
 JIT_ROOTS = ("vehiclemodel", "controllers", "sumo_bridge/sim")
-"""Folders (relative to this file) whose modules hold numba-compiled code or layouts it reads; a test
+"""Folders (relative to :data:`ROOT`) whose modules hold numba-compiled code or layouts it reads; a test
 checks that no module outside them uses numba."""
 
 PRUNE_AFTER_S = 14 * 86400.0
