@@ -204,6 +204,10 @@ def run_fair(spec: FairSpec, out: Path, workers: int | None = None, resume: bool
         for m in spec.tune.measures:
             run_tune(spec.tune, out / "tune", measure=m.name, workers=workers,
                      resume=(out / "tune" / m.name / "runs.jsonl").exists(), progress=progress)
+    missing = [m.name for m in spec.tune.measures if not (out / "tune" / m.name / "tuned.csv").is_file()]
+    if missing and set(stages) - {"tune"}:
+        raise UserError(f"{out} holds no tuned gains for measure(s) {', '.join(missing)} "
+                        f"(tune/<measure>/tuned.csv): run the tune stage first (--stages tune)")
     for stage, build in (("test", test_study), ("monte_carlo", mc_study), ("ablations", ablation_study)):
         if stage not in stages:
             continue
