@@ -111,3 +111,17 @@ def test_tuned_gains_at_a_search_bound_are_flagged():
     assert at_bounds("c_1ps=1.01;k=0.1", bounds) == ["c_1ps (lower 1)", "k (lower 0)"]
     assert at_bounds("c_1ps=4.6;k=9.7", bounds) == []  # 9.7 is 3 % of the range from 10
     assert at_bounds("c_1ps=18.2;other=1", bounds) == []  # log10(20/18.2) is 3 % of log10(20)
+
+
+def test_a_law_off_the_effort_budget_is_named_so_and_left_out_of_the_fair_winner(tmp_path):
+    from sumo_bridge.studies.fair_report import _best_verdict, off_budget
+
+    (tmp_path / "tune" / "m").mkdir(parents=True)
+    (tmp_path / "tune" / "m" / "tuned.csv").write_text(
+        "controller,effort_over_budget\na,0.97\nb,2.04\nc,1.08\nd,0.56\n")
+    off = off_budget(tmp_path, "m")
+    assert off == {"b": "effort 204% of budget", "d": "effort 56% of budget"}
+    rk = [{"controller": "b", "median": 0.01}, {"controller": "a", "median": 0.02}]
+    v = _best_verdict("here", rk, off)
+    assert "**a**'s" in v and "b (effort 204% of budget) is lower still" in v
+    assert "lower still" not in _best_verdict("here", rk[1:], off)

@@ -96,14 +96,38 @@ def _tuned_rows(d: Path, measures, bounds: dict) -> list[list]:
     return rows
 
 
-def _paired_rows(df, proposed: str, others, on=None, seed=0) -> list[list]:
+def off_budget(d: Path, measure: str) -> dict[str, str]:
+    """Laws whose tuned effort is not within 10 % of the measure's budget -> a label such as
+    ``"effort 204 % of budget"`` (a ranking that includes them compares unequal effort, and says so)."""
+    import pandas as pd
+
+    t = pd.read_csv(d / "tune" / measure / "tuned.csv")
+    return {r.controller: f"effort {r.effort_over_budget:.0%} of budget" for r in t.itertuples()
+            if abs(r.effort_over_budget - 1.0) > 0.1}
+
+
+def _law(name: str, off: dict) -> str:
+    return f"{name} ({off[name]})" if name in off else name
+
+
+def _best_verdict(where: str, rk: list[dict], off: dict) -> str:
+    """The lowest median among the laws at the budget, and the overall lowest if that law is off budget."""
+    fair = [r for r in rk if r["controller"] not in off]
+    txt = f"{where}: the lowest median `{METRIC}` is **{fair[0]['controller']}**'s ({_g(fair[0]['median'], 'm')})"
+    if rk and rk[0]["controller"] in off:
+        txt += (f" among the laws within 10 % of the effort budget; {rk[0]['controller']} "
+                f"({off[rk[0]['controller']]}) is lower still ({_g(rk[0]['median'], 'm')}) at unequal effort")
+    return txt + "."
+
+
+def _paired_rows(df, proposed: str, others, on=None, seed=0, off=None) -> list[list]:
     rows = []
     for o in others:
         res = paired_table(df, "controller", proposed, o, METRIC, seed=seed, on=on)
         verdict = ("better" if beats(res) else
                    "worse" if beats(paired_table(df, "controller", o, proposed, METRIC, seed=seed, on=on))
                    else "no significant difference")
-        rows.append([f"{proposed} / {o}", res["n_pairs"], _g(res["median_ratio"]),
+        rows.append([f"{proposed} / {_law(o, off or {})}", res["n_pairs"], _g(res["median_ratio"]),
                      f"[{_g(res['ratio_ci_lo'])}, {_g(res['ratio_ci_hi'])}]", _g(res["wilcoxon_p"]), verdict])
     return rows
 
@@ -162,6 +186,7 @@ def _test_section(spec, d: Path, L: list) -> list[str]:
     verdicts = []
     L.append("## Ranking on the test set\n")
     for m in spec.tune.measures:
+        off = off_budget(d, m.name)
         for noise in ("off", "on"):
             sub = df[(df.measure == m.name) & (df.noise == noise)]
             rk = ranking(sub)
@@ -169,7 +194,7 @@ def _test_section(spec, d: Path, L: list) -> list[str]:
             rows = []
             for r in rk:
                 g = sub[sub.controller == r["controller"]]
-                rows.append([r["controller"], r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]),
+                rows.append([_law(r["controller"], off), r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]),
                              _ci(g["max_abs_e_y_m"]), _ci(g["rms_delta_fb_rate_radps"]), _ci(g["rms_delta_rate_radps"])])
             L.append(_md(["law", "runs", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                           "rms fb rate [CI]", "rms delta rate [CI]"], rows))
@@ -179,11 +204,10 @@ def _test_section(spec, d: Path, L: list) -> list[str]:
         L.append(f"Paired on the test set (measure `{m.name}`, matched on test scenario and noise): "
                  f"{spec.proposed} against each law, ratio of `{METRIC}`.\n")
         L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
-                     _paired_rows(sub, spec.proposed, others, on=["test", "noise"])))
+                     _paired_rows(sub, spec.proposed, others, on=["test", "noise"], off=off)))
         L.append("")
-        best = ranking(sub)[0]["controller"]
-        verdicts.append(f"- Measure `{m.name}`, test set (noise off and on together): the lowest median "
-                        f"`{METRIC}` is **{best}**'s.")
+        verdicts.append("- " + _best_verdict(f"Measure `{m.name}`, test set (noise off and on together)",
+                                             ranking(sub), off))
         plot_groups(sub, ["controller"], d / "figures" / f"test_{m.name}_{METRIC}.png", METRIC)
         L.append(f"![test set, {m.name}](figures/test_{m.name}_{METRIC}.png)\n")
     verdicts += _paper_verdict(df[df.measure == spec.tune.measures[0].name], "test set", ["test", "noise"])
@@ -216,10 +240,11 @@ def _mc_section(spec, d: Path, L: list, verdicts: list) -> None:
         return
     df = read_runs(d / "monte_carlo")
     L.append(f"## Monte Carlo ({spec.mc_n} draws, gains of measure `{spec.tune.measures[0].name}`)\n")
+    off = off_budget(d, spec.tune.measures[0].name)
     rows = []
     for r in ranking(df):
         g = df[df.controller == r["controller"]]
-        rows.append([r["controller"], r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]), _ci(g["max_abs_e_y_m"]),
+        rows.append([_law(r["controller"], off), r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]), _ci(g["max_abs_e_y_m"]),
                      _ci(g["rms_delta_fb_rate_radps"])])
     L.append(_md(["law", "draws", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                   "rms fb rate [CI]"], rows))
@@ -227,12 +252,10 @@ def _mc_section(spec, d: Path, L: list, verdicts: list) -> None:
     others = [c for c in spec.tune.controllers if c != spec.proposed]
     L.append(f"Paired over the draws: {spec.proposed} against each law.\n")
     L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
-                 _paired_rows(df, spec.proposed, others, on=["draw"])))
+                 _paired_rows(df, spec.proposed, others, on=["draw"], off=off)))
     plot_groups(df, ["controller"], d / "figures" / f"monte_carlo_{METRIC}.png", METRIC)
     L.append(f"\n![Monte Carlo](figures/monte_carlo_{METRIC}.png)\n")
-    best = ranking(df)[0]
-    verdicts.append(f"- Monte Carlo: the lowest median `{METRIC}` is **{best['controller']}**'s "
-                    f"({_g(best['median'], 'm')}).")
+    verdicts.append("- " + _best_verdict("Monte Carlo", ranking(df), off))
     verdicts += _paper_verdict(df, "Monte Carlo set", ["draw"])
 
 
