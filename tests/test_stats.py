@@ -125,3 +125,4 @@ def test_a_law_off_the_effort_budget_is_named_so_and_left_out_of_the_fair_winner
     v = _best_verdict("here", rk, off)
     assert "**a**'s" in v and "b (effort 204% of budget) is lower still" in v
     assert "lower still" not in _best_verdict("here", rk[1:], off)
+    assert "no law is within 10 %" in _best_verdict("here", rk[:1], off)  # every law off budget

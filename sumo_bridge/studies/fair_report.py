@@ -113,6 +113,9 @@ def _law(name: str, off: dict) -> str:
 def _best_verdict(where: str, rk: list[dict], off: dict) -> str:
     """The lowest median among the laws at the budget, and the overall lowest if that law is off budget."""
     fair = [r for r in rk if r["controller"] not in off]
+    if not fair:
+        return (f"{where}: no law is within 10 % of the effort budget; the lowest median `{METRIC}` is "
+                f"{rk[0]['controller']}'s ({_g(rk[0]['median'], 'm')}, {off[rk[0]['controller']]}), at unequal effort.")
     txt = f"{where}: the lowest median `{METRIC}` is **{fair[0]['controller']}**'s ({_g(fair[0]['median'], 'm')})"
     if rk and rk[0]["controller"] in off:
         txt += (f" among the laws within 10 % of the effort budget; {rk[0]['controller']} "

@@ -168,6 +168,37 @@ class SumoBackend:
 
     LANE_POS_EPS_M = 0.1
 
+    LANE_JUMP_M = 2.0
+    """Largest step-to-step disagreement [m] between SUMO's lane position of the ego and the distance it
+    drove (ds of the reference path) before the position counts as mismatched."""
+
+    _lane_base: tuple | None = None  # (edge, SUMO lane position, s_m) of the last consistent step
+    _jumped_prev: bool = False
+
+    def _lane_pos_jump(self, road: str, lane_pos_m: float, s_m: float) -> str:
+        """Why SUMO's lane position of the ego is not where the ego drives ("" while it is).
+
+        moveToXY maps the pose onto the closest point of the route's lanes; on a lane whose shape crosses
+        itself (the paper track's sharp-turn loop, edge e042, crosses itself at lane positions 5.9 m and
+        132.9 m) both points are equally close and SUMO can put the ego at the other one for a few steps,
+        with the x/y, and so the drift, still exact: the traffic then sees the ego elsewhere on the lane
+        and the leader SUMO reports is the wrong one (a gap of -29 m was seen). On one edge the lane
+        position must advance with the path's arc length; a step that departs from it by more than
+        :data:`LANE_JUMP_M` is mismatched (and does not move the reference point)."""
+        if not road or road.startswith(":"):
+            self._lane_base = None
+            return ""
+        base = self._lane_base
+        if base is None or base[0] != road:
+            self._lane_base = (road, lane_pos_m, s_m)
+            return ""
+        expected = base[1] + (s_m - base[2])
+        if abs(lane_pos_m - expected) <= self.LANE_JUMP_M:
+            self._lane_base = (road, lane_pos_m, s_m)
+            return ""
+        return (f"ego's SUMO lane position {lane_pos_m:.1f} m on edge {road}, not the {expected:.1f} m it "
+                "drives at (moveToXY matched another point of a lane that crosses itself)")
+
     def _coupling(self, road: str, lane_pos_m: float) -> str:
         """Why SUMO no longer holds the ego on its route ("" while it does): the ego must be on a lane
         (its road id not empty) at a valid lane position, on the current edge of its route or a junction
@@ -212,6 +243,13 @@ class SumoBackend:
             self.refill(arrived)
         self._trim_route(road)
         off_route = self._coupling(road, lane_pos)
+        jumped = "" if off_route else self._lane_pos_jump(road, lane_pos, s_m)
+        if jumped or self._jumped_prev:
+            # SUMO had the ego elsewhere on its lane (this step, or the last: the leader read after the
+            # step that puts it back is still that of the other point): the leader is not the ego's
+            lead = None
+        self._jumped_prev = bool(jumped)
+        off_route = off_route or jumped
         fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
         v_cap, gap, v_lead = self._follow_cap(lead, vx_mps)

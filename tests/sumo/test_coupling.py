@@ -175,3 +175,32 @@ def test_circuit_traffic_is_all_on_the_road_and_clear_of_the_ego_for_every_seed(
                 assert len(api.vehicle.getRoute(v)) >= 1.5 * len(setup.route_edges) - 8
         finally:
             b.close()
+
+
+def test_a_lane_position_jump_on_the_self_crossing_loop_is_reported_and_its_leader_dropped():
+    """moveToXY can map the ego onto the other branch of a lane that crosses itself (the paper track's loop,
+    edge e042, at lane positions 5.9 and 132.9 m) with its x/y still exact: SUMO's lane position then
+    jumps by 127 m for a few steps and getLeader reports a vehicle behind the ego (a gap of -29 m before
+    the check). Every such step counts as off route, with no leader read from it."""
+    sc = Scenario(duration_s=75.0, traffic=30, traffic_speed_factor=0.7, seed=0)
+    setup = runner.prepare(sc)
+    seen = []
+
+    class Probe(SumoBackend):
+        def step(self, t_s, pose, vx_mps, s_m):
+            ctx = super().step(t_s, pose, vx_mps, s_m)
+            seen.append((self.api.vehicle.getRoadID(EGO), self.api.vehicle.getLanePosition(EGO), s_m, ctx))
+            return ctx
+
+    rows, summ = run_episode(setup, Probe())
+    jumps = []
+    for (r0, p0, s0, _), (r1, p1, s1, c1) in zip(seen, seen[1:]):
+        if r0 == r1 == "e042" and abs((p1 - p0) - (s1 - s0)) > 50.0:
+            jumps.append(c1)
+    assert jumps, "no lane-position jump on e042 in this run: the check below would test nothing"
+    flagged = [c for *_, c in seen if c.off_route]
+    assert flagged and all("crosses itself" in c.off_route for c in flagged)
+    assert all(c.off_route and c.leader_gap_m != c.leader_gap_m for c in jumps[::2])  # jump away: flagged
+    assert summ["n_off_route_steps"] == len(flagged) and summ["sumo_coupled"] is False
+    assert summ["min_leader_gap_m"] >= 0.0 and summ["collisions"] == 0
+    assert "e042" in summ["sumo_faults"]
