@@ -29,9 +29,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
-import os
 import sys
-import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -39,6 +37,7 @@ from pathlib import Path
 from vehiclemodel import jitcache as lateral_cache
 
 from . import kernel as _kernel
+from .results import atomic_write_text
 
 _CALL = "cmd = ctrl_step(seen, nom, gains, mem, diag)"
 _DEF = "def advance(x, t0,"
@@ -124,17 +123,7 @@ def kernel_source(table=None, cache: bool = True) -> str:
 
 def _write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write_text(path, text)  # a concurrent reader sees the old module or the new one, never half
 
 
 def _import_file(name: str, path: Path):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..sim.scenario import Scenario
-from .network import CONFIG_ROOTS, DEMAND_ROOTS, catalogue, refuse_non_network, xml_root_tag as _root_tag
+from .network import CONFIG_ROOTS, DEMAND_ROOTS, catalogue, xml_root_tag as _root_tag
 
 @dataclass(frozen=True)
 class SumoFiles:

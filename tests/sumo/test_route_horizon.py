@@ -4,7 +4,6 @@ edge wrong, so the traffic would not see it) for the rest of the run."""
 
 from __future__ import annotations
 
-import pytest
 
 from netgen import straight_net
 from sumo_bridge.runner import prepare
