@@ -133,6 +133,9 @@ def scenario_files(sc: Scenario) -> SumoFiles:
         if tag and tag not in DEMAND_ROOTS:
             raise UserError(f"{p} is not a SUMO route or additional file (its root element is <{tag}>, expected "
                             "<routes> or <additional>)")
+    if sc.ego_depart_s is not None and sc.ego_depart_s < files.begin_s:
+        raise UserError(f"--ego-depart {sc.ego_depart_s:g} s is before the simulation's begin "
+                        f"({files.begin_s:g} s in {files.config}): the ego cannot enter before SUMO starts")
     return SumoFiles(net=files.net, routes=routes, additional=additional, config=files.config,
                      begin_s=files.begin_s)
 

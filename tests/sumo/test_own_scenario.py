@@ -320,3 +320,17 @@ def test_gui_follows_the_ego_under_a_virtual_display(tmp_path, short_road):
             os.environ["DISPLAY"] = old
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_an_ego_departure_before_the_configurations_begin_is_one_error_line(truck_cfg, tmp_path):
+    import subprocess
+    import sys
+
+    late = truck_cfg.parent / "late.sumocfg"
+    late.write_text(truck_cfg.read_text().replace('<begin value="0"/>', '<begin value="20"/>'))
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--sumocfg", str(late), "--route", "e1,e2",
+                        "--ego-depart", "10", "--no-plot", "--quiet", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "before the simulation's begin" in lines[0] and "20 s" in lines[0], r.stderr
