@@ -231,7 +231,7 @@ def cmd_run(a) -> int:
     if drift == drift:
         n_off = summary["n_off_route_steps"]
         print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
-              f"NOT healthy: {n_off} off-route steps" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
+              f"NOT healthy: {n_off} off-route step{'' if n_off == 1 else 's'}" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if a.no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
