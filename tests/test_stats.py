@@ -126,3 +126,14 @@ def test_a_law_off_the_effort_budget_is_named_so_and_left_out_of_the_fair_winner
     assert "**a**'s" in v and "b (effort 204% of budget) is lower still" in v
     assert "lower still" not in _best_verdict("here", rk[1:], off)
     assert "no law is within 10 %" in _best_verdict("here", rk[:1], off)  # every law off budget
+
+
+def test_the_fuzzy_off_ablation_is_compared_per_test_scenario(tmp_path):
+    from sumo_bridge.studies.fair_report import FUZZY_OFF, fuzzy_off_ratio
+
+    assert fuzzy_off_ratio(tmp_path) is None  # no ablations
+    (tmp_path / "ablations").mkdir()
+    (tmp_path / "ablations" / "runs.csv").write_text(
+        "variant,test,rms_y_l_m\nafsmc-dob,a,1.0\nafsmc-dob,b,2.0\nafsmc-dob,c,4.0\n"
+        f"\"{FUZZY_OFF}\",a,1.01\n\"{FUZZY_OFF}\",b,2.2\n\"{FUZZY_OFF}\",c,3.98\n")
+    assert abs(fuzzy_off_ratio(tmp_path) - 0.01) < 1e-12  # |ratio - 1| = 0.01, 0.1, 0.005: median 0.01

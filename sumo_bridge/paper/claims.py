@@ -399,12 +399,27 @@ def ranking_equal_effort(fair: Path | None) -> dict | None:
         ok.append(word)
         cells.append(f"vs {other}: median ratio {g(r['median_ratio'])} [{g(r['ratio_ci_lo'])}, "
                      f"{g(r['ratio_ci_hi'])}], p = {g(r['wilcoxon_p'])} ({word})")
+    others = [o for o in ("st-smc", "asmc-dob") if o in set(sub.controller)]
+    if ok and all(w == "better" for w in ok):
+        verdict = "survives"
+    elif any(w == "worse" for w in ok):
+        verdict = "does not survive"
+    elif any(w == "better" for w in ok):
+        verdict = ("holds against " + ", ".join(o for o, w in zip(others, ok) if w == "better") + " only")
+    else:
+        verdict = "not supported"
+    why = "A law 'wins' only where the 95 % interval of the paired ratio lies below 1 and p < 0.05."
+    from ..studies.fair_report import fuzzy_off_ratio
+
+    fuzzy = fuzzy_off_ratio(fair)
+    if fuzzy is not None:
+        why += (f" The fuzzy-off ablation (asmc-dob with afsmc-dob's tuned gains) is within {fuzzy:.1%} of "
+                "afsmc-dob on the test scenarios (median): what separates afsmc-dob from asmc-dob there is the "
+                "gains the tuning found, not the fuzzy term.")
     return dict(claim="Section 4's ranking at equal control effort (every law tuned to one budget; held-back "
                       "test set)", fig="-",
                 y_l="; ".join(cells), e_y=f"measure `{measure}`; see results/{fair.name}/report.md",
-                verdict=("survives" if ok and all(w == "better" for w in ok) else
-                         "does not survive" if ok and any(w == "worse" for w in ok) else "not supported"),
-                why="A law 'wins' only where the 95 % interval of the paired ratio lies below 1 and p < 0.05.")
+                verdict=verdict, why=why)
 
 
 def claims_table(t: Table, fair: Path | None) -> list[dict]:

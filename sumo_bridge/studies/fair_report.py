@@ -135,6 +135,28 @@ def _paired_rows(df, proposed: str, others, on=None, seed=0, off=None) -> list[l
     return rows
 
 
+FUZZY_OFF = "afsmc-dob, fuzzy off (asmc-dob with its gains)"
+"""The fair comparison's ablation variant that removes the fuzzy term and keeps afsmc-dob's tuned gains."""
+
+
+def fuzzy_off_ratio(fair: Path) -> float | None:
+    """Median over the test scenarios of |rms y_L(fuzzy off) / rms y_L(afsmc-dob) - 1| (None without it)."""
+    import pandas as pd
+
+    p = fair / "ablations" / "runs.csv"
+    if not p.exists():
+        return None
+    d = pd.read_csv(p)
+    if "variant" not in d or FUZZY_OFF not in set(d.variant) or "afsmc-dob" not in set(d.variant):
+        return None
+    a = d[d.variant == "afsmc-dob"].set_index("test")["rms_y_l_m"]
+    b = d[d.variant == FUZZY_OFF].set_index("test")["rms_y_l_m"]
+    both = a.index.intersection(b.index)
+    if not len(both):
+        return None
+    return float((b[both] / a[both] - 1.0).abs().median())
+
+
 def write_fair_report(spec, d: Path) -> Path:
     """report.md and figures of the fair comparison in ``d``."""
     d = Path(d)
@@ -177,6 +199,12 @@ def write_fair_report(spec, d: Path) -> Path:
     verdicts = _test_section(spec, d, L)
     _mc_section(spec, d, L, verdicts)
     _ablation_section(spec, d, L)
+    fuzzy = fuzzy_off_ratio(d)
+    if fuzzy is not None:
+        verdicts.append(f"- Ablation: afsmc-dob with its fuzzy term off (asmc-dob with afsmc-dob's tuned gains) "
+                        f"differs from afsmc-dob by a median {fuzzy:.1%} on the test scenarios: a difference "
+                        "between the two laws on the test set comes from the gains their tunings found, not "
+                        "from the fuzzy term.")
     L.append("\n## Verdict\n")
     L += verdicts
     p = d / "report.md"
