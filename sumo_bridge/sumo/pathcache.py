@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from vehiclemodel import jitcache as lateral_cache
 from vehiclemodel.path import ReferencePath
+
+from ..sim.results import atomic_write_bytes
 
 FORMAT = 1
 CODE_ROOTS = ("vehiclemodel", "sumo_bridge/sumo")
@@ -132,18 +132,12 @@ def _copy(result: tuple) -> tuple:
 
 
 def _save(file: Path, payload: dict) -> None:
+    import io
+
     file.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=file.name + ".", suffix=".tmp", dir=file.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **payload)
-        os.replace(tmp, file)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    buf = io.BytesIO()
+    np.savez(buf, **payload)
+    atomic_write_bytes(file, buf.getvalue())  # a concurrent worker reads the old entry or the new one
 
 
 def cached_route_path(entry, net_of, rspec, tol_m=None, ds_m: float = 0.25) -> tuple:
