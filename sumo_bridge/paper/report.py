@@ -98,7 +98,10 @@ def _mechanism(t: Table, fair: Path | None) -> list[str]:
     if fair is not None and (fair / "ablations" / "runs.csv").exists():
         import pandas as pd
 
+        from ..studies.fair_report import MC_TEST_PREFIX
+
         a = pd.read_csv(fair / "ablations" / "runs.csv")
+        a = a[~a.test.astype(str).str.startswith(MC_TEST_PREFIX)]  # the named scenarios only
         piv = a.pivot_table(index="variant", columns="test", values="rms_y_l_m", sort=False)
         rows = [[v, *(g(float(piv.loc[v, c])) for c in piv.columns)] for v in piv.index]
         L += [f"\nThe fair comparison's ablations (results/{fair.name}, tuned gains, rms y_L [m]):\n",

@@ -27,6 +27,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..sim.scenario import NOISE_FIELDS, Scenario, load_scenario_toml, read_toml, scenario_from_mapping
 from ..sim.flat import set_flat
+from .fair_report import MC_TEST_PREFIX
 from .montecarlo import check_sample, draws
 from .spec import Run, Study, run_id_of
 from .tune import TuneSpec, load_tune_spec, run_tune
@@ -103,11 +104,13 @@ def load_fair_spec(path: Path) -> FairSpec:
     abl_list = [a for a in abl if isinstance(a, dict) and "controller" in a] if isinstance(abl, list) else []
     abl_scen = []
     for a in abl_list:
-        bad = sorted(set(a) - {"name", "controller", "gains_from", "gains", "scenario"})
+        bad = sorted(set(a) - {"name", "controller", "gains_from", "gains", "scenario", "monte_carlo"})
         if bad:
             raise UserError(f"{f}: [[ablation]]: unknown key(s) {bad}")
         if a.get("gains_from", a["controller"]) not in tune.controllers:
             raise UserError(f"{f}: [[ablation]] {a.get('name')}: gains_from must be a tuned controller")
+        if not isinstance(a.get("monte_carlo", False), bool):
+            raise UserError(f"{f}: [[ablation]] {a.get('name')}: monte_carlo must be true or false")
         abl_scen += list(a.get("scenario", []))
     scen = _named_list(f, "[[ablation.scenario]]", abl_scen, tune.base) if abl_scen else ()
     return FairSpec(tune, (doc.get("study") or {}).get("description", ""), doc,
@@ -173,6 +176,13 @@ def ablation_study(spec: FairSpec, d: Path) -> Study:
 
     m = spec.tune.measures[0]
     scen = list(spec.tests) + list(spec.ablation_scenarios)
+    mc = []  # the Monte Carlo draws, for variants with monte_carlo = true: the same draws as the MC stage
+    if spec.mc_n and any(a.get("monte_carlo") for a in spec.ablations):
+        for i, dr in enumerate(draws(spec.mc_sample, spec.mc_n, spec.mc_seed)):
+            over = dict(spec.mc_scenario)
+            for k, v in dr.items():
+                over = set_flat(over, k, v)
+            mc.append((f"{MC_TEST_PREFIX}{i:03d}", over))
     items = []
     for a in spec.ablations:
         c = a["controller"]
@@ -180,7 +190,7 @@ def ablation_study(spec: FairSpec, d: Path) -> Study:
         names = {fl.name for fl in dataclasses.fields(CONTROLLERS[c].default_gains(spec.tune.base.get("config",
                                                                                                         "realistic")))}
         g = {**{k: v for k, v in src.items() if k in names}, **dict(a.get("gains") or {})}
-        for tname, over in scen:
+        for tname, over in scen + (mc if a.get("monte_carlo") else []):
             items.append(({"variant": a.get("name", c), "test": tname},
                           _scenario(spec, over, c, g, f"{spec.path}: ablation {a.get('name', c)}")))
     return _study(spec, "ablations", ("variant", "test"), items)
@@ -223,4 +233,5 @@ def run_fair(spec: FairSpec, out: Path, workers: int | None = None, resume: bool
     return res
 
 
-__all__ = ["FairSpec", "load_fair_spec", "run_fair", "STAGES", "test_study", "mc_study", "ablation_study"]
+__all__ = ["FairSpec", "load_fair_spec", "run_fair", "STAGES", "test_study", "mc_study", "ablation_study",
+           "MC_TEST_PREFIX"]

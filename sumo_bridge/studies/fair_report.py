@@ -16,6 +16,10 @@ from ..sim.results import atomic_write_text
 from .stats import describe
 from .table import paired_table, plot_groups, read_runs
 
+MC_TEST_PREFIX = "mc-draw-"
+"""The ``test`` name of an ablation run on Monte Carlo draw i: ``mc-draw-000``, ... (``[[ablation]]`` with
+``monte_carlo = true``: the variant on the same draws as the Monte Carlo stage, so it can be paired)."""
+
 METRIC = "rms_y_l_m"
 ALPHA = 0.05
 PAPER_ORDER = ("afsmc-dob", "asmc-dob", "st-smc")  # the paper's ranking, best first (Section 4)
@@ -139,8 +143,9 @@ FUZZY_OFF = "afsmc-dob, fuzzy off (asmc-dob with its gains)"
 """The fair comparison's ablation variant that removes the fuzzy term and keeps afsmc-dob's tuned gains."""
 
 
-def fuzzy_off_ratio(fair: Path) -> float | None:
-    """Median over the test scenarios of |rms y_L(fuzzy off) / rms y_L(afsmc-dob) - 1| (None without it)."""
+def fuzzy_off_ratio(fair: Path, monte_carlo: bool = False) -> float | None:
+    """Median over the test scenarios (or, ``monte_carlo``, the Monte Carlo draws) of
+    |rms y_L(fuzzy off) / rms y_L(afsmc-dob) - 1| (None without those runs)."""
     import pandas as pd
 
     p = fair / "ablations" / "runs.csv"
@@ -149,6 +154,8 @@ def fuzzy_off_ratio(fair: Path) -> float | None:
     d = pd.read_csv(p)
     if "variant" not in d or FUZZY_OFF not in set(d.variant) or "afsmc-dob" not in set(d.variant):
         return None
+    mc = d.test.astype(str).str.startswith(MC_TEST_PREFIX)
+    d = d[mc] if monte_carlo else d[~mc]
     a = d[d.variant == "afsmc-dob"].set_index("test")["rms_y_l_m"]
     b = d[d.variant == FUZZY_OFF].set_index("test")["rms_y_l_m"]
     both = a.index.intersection(b.index)
@@ -199,12 +206,13 @@ def write_fair_report(spec, d: Path) -> Path:
     verdicts = _test_section(spec, d, L)
     _mc_section(spec, d, L, verdicts)
     _ablation_section(spec, d, L)
-    fuzzy = fuzzy_off_ratio(d)
-    if fuzzy is not None:
-        verdicts.append(f"- Ablation: afsmc-dob with its fuzzy term off (asmc-dob with afsmc-dob's tuned gains) "
-                        f"differs from afsmc-dob by a median {fuzzy:.1%} on the test scenarios: a difference "
-                        "between the two laws on the test set comes from the gains their tunings found, not "
-                        "from the fuzzy term.")
+    for mc_, where in ((False, "test scenarios"), (True, "Monte Carlo draws")):
+        fuzzy = fuzzy_off_ratio(d, monte_carlo=mc_)
+        if fuzzy is not None:
+            verdicts.append(f"- Ablation: afsmc-dob with its fuzzy term off (asmc-dob with afsmc-dob's tuned "
+                            f"gains) differs from afsmc-dob by a median {fuzzy:.1%} on the {where}: that much of a "
+                            f"difference between the two laws there is the fuzzy term's, the rest comes from the "
+                            "gains their tunings found.")
     L.append("\n## Verdict\n")
     L += verdicts
     p = d / "report.md"
@@ -296,6 +304,8 @@ def _ablation_section(spec, d: Path, L: list) -> None:
     df = read_runs(d / "ablations")
     L.append("## Ablations (gains of the first measure; each variant on the test scenarios without noise and "
              "the ablation scenarios)\n")
+    is_mc = df.test.astype(str).str.startswith(MC_TEST_PREFIX)
+    mc, df = df[is_mc], df[~is_mc]
     tests = list(dict.fromkeys(df.test))
     rows = []
     for v, g in df.groupby("variant", sort=False):
@@ -307,9 +317,25 @@ def _ablation_section(spec, d: Path, L: list) -> None:
                 continue
             r = r.iloc[0]
             cells.append(_g(r[METRIC]) + ("" if r["completed"] else f" (failed {_g(r['failure_time_s'], 's')})"))
+        if len(mc):
+            m = mc[mc.variant == v]
+            cells.append(f"{_g(float(m[METRIC].median()))} ({int((~m.completed.astype(bool)).sum())} failed)"
+                         if len(m) else "-")
         rows.append(cells)
-    L.append(_md(["variant", *[f"{t}: {METRIC}" for t in tests]], rows))
+    head = [f"{t}: {METRIC}" for t in tests] + ([f"Monte Carlo ({mc.test.nunique()} draws): median"] if len(mc) else [])
+    L.append(_md(["variant", *head], rows))
     L.append("")
+    mc_vars = list(dict.fromkeys(mc.variant))
+    if spec.proposed in mc_vars and len(mc_vars) > 1:
+        L.append(f"Paired over the Monte Carlo draws (the same draws as the Monte Carlo stage): {spec.proposed} "
+                 "against each variant run on them.\n")
+        pr = []
+        for o in (v for v in mc_vars if v != spec.proposed):
+            res = paired_table(mc, "variant", spec.proposed, o, METRIC, on=["test"])
+            pr.append([f"{spec.proposed} / {o}", res["n_pairs"], _g(res["median_ratio"]),
+                       f"[{_g(res['ratio_ci_lo'])}, {_g(res['ratio_ci_hi'])}]", _g(res["wilcoxon_p"])])
+        L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p"], pr))
+        L.append("")
 
 
 __all__ = ["write_fair_report", "ranking", "beats"]

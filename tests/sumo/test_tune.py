@@ -166,6 +166,11 @@ def test_fair_pipeline_quick(tmp_path):
     rep = (tmp_path / "f" / "report.md").read_text()
     assert "## Verdict" in rep and rep.count("the lowest median") >= 2
     assert "DOB off" in rep and "held-back" in rep
+    # the variants with monte_carlo = true ran on the Monte Carlo draws, paired with afsmc-dob there
+    abl = __import__("pandas").read_csv(tmp_path / "f" / "ablations" / "runs.csv")
+    on_mc = abl[abl.test.str.startswith("mc-draw-")]
+    assert sorted(on_mc.test.unique()) == ["mc-draw-000", "mc-draw-001"] and on_mc.variant.nunique() == 3
+    assert "Paired over the Monte Carlo draws" in rep and "on the Monte Carlo draws" in rep
 
 
 def test_committed_fair_comparison_regenerates_from_its_files(tmp_path):
