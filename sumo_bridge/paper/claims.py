@@ -194,15 +194,22 @@ def c_trajectories(t: Table) -> dict:
                     "at the scale of Fig. 11 (map_1_*.png); the realistic sat/ST runs lose about a metre in the sharp turn.")
 
 
-def c_1b(t: Table) -> dict:
-    rat = {c: t.v("1b", c, "afsmc-dob", "rms_y_l_m") / t.v("1b", c, "asmc-dob", "rms_y_l_m") for c in CONFIG_ORDER}
-    sig = [c for c, r in rat.items() if r == r and r < 0.7]
-    return dict(claim="Test 1b (mu = 0.4): AFSMC-DOB 'significantly' smaller error than ASMC-DOB", fig="12",
-                y_l=f"rms y_L ASMC {cell(t, '1b', 'asmc-dob', 'rms_y_l_m')}; AFSMC {cell(t, '1b', 'afsmc-dob', 'rms_y_l_m')}",
+def _afsmc_over_asmc(t: Table, test: str, below: float, claim: str, fig: str, why: str) -> dict:
+    """A claim that AFSMC-DOB's rms y_L is well below ASMC-DOB's in ``test``: reproduced in the configurations
+    where their ratio is under ``below``."""
+    rat = {c: t.v(test, c, "afsmc-dob", "rms_y_l_m") / t.v(test, c, "asmc-dob", "rms_y_l_m") for c in CONFIG_ORDER}
+    sig = [c for c, r in rat.items() if r == r and r < below]
+    return dict(claim=claim, fig=fig,
+                y_l=f"rms y_L ASMC {cell(t, test, 'asmc-dob', 'rms_y_l_m')}; AFSMC {cell(t, test, 'afsmc-dob', 'rms_y_l_m')}",
                 e_y="ratio AFSMC/ASMC: " + "; ".join(f"{SHORT[c]}: {r:.3g}" for c, r in rat.items()),
-                verdict=("reproduced in " + ", ".join(sig)) if sig else "not reproduced",
-                why="With k1 = 1e4 sigma stays near 1e-5 m/s and the adaptation (theta_dot ~ sigma xi / gamma1) does "
-                    "nothing; with the scaled gains the sigma-modified fuzzy term learns little beyond the reaching law.")
+                verdict=("reproduced in " + ", ".join(sig)) if sig else "not reproduced", why=why)
+
+
+def c_1b(t: Table) -> dict:
+    return _afsmc_over_asmc(
+        t, "1b", 0.7, "Test 1b (mu = 0.4): AFSMC-DOB 'significantly' smaller error than ASMC-DOB", "12",
+        "With k1 = 1e4 sigma stays near 1e-5 m/s and the adaptation (theta_dot ~ sigma xi / gamma1) does "
+        "nothing; with the scaled gains the sigma-modified fuzzy term learns little beyond the reaching law.")
 
 
 # ------------------------------------------------------------------------------------------- tests 2, 3
@@ -221,14 +228,10 @@ def c_2_st(t: Table) -> dict:
 
 
 def c_2_converge(t: Table) -> dict:
-    rat = {c: t.v("2", c, "afsmc-dob", "rms_y_l_m") / t.v("2", c, "asmc-dob", "rms_y_l_m") for c in CONFIG_ORDER}
-    sig = [c for c, r in rat.items() if r == r and r < 0.5]
-    return dict(claim="Test 2: AFSMC-DOB converges to 0, ASMC-DOB to a small non-zero value", fig="15",
-                y_l=f"rms y_L ASMC {cell(t, '2', 'asmc-dob', 'rms_y_l_m')}; AFSMC {cell(t, '2', 'afsmc-dob', 'rms_y_l_m')}",
-                e_y="ratio AFSMC/ASMC: " + "; ".join(f"{SHORT[c]}: {r:.3g}" for c, r in rat.items()),
-                verdict=("reproduced in " + ", ".join(sig)) if sig else "not reproduced",
-                why="The two laws differ only by the fuzzy term, which the large switching gain leaves nothing to "
-                    "learn (as in test 1b).")
+    return _afsmc_over_asmc(
+        t, "2", 0.5, "Test 2: AFSMC-DOB converges to 0, ASMC-DOB to a small non-zero value", "15",
+        "The two laws differ only by the fuzzy term, which the large switching gain leaves nothing to learn (as "
+        "in test 1b).")
 
 
 def c_st_rises(t: Table) -> dict:

@@ -115,6 +115,7 @@ class SumoBackend:
         self._cum_len = np.concatenate([[0.0], np.cumsum(self.edge_len)])
         self.route_pos = -1
         self.route_end = 0
+        self._lane_base, self._jumped_prev = None, False  # the lane-position check starts afresh each run
         self._trim_route(api.vehicle.getRoadID(EGO))
         if self.gui_opts is not None:
             self._gui_follow(x, y)
