@@ -14,6 +14,8 @@ import pytest
 
 from test_layering import module_sources
 
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
+
 REPO = Path(__file__).resolve().parents[1]
 
 

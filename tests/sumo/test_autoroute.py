@@ -34,6 +34,7 @@ def _check_connected(net, rs):
         assert net.getEdge(b) in net.getEdge(a).getOutgoing(), (a, b)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not DRT.is_file(), reason="the eclipse-sumo wheel has no DRT network")
 def test_auto_finds_a_drivable_route_on_a_city_network_in_bounded_work():
     e, net, rs = _auto(DRT)
@@ -51,6 +52,7 @@ def test_auto_finds_a_drivable_route_on_a_city_network_in_bounded_work():
     assert int(m.group(4)) >= 1
 
 
+@pytest.mark.slow
 def test_circuit_lap_is_preferred_over_a_sharper_short_loop(tmp_path):
     """The Spreewaldring imported from its OSM extract has a public road and a short loop beside the
     circuit: auto takes the whole 2.56 km lap (before: a 3-edge 774 m loop)."""
@@ -63,6 +65,7 @@ def test_circuit_lap_is_preferred_over_a_sharper_short_loop(tmp_path):
     assert 2400.0 < path.length_m < 2700.0
 
 
+@pytest.mark.slow
 def test_a_lap_whose_hairpins_are_just_under_the_open_route_minimum_is_kept(tmp_path):
     """A stadium with 7.6 m hairpins: under the 8 m an open route needs, but steerable (>= 6.75 m) as
     the circuit's lap (before: 'no drivable route')."""

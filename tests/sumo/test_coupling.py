@@ -107,6 +107,7 @@ def test_a_lost_ego_stops_the_run_with_on_sumo_fault_stop(long_edges, monkeypatc
     assert df.t_s.iloc[-1] == pytest.approx(summ["failure_time_s"])
 
 
+@pytest.mark.slow
 def test_cli_says_when_the_coupling_is_healthy(long_edges, tmp_path):
     import subprocess
     import sys
@@ -177,6 +178,7 @@ def test_circuit_traffic_is_all_on_the_road_and_clear_of_the_ego_for_every_seed(
             b.close()
 
 
+@pytest.mark.slow
 def test_a_lane_position_jump_on_the_self_crossing_loop_is_reported_and_its_leader_dropped():
     """moveToXY can map the ego onto the other branch of a lane that crosses itself (the paper track's loop,
     edge e042, at lane positions 5.9 and 132.9 m) with its x/y still exact: SUMO's lane position then

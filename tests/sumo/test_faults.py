@@ -60,6 +60,7 @@ def _saved(out: Path):
 
 
 # ------------------------------------------------------------------------ killed mid-write / mid-run
+@pytest.mark.slow
 def test_run_killed_mid_write_leaves_earlier_result_intact(net, tmp_path):
     """SIGKILL while timeseries.csv is being written (after its bytes, before the rename)."""
     out = tmp_path / "o"
@@ -85,6 +86,7 @@ def test_run_killed_mid_write_leaves_earlier_result_intact(net, tmp_path):
     assert all(n.startswith(".timeseries.csv.") and n.endswith(".tmp") for n in leftovers), leftovers
 
 
+@pytest.mark.slow
 def test_cli_run_killed_mid_run_leaves_earlier_result_intact(net, tmp_path):
     out = tmp_path / "o"
     before = _earlier(net, out)
@@ -143,6 +145,7 @@ def test_ego_gone_before_the_pose_write_is_a_recorded_fault(net, tmp_path, monke
     assert df.t_s.iloc[-1] == pytest.approx(saved["failure_time_s"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("api_name,subscriptions", [("libsumo", False), ("traci", True), ("traci", False)])
 def test_ego_removed_by_sumo_ends_the_run_with_reason_and_time(net, tmp_path, monkeypatch, api_name, subscriptions):
     """Both ways of reading the step (direct calls, subscriptions) see the ego gone."""
@@ -196,6 +199,7 @@ def test_nan_in_the_plant_is_detected_within_one_control_step(net, tmp_path, mon
     assert df.iloc[:-1].e_y_m.notna().all()
 
 
+@pytest.mark.slow
 def test_absurd_gain_gives_nonfinite_command_as_a_result_via_cli(net, tmp_path):
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--network", str(net), "--route",
                         "e0,e1,e2", "--duration", "2", "--traffic", "0", "--e-y0", "0.5", "--controller", "asmc-dob",
@@ -292,6 +296,7 @@ def _start_on(net, bad: Path):
     return r, time.monotonic() - t0
 
 
+@pytest.mark.slow
 def test_sumo_failing_to_start_is_a_clear_error_not_a_hang(net, tmp_path):
     """A network that passed the checks but is truncated by the time SUMO reads it."""
     bad = tmp_path / "truncated.net.xml"
@@ -316,6 +321,7 @@ def test_libsumo_on_a_garbled_network_dies_quickly_rather_than_hangs(net, tmp_pa
 
 
 # ---------------------------------------------------------------------------------------- determinism
+@pytest.mark.slow
 def test_paper_track_with_traffic_is_byte_identical_across_runs(tmp_path):
     sc = Scenario(network="paper_track", duration_s=10.0, traffic=40, seed=5)
     run_to_dir(sc, tmp_path / "a", plot=False)

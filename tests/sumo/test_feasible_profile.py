@@ -42,6 +42,7 @@ def test_a_law_that_does_not_know_the_rate_limit_drives_through(s_bend, tmp_path
     assert summ["max_abs_e_y_m"] < 0.6
 
 
+@pytest.mark.slow
 def test_networks_show_reports_the_binding_steering_rate(s_bend):
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "networks", "show", str(s_bend), "--route",
                         "e0,e1,e2,e3", "--no-plot"], capture_output=True, text=True, timeout=120)

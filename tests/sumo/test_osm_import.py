@@ -3,6 +3,7 @@ summarised in one line (count and kinds), all of them with --verbose. Real netco
 
 from __future__ import annotations
 
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +21,7 @@ def _cli(*args):
                           cwd=REPO, timeout=120)
 
 
+@pytest.mark.slow
 def test_edge_ids_starting_with_a_dash_are_accepted(tmp_path):
     """OSM ids of ways drawn against their direction start with '-': ``--route -1,-2`` works as written."""
     net = write_net(tmp_path, "dash", {"a": (0.0, 0.0), "b": (400.0, 0.0), "c": (800.0, 0.0)},
@@ -48,6 +50,7 @@ def test_netconvert_totals_replace_the_messages_they_cover():
     assert summarise_warnings([]) == ""
 
 
+@pytest.mark.slow
 def test_osm_import_warnings_in_one_line_and_all_with_verbose(tmp_path):
     """A way of an unknown road type is dropped by netconvert without a word (here a tunnel): the run
     says so in one warning line, and --verbose lists each."""

@@ -102,6 +102,7 @@ def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
     assert list(counts) == got and max(got) >= 6
 
 
+@pytest.mark.slow
 def test_sumocfg_run_from_the_command_line_libsumo_and_traci_identical(truck_cfg, tmp_path):
     import subprocess
     import sys
@@ -179,6 +180,7 @@ def test_min_ttc_behind_a_braking_leader_matches_sumos_ssm_device(tmp_path):
     assert abs(ssm_min - summ["min_ttc_s"]) <= 0.006
 
 
+@pytest.mark.slow
 def test_from_to_route_is_sumos_route_on_a_real_network():
     """--route FROM..TO on the A10 interchange (OpenStreetMap): the route is the one libsumo's router
     (simulation.findRoute, a passenger car) finds, for the catalogue's exit and for pairs of fringe edges."""
@@ -231,6 +233,7 @@ def test_from_to_route_errors_are_one_line(route, needle):
         resolve_route(resolve_network("a10kw"), route)
 
 
+@pytest.mark.slow
 def test_shipped_example_scenario_runs_the_ego_in_its_demand():
     """networks/a10kw_exit: the README's "bring your own scenario" example, by catalogue name."""
     from sumo_bridge.runner import prepare

@@ -137,6 +137,7 @@ print(json.dumps(pathcache.STATS))
 """
 
 
+@pytest.mark.slow
 def test_a_batch_worker_never_builds_a_path_twice_and_workers_share_it(arc_net, cache):
     env = dict(os.environ)
 

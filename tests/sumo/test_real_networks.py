@@ -142,6 +142,7 @@ def test_auto_route_is_connected_and_drivable_in_sumo(ring, tmp_path):
     assert len(setup.route_edges) > len(rs.edges)  # the circuit repeated for SUMO
 
 
+@pytest.mark.slow
 def test_tiny_osm_extract_imports_caches_and_runs(tmp_path):
     osm = _osm(tmp_path / "bend.osm", [({"highway": "primary", "oneway": "yes", "maxspeed": "70"}, _curvy_road())])
     r = _cli("networks", "show", str(osm), "--route", "auto", "--out", str(tmp_path / "show.png"))
@@ -181,6 +182,7 @@ def _bad_inputs(tmp):
             "missing osm": tmp / "nope.osm", "no drivable route": short}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["malformed osm", "malformed net", "missing", "missing osm", "no drivable route"])
 def test_bad_network_is_one_error_line(case, tmp_path):
     net = _bad_inputs(tmp_path)[case]

@@ -109,6 +109,7 @@ def _cli(*args):
     (["run", "--gain", "zzz=1"], "unknown gain"),
     (["run", "--route", "e000,nonexistent_edge"], "nonexistent_edge"),
 ])
+@pytest.mark.slow
 def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
     r = _cli(*args, "--out", str(tmp_path / "o"), "--duration", "1")
     assert r.returncode == 2, r.stderr
@@ -117,6 +118,7 @@ def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
     assert len(lines) == 1 and needle in lines[0], r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("api_name,subscriptions", [("traci", True), ("traci", False)])
 def test_traci_and_subscriptions_give_the_same_time_series_as_libsumo(arc_net, tmp_path, monkeypatch,
                                                                       api_name, subscriptions):
@@ -159,6 +161,7 @@ def test_all_requested_traffic_is_on_the_road_at_the_first_step(straight, n):
         b.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("refill,api_name", [(True, "libsumo"), (False, "libsumo"), (True, "traci")])
 def test_traffic_refill_keeps_the_count_on_an_open_route(straight, refill, api_name):
     """Background vehicles reach the end of the 1.5 km route within 60 s: with refill each is replaced at

@@ -11,10 +11,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sumo_bridge.runner import execute_task
 from sumo_bridge.sim.scenario import scenario_from_mapping
 from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, run_tune, train_scenarios
+
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
 
 REPO = Path(__file__).resolve().parents[2]
 

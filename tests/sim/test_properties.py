@@ -75,6 +75,7 @@ def _clothoid_polyline(k0, c, length, step=0.02, every=1.0):
 @SLOW
 @given(k0=st.floats(-1 / 40, 1 / 40), k1=st.floats(-1 / 40, 1 / 40), frac=st.floats(0.2, 0.8),
        e=st.floats(-3.0, 3.0))
+@pytest.mark.slow
 def test_projection_on_built_clothoid_gives_signed_offset(k0, k1, frac, e):
     """build_path through a clothoid polyline, then project points offset along the exact normal."""
     length = 120.0
@@ -94,6 +95,7 @@ def test_projection_on_built_clothoid_gives_signed_offset(k0, k1, frac, e):
     assert abs(kap - (k0 + c * s[i])) < 0.004
 
 
+@pytest.mark.slow
 @SLOW
 @given(radius=st.floats(15.0, 300.0), left=st.booleans(), frac=st.floats(0.2, 0.8), e=st.floats(-3.0, 3.0))
 def test_projection_on_built_circle_polyline(radius, left, frac, e):

@@ -24,7 +24,7 @@ from sumo_bridge.sim.loop import NullBackend, run_episode
 from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol, circle_path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 # A compiled law that reads a layout (Obs) from *another* file (controllers/base.py): numba's own check
 # looks at stanley.py only.
@@ -70,6 +70,7 @@ def _swap_obs_members(src: Path) -> None:
     base.write_text(text.replace("    E_Y_M = 2", "    E_Y_M = 3").replace("    E_PSI_RAD = 3", "    E_PSI_RAD = 2"))
 
 
+@pytest.mark.slow
 def test_a_layout_edit_in_another_file_never_loads_the_stale_entry(tmp_path):
     src = _copy_controllers(tmp_path / "src")
     cache = {"LATERAL_STUDY_CACHE_DIR": str(tmp_path / "cache")}
@@ -83,6 +84,7 @@ def test_a_layout_edit_in_another_file_never_loads_the_stale_entry(tmp_path):
     assert len(list((tmp_path / "cache" / "numba").iterdir())) == 2
 
 
+@pytest.mark.slow
 def test_without_the_source_key_numba_would_load_the_stale_entry(tmp_path):
     """The hazard the key removes (the control for the test above): the same edit with numba's plain
     cache directory loads the old machine code, which reads e_psi where e_y now is."""
@@ -169,6 +171,7 @@ def test_the_generated_module_lists_every_registered_law_once():
 
 @pytest.mark.parametrize("controller, config", [("st-smc", "realistic"), ("afsmc-dob", "paper"),
                                                 ("pure-pursuit", "realistic")])
+@pytest.mark.slow
 def test_the_switch_kernel_gives_the_closure_kernels_rows(controller, config):
     """Byte-identical time series from the on-disk switch kernel and the per-process closure kernel."""
     sc = Scenario(controller=controller, config=config, traffic=0, duration_s=0.3, tyre="dugoff")

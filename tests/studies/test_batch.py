@@ -23,6 +23,8 @@ from sumo_bridge.cli import main
 from sumo_bridge.sim.results import RUNS_METRICS, TIMESERIES_COLUMNS
 from sumo_bridge.studies.spec import load_study, run_id_of
 
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
+
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "networks" / "studies" / "traffic_density.toml"
 # legitimately empty for a completed, coupled run: no failure time, no first off-route time (text metrics

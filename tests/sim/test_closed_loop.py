@@ -62,6 +62,7 @@ np.save(sys.argv[2], rows)
 """
 
 
+@pytest.mark.slow
 def test_compiled_and_plain_python_agree_on_a_full_90s_run(tmp_path):
     """The same 90 s run on the paper track (realistic configuration, 1 kHz, 10 RK4 sub-steps) with the
     kernel compiled and interpreted (NUMBA_DISABLE_JIT=1): the time series agree to floating-point

@@ -212,6 +212,7 @@ def outcomes(fx):
     return before, res
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case, args, needle", CASES, ids=[c[0] if isinstance(c, tuple) else c.id for c in CASES])
 def test_bad_input_is_one_error_line_exit_2_and_keeps_earlier_results(fx, outcomes, case, args, needle):
     before, res = outcomes

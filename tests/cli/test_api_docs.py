@@ -3,6 +3,7 @@ section run as written, from an empty folder, against real SUMO."""
 
 from __future__ import annotations
 
+import pytest
 import json
 import os
 import re
@@ -26,6 +27,7 @@ def _run(code: str, cwd: Path) -> subprocess.CompletedProcess:
                           timeout=600)
 
 
+@pytest.mark.slow
 def test_docs_api_example_runs_as_written(tmp_path):
     blocks = _blocks((REPO / "docs" / "api.md").read_text())
     assert len(blocks) == 1
@@ -43,6 +45,7 @@ def test_docs_api_example_runs_as_written(tmp_path):
         assert name in r.stdout
 
 
+@pytest.mark.slow
 def test_readme_api_example_runs_as_written(tmp_path):
     readme = (REPO / "README.md").read_text()
     section = readme.split("\n## Python API\n", 1)[1].split("\n## ", 1)[0]

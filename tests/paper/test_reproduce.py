@@ -11,6 +11,8 @@ import pytest
 from sumo_bridge.paper import specs as R
 from sumo_bridge.sim.scenario import Scenario
 
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
+
 
 @pytest.fixture(scope="module")
 def quick_dir(tmp_path_factory):

@@ -57,6 +57,7 @@ def net(tmp_path_factory):
 
 
 # ------------------------------------------------------------------------------------- output location
+@pytest.mark.slow
 def test_run_writes_under_the_current_folder_and_refuses_to_overwrite(net, tmp_path):
     args = ["run", "--network", net, "--route", ROUTE, "--duration", "1", "--traffic", "0", "--quiet"]
     r = _cli(*args, cwd=tmp_path)
@@ -76,6 +77,7 @@ def test_run_writes_under_the_current_folder_and_refuses_to_overwrite(net, tmp_p
 
 
 # -------------------------------------------------------------------------------------- nothing lost
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_keeps_its_rows(net, tmp_path, sig):
     """Ctrl-C (SIGINT) or SIGTERM in the middle of the loop: the time series so far and a summary with
@@ -130,6 +132,7 @@ def test_output_files_honour_the_umask(tmp_path, umask, mode):
     assert (tmp_path / "x.json").stat().st_mode & 0o777 == mode
 
 
+@pytest.mark.slow
 def test_run_files_are_group_and_world_readable_under_umask_022(net, tmp_path):
     old = os.umask(0o022)
     try:
@@ -153,6 +156,7 @@ def three_runs(net, tmp_path_factory):
     return runs
 
 
+@pytest.mark.slow
 def test_compare_three_runs_table_matches_their_summaries_and_draws_overlays(three_runs, tmp_path, capsys):
     out = tmp_path / "cmp"
     dirs = [str(p) for p in three_runs.values()]
@@ -214,6 +218,7 @@ def batch(net, tmp_path_factory):
     return d / "lateral-study-out" / "batch" / "tiny", spec, r.stderr
 
 
+@pytest.mark.slow
 def test_runs_csv_carries_every_resolved_field_with_flat_names(batch):
     out, spec, _ = batch
     study = load_study(spec)
@@ -337,6 +342,7 @@ def test_controllers_lists_every_law_with_its_gains(capsys):
     assert one.startswith("asmc-dob: ") and "k1_mps2" in one and "stanley" not in one
 
 
+@pytest.mark.slow
 def test_run_help_examples_work_with_their_controllers():
     """Every example of `run --help` parses, and its gains belong to its controller (the old example
     `--gain k1=15` failed with the default st-smc)."""

@@ -220,6 +220,7 @@ def test_gain_layouts_of_every_law():
 
 
 # ---------------------------------------------------------------------------------------- closed loops
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_closed_loop_paper_setting(name):
     """Table-2 gains, dt = 1e-5 s (plant and controller), clip 0.5 rad, no actuator dynamics, rho = 0.02."""

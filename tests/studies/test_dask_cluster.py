@@ -30,6 +30,8 @@ from sumo_bridge.studies import dask_backend
 from sumo_bridge.studies.batch import run_batch
 from sumo_bridge.studies.spec import load_study
 
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
+
 REPO = Path(__file__).resolve().parents[2]
 
 

@@ -1,9 +1,12 @@
+import pytest
 """`lateral-study bench --quick` runs and prints every figure and the goals (timings are reported, not
 asserted: the machine is shared; the figures' consistency is)."""
 
 import json
 import subprocess
 import sys
+
+pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
 
 
 def test_bench_quick_prints_every_figure_and_the_goals(tmp_path):

@@ -47,6 +47,7 @@ def _probe_step(obs, nom, gains, mem, diag):
     return 1e-3 * obs[Obs.T_S]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [0, 1, 7])
 def test_the_law_sees_the_measurement_of_delay_periods_ago(delay):
     sc = Scenario(controller="stanley", traffic=0, duration_s=0.2, delay_periods=delay, config="realistic")

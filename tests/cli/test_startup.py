@@ -3,6 +3,7 @@ counters: every compiled function of the run is a cache hit), and ``warmup`` com
 
 from __future__ import annotations
 
+import pytest
 import json
 import subprocess
 import sys
@@ -33,6 +34,7 @@ def _run(tmp_path, name):
     return json.loads(r.stdout.strip().splitlines()[-1]), r.stderr
 
 
+@pytest.mark.slow
 def test_a_second_run_in_a_fresh_process_compiles_nothing(tmp_path):
     first, _ = _run(tmp_path, "a")  # compiles what is not cached yet (nothing, once the cache is warm)
     assert first["rc"] == 0
@@ -44,6 +46,7 @@ def test_a_second_run_in_a_fresh_process_compiles_nothing(tmp_path):
     assert "compiling the simulation kernel" not in err
 
 
+@pytest.mark.slow
 def test_warmup_on_a_warm_cache_only_loads(tmp_path):
     _run(tmp_path, "a")
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "warmup"], capture_output=True, text=True,

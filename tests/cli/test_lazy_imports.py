@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 _SNIPPET = """
 import contextlib, io, json, sys
@@ -44,6 +44,7 @@ def _modules(args, tmp_path):
     ["batch", "--dry-run", str(REPO / "networks" / "studies" / "traffic_density.toml")],
     ["networks", "list"],
 ])
+@pytest.mark.slow
 def test_no_plotting_or_dataframes_or_our_scipy_at_start_up(args, tmp_path):
     """(After one run of the command: its reference path is then cached; building one imports scipy.)"""
     _modules([a.format(tmp=tmp_path / "first") for a in args], tmp_path)
@@ -56,6 +57,7 @@ def test_no_plotting_or_dataframes_or_our_scipy_at_start_up(args, tmp_path):
         assert "tqdm" not in mods  # --quiet: no progress bar
 
 
+@pytest.mark.slow
 def test_the_plot_loads_matplotlib_when_asked(tmp_path):
     mods = _modules(["run", "--backend", "none", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "p")],
                     tmp_path)
