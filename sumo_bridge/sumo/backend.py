@@ -9,10 +9,11 @@ import numpy as np
 
 from vehiclemodel.path import PathCol
 
-from ..sim.loop import TrafficContext, one_line
+from ..sim.loop import DRIFT_FAULT_M, TrafficContext, one_line
 from ..sim.traffic import place_traffic
 from .demand import SumoFiles, sumo_command_extra
-from .ego import bumper_to_cog, push_ego
+from .ego import KEEP_ROUTE_HINTED, KEEP_ROUTE_ON_ROUTE, bumper_to_cog, from_sumo_angle_deg, push_ego
+from .lanemap import LaneMap
 from .session import GuiOptions, sumo_command, sumo_session
 
 EGO = "ego"
@@ -96,26 +97,33 @@ class SumoBackend:
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
         x, y, psi = pose0
-        push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), self.d_bumper, "")
+        self.match_m = self._match_distance(setup)
+        self.lanes = LaneMap.build(setup.path, setup.lane_ids, setup.lane_idx, api.lane.getShape, api.lane.getLength,
+                                   busy_junctions(api) if self.ROUTE_BOUND_JUNCTIONS else None)
+        self._lat = 0.0  # the ego's lateral offset from its SUMO lane centre after the last step [m]
+        self._write(x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), setup.start_s_m)
         api.simulationStep()
         self.t0 = api.simulation.getTime()
         if self.subscriptions:
             import traci.constants as tc
 
-            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION])
+            api.vehicle.subscribe(EGO, [tc.VAR_POSITION, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION,
+                                        tc.VAR_LANEPOSITION_LAT, tc.VAR_ANGLE])
             if not self.alone:
                 api.vehicle.subscribeLeader(EGO, self.leader_range_m)
             api.simulation.subscribe([tc.VAR_TIME, tc.VAR_TELEPORT_STARTING_VEHICLES_IDS,
                                       tc.VAR_COLLIDING_VEHICLES_NUMBER, tc.VAR_ARRIVED_VEHICLES_IDS])
             self._tc = tc
         # the ego's SUMO route is kept to a horizon ahead of it: moveToXY's route-bound map matching
-        # (keepRoute bit 0) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
+        # (keepRoute 3, at lane joints) scans the route, so a full 3 km route costs 1.5-2x per step (measured)
         self.edges = edges
         self.edge_len = [api.lane.getLength(f"{e}_0") for e in edges]
         self._cum_len = np.concatenate([[0.0], np.cumsum(self.edge_len)])
         self.route_pos = -1
         self.route_end = 0
-        self._lane_base, self._jumped_prev = None, False  # the lane-position check starts afresh each run
+        self._trusted_prev = True  # the leader is trusted only after a step the coupling check accepted
+        self._reset_route = False
+        self._n_routes = 0
         self._trim_route(api.vehicle.getRoadID(EGO))
         if self.gui_opts is not None:
             self._gui_follow(x, y)
@@ -155,50 +163,77 @@ class SumoBackend:
         return j
 
     def _trim_route(self, cur: str) -> None:
-        """setRoute(ego, the horizon from its edge ``cur``, :meth:`_horizon_end`) when it changed edge."""
+        """The ego's SUMO route: the horizon from its edge ``cur`` (:meth:`_horizon_end`), set when it changed
+        edge (or after a step the coupling check did not accept)."""
         api = self.api
-        if not cur or cur.startswith(":") or (0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur):
+        same = 0 <= self.route_pos < len(self.edges) and self.edges[self.route_pos] == cur
+        if not cur or cur.startswith(":") or (same and not self._reset_route):
             return
+        self._reset_route = False
         try:
-            i = self.edges.index(cur, max(self.route_pos, 0))
+            i = self.route_pos if same else self.edges.index(cur, max(self.route_pos, 0))
         except ValueError:
-            return
+            try:  # mapped back onto an edge passed before (after an off-route step)
+                i = self.edges.index(cur)
+            except ValueError:
+                return
         j = self._horizon_end(i)
-        api.vehicle.setRoute(EGO, self.edges[i:j])
+        # a route by id, not setRoute: setRoute keeps the edges already passed in the vehicle's route, so on a
+        # circuit an edge appears once per lap and moveToXY puts the ego back to its first occurrence (a lap
+        # earlier: off the network for a step at the seam, measured); keepRoute 3 also scans every passed edge
+        self._n_routes += 1
+        rid = f"{ROUTE}_{self._n_routes}"
+        try:
+            api.route.add(rid, self.edges[i:j])
+            api.vehicle.setRouteID(EGO, rid)
+        except Exception:  # SUMO has the ego elsewhere (off its route): try again next step
+            self._reset_route = True
+            return
         self.route_pos, self.route_end = i, j
 
     LANE_POS_EPS_M = 0.1
 
-    LANE_JUMP_M = 2.0
-    """Largest step-to-step disagreement [m] between SUMO's lane position of the ego and the distance it
-    drove (ds of the reference path) before the position counts as mismatched."""
+    ANGLE_TOL_RAD = 0.01
+    """Largest difference [rad] between SUMO's angle of the ego and its yaw the coupling check accepts."""
 
-    _lane_base: tuple | None = None  # (edge, SUMO lane position, s_m) of the last consistent step
-    _jumped_prev: bool = False
+    MATCH_MARGIN_M = 2.0
+    ROUTE_BOUND_JUNCTIONS = True
+    """Map the ego onto its route's lanes only on the junction lanes of junctions with other connections."""
 
-    def _lane_pos_jump(self, road: str, lane_pos_m: float, s_m: float) -> str:
-        """Why SUMO's lane position of the ego is not where the ego drives ("" while it is).
+    def _match_distance(self, setup) -> float:
+        """moveToXY's match distance [m]: lanes farther from the front bumper are not candidates (fewer to
+        weigh: cheaper). The widest route lane's half width, plus the "left the road" bound (or a lane
+        width) and MATCH_MARGIN_M: the ego's own lane is always within it while the run goes on."""
+        half = float(np.max(setup.path.col(PathCol.HALF_WIDTH_M))) if setup.path.n else 1.75
+        e_max = setup.scenario.max_e_y_m or 2.0 * half
+        return half + e_max + self.MATCH_MARGIN_M
 
-        moveToXY maps the pose onto the closest point of the route's lanes; on a lane whose shape crosses
-        itself (the paper track's sharp-turn loop, edge e042, crosses itself at lane positions 5.9 m and
-        132.9 m) both points are equally close and SUMO can put the ego at the other one for a few steps,
-        with the x/y, and so the drift, still exact: the traffic then sees the ego elsewhere on the lane
-        and the leader SUMO reports is the wrong one (a gap of -29 m was seen). On one edge the lane
-        position must advance with the path's arc length; a step that departs from it by more than
-        :data:`LANE_JUMP_M` is mismatched (and does not move the reference point)."""
-        if not road or road.startswith(":"):
-            self._lane_base = None
-            return ""
-        base = self._lane_base
-        if base is None or base[0] != road:
-            self._lane_base = (road, lane_pos_m, s_m)
-            return ""
-        expected = base[1] + (s_m - base[2])
-        if abs(lane_pos_m - expected) <= self.LANE_JUMP_M:
-            self._lane_base = (road, lane_pos_m, s_m)
-            return ""
-        return (f"ego's SUMO lane position {lane_pos_m:.1f} m on edge {road}, not the {expected:.1f} m it "
-                "drives at (moveToXY matched another point of a lane that crosses itself)")
+    def _write(self, x: float, y: float, psi: float, vx_mps: float, s_m: float) -> int:
+        """Write the ego's pose: moveToXY with the lane the path is on at the front bumper as the hint
+        (``ego.push_ego``). Returns that lane's index in the lane map."""
+        s_b = s_m + self.d_bumper
+        k = self.lanes.locate(s_b)
+        edge, lane = self.lanes.hint(k)
+        kr = KEEP_ROUTE_ON_ROUTE if self.lanes.route_bound(s_b, self._lat) else KEEP_ROUTE_HINTED
+        push_ego(self.api, EGO, x, y, psi, vx_mps, self.d_bumper, edge, lane, kr, self.match_m)
+        return k
+
+    def _mapping(self, k: int, lane_id: str, lane_pos_m: float, lat_m: float, s_m: float, angle_deg: float,
+                 psi: float, drift_m: float) -> str:
+        """Why SUMO does not have the ego where it is ("" when it does): its lane and lane position against
+        the path's (:meth:`LaneMap.check`; moveToXY matching another point of a lane that comes near
+        itself, or holding the ego on a lane it has left), its angle against the yaw (ANGLE_TOL_RAD) and its
+        x/y against the model's (the loop's DRIFT_FAULT_M)."""
+        why = self.lanes.check(k, lane_id, lane_pos_m, s_m + self.d_bumper, lat_m)
+        if why:
+            return why
+        d = from_sumo_angle_deg(angle_deg) - psi
+        d = abs(math.atan2(math.sin(d), math.cos(d)))
+        if not d <= self.ANGLE_TOL_RAD:
+            return f"ego's SUMO angle {d:.3g} rad off its yaw"
+        if not drift_m <= DRIFT_FAULT_M:
+            return f"ego's SUMO x/y {drift_m:.3g} m off the model's"
+        return ""
 
     def _coupling(self, road: str, lane_pos_m: float) -> str:
         """Why SUMO no longer holds the ego on its route ("" while it does): the ego must be on a lane
@@ -231,7 +266,7 @@ class SumoBackend:
         api = self.api
         x, y, psi = pose
         try:
-            push_ego(api, EGO, x, y, psi, vx_mps, self.d_bumper, "")
+            k = self._write(x, y, psi, vx_mps, s_m)
         except Exception as exc:  # the ego is gone (removed, arrived) or SUMO refused the pose
             return TrafficContext(sumo_time_s=api.simulation.getTime() - self.t0,
                                   fault=f"ego could not be moved: {one_line(exc)}", fatal=True)
@@ -239,30 +274,37 @@ class SumoBackend:
         got = self._read_after_step()
         if got[1] is None:
             return TrafficContext(sumo_time_s=got[0] - self.t0, fault="ego removed by SUMO", fatal=True)
-        t_sumo, (bx, by), road, lane_pos, teleported, lead, n_colliding, arrived = got
+        t_sumo, (bx, by), lane_id, lane_pos, lat, angle, teleported, lead, n_colliding, arrived = got
+        road = lane_id.rpartition("_")[0]
+        self._lat = lat if lat == lat and abs(lat) < 1e6 else 0.0
         if self.refill is not None:
             self.refill(arrived)
         self._trim_route(road)
-        off_route = self._coupling(road, lane_pos)
-        jumped = "" if off_route else self._lane_pos_jump(road, lane_pos, s_m)
-        if jumped or self._jumped_prev:
-            # SUMO had the ego elsewhere on its lane (this step, or the last: the leader read after the
-            # step that puts it back is still that of the other point): the leader is not the ego's
-            lead = None
-        self._jumped_prev = bool(jumped)
-        off_route = off_route or jumped
-        fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
         sx, sy = bumper_to_cog(bx, by, psi, self.d_bumper)
-        v_cap, gap, v_lead = self._follow_cap(lead, vx_mps)
-        n = self._ego_collisions() if n_colliding > 0 else 0
+        drift = math.hypot(sx - x, sy - y)
+        off_route = (self._coupling(road, lane_pos)
+                     or self._mapping(k, lane_id, lane_pos, lat, s_m, angle, psi, drift))
+        self._reset_route = bool(off_route)  # SUMO may have replaced the route: set the horizon again
+        trusted = self._trust(not off_route)
+        fault, fatal = ("ego teleported by SUMO", True) if EGO in teleported else ("", False)
+        v_cap, gap, v_lead = self._follow_cap(lead if trusted else None, vx_mps)
+        n = self._ego_collisions() if (trusted and n_colliding > 0) else 0
         if n:
             fault = fault or "collision with traffic"
         bumper_gap, ttc = self._safety(gap, v_lead, vx_mps)
         return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
-                              sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
+                              sumo_drift_m=drift, v_cap_mps=v_cap, gap_front_m=gap,
                               collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
                               fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
                               n_vehicles=float(api.vehicle.getIDCount()))
+
+    def _trust(self, accepted: bool) -> bool:
+        """Whether this step's traffic view (leader, gap, TTC, collisions) is the ego's: only when the
+        coupling check accepted this step and the one before (SUMO's leader and collisions after the step
+        that puts the ego back are still computed from where it wrongly was)."""
+        trusted = accepted and self._trusted_prev
+        self._trusted_prev = accepted
+        return trusted
 
     def _safety(self, gap_m: float, v_lead_mps: float, vx_mps: float) -> tuple[float, float]:
         """(bumper-to-bumper gap to the leader [m], time to collision [s]) after a step.
@@ -302,8 +344,8 @@ class SumoBackend:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))
 
     def _read_after_step(self):
-        """(time, ego front-bumper position or None if the ego is gone, ego road id, ego lane position,
-        ids starting a teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived);
+        """(time, ego front-bumper position or None if the ego is gone, ego lane id, lane position, lateral
+        lane position, angle [deg], ids starting a teleport, (leader id, gap) or None, number of colliding vehicles, ids that arrived);
         arrivals are read only when the traffic is refilled."""
         api = self.api
         refill = self.refill is not None
@@ -313,8 +355,9 @@ class SumoBackend:
             t = sim[tc.VAR_TIME]
             ego = api.vehicle.getSubscriptionResults(EGO)  # empty once the ego is gone
             if not ego or tc.VAR_POSITION not in ego:
-                return t, None, "", math.nan, (), None, 0, ()
-            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_ROAD_ID], ego[tc.VAR_LANEPOSITION],
+                return t, None, "", math.nan, math.nan, math.nan, (), None, 0, ()
+            return (t, ego[tc.VAR_POSITION], ego[tc.VAR_LANE_ID], ego[tc.VAR_LANEPOSITION],
+                    ego[tc.VAR_LANEPOSITION_LAT], ego[tc.VAR_ANGLE],
                     sim[tc.VAR_TELEPORT_STARTING_VEHICLES_IDS],
                     ego.get(tc.VAR_LEADER), sim[tc.VAR_COLLIDING_VEHICLES_NUMBER],
                     sim[tc.VAR_ARRIVED_VEHICLES_IDS] if refill else ())
@@ -322,8 +365,9 @@ class SumoBackend:
         try:
             pos = api.vehicle.getPosition(EGO)
         except Exception:
-            return t, None, "", math.nan, (), None, 0, ()
-        return (t, pos, api.vehicle.getRoadID(EGO), api.vehicle.getLanePosition(EGO),
+            return t, None, "", math.nan, math.nan, math.nan, (), None, 0, ()
+        v = api.vehicle
+        return (t, pos, v.getLaneID(EGO), v.getLanePosition(EGO), v.getLateralLanePosition(EGO), v.getAngle(EGO),
                 api.simulation.getStartingTeleportIDList(),
                 None if self.alone else api.vehicle.getLeader(EGO, self.leader_range_m),
                 api.simulation.getCollidingVehiclesNumber(),
@@ -370,6 +414,21 @@ def add_traffic_type(api, sc) -> None:
     api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
     if sc.traffic_speed_factor != 1.0:  # left untouched otherwise: SUMO's own default distribution
         api.vehicletype.setSpeedFactor(BG_TYPE, float(sc.traffic_speed_factor))
+
+
+def busy_junctions(api):
+    """``busy(lane_id)``: whether a junction lane's junction has more than one junction edge (another
+    connection than the route's: a merge, a crossing). Junction edges are named ``:<junction>_<n>``."""
+    count: dict[str, int] = {}
+    for eid in api.edge.getIDList():
+        if eid.startswith(":"):
+            j = eid[1:].rpartition("_")[0]
+            count[j] = count.get(j, 0) + 1
+
+    def busy(lane_id: str) -> bool:
+        return count.get(lane_id[1:].rpartition("_")[0].rpartition("_")[0], 0) > 1
+
+    return busy
 
 
 def lane_index(lane_id: str) -> int:

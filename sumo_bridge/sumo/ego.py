@@ -29,14 +29,40 @@ def bumper_to_cog(x_m: float, y_m: float, psi_rad: float, d_m: float) -> tuple[f
     return x_m - d_m * math.cos(psi_rad), y_m - d_m * math.sin(psi_rad)
 
 
-# keepRoute=3: map onto the ego's own route (bit 0) and keep the exact position, lateral offset
-# included (bit 1). Route-bound mapping matters where the route passes near itself.
-KEEP_ROUTE = 3
+# moveToXY's keepRoute bits: 1 = map onto the vehicle's route only, 2 = keep the exact position (lateral
+# offset included; off the network if no lane is near), 4 = ignore lane permissions. Whatever the bits,
+# SUMO keeps the exact x/y and angle written; the bits decide the lane and lane position it maps the ego to.
+KEEP_ROUTE_HINTED = 2
+"""keepRoute 2 with the lane the ego drives on as the hint: SUMO weighs every lane near the point (distance,
+angle, the hint, being on the route) among those the point is perpendicular to, so it follows the ego from
+one lane onto the next at their joint and, unlike keepRoute 3, never onto another point of a lane or route
+that comes near itself (the paper track's loop). Where no lane is perpendicular to the point (a joint that
+turns or does not meet, with the bumper to the side) it would take the ego off the network:
+KEEP_ROUTE_ON_ROUTE is used there (``lanemap.LaneMap.route_bound``). Measured on every catalogue network,
+README "The loop crosses itself"."""
+KEEP_ROUTE_ON_ROUTE = 3
+"""keepRoute 3 (the route's lanes only, the nearest wins, exact position) where the hint cannot hold: at a
+lane joint where the bumper can be perpendicular to no lane, on the junction lanes of a junction with other
+connections (keepRoute 0 or 2 would take a merging lane of another approach: the Spreewaldring's pit-lane
+merge) and at the end of an open route (not the road beyond it)."""
+KEEP_ROUTE_FALLBACK = 2
+MATCH_FALLBACK_M = 100.0
+"""When no lane lies within the match distance (the ego far off its road) the pose is written once more with
+keepRoute 2 and SUMO's default 100 m: the ego leaves SUMO's network there (the coupling check says so)
+instead of the write-back failing."""
 
 
 def push_ego(api, ego_id: str, x_m: float, y_m: float, psi_rad: float, vx_mps: float, d_bumper_m: float,
-             edge_hint: str = "") -> None:
-    """moveToXY at the front bumper with SUMO's angle, then setSpeed so followers see the true speed."""
+             edge_hint: str = "", lane_hint: int = -1, keep_route: int = KEEP_ROUTE_HINTED,
+             match_m: float = MATCH_FALLBACK_M) -> None:
+    """moveToXY at the front bumper with SUMO's angle, the lane the ego drives on as the hint (edge id and
+    lane index), then setSpeed so followers see the true speed."""
     bx, by = cog_to_bumper(x_m, y_m, psi_rad, d_bumper_m)
-    api.vehicle.moveToXY(ego_id, edge_hint, -1, bx, by, to_sumo_angle_deg(psi_rad), KEEP_ROUTE)
+    angle = to_sumo_angle_deg(psi_rad)
+    try:
+        api.vehicle.moveToXY(ego_id, edge_hint, lane_hint, bx, by, angle, keep_route, match_m)
+    except Exception as exc:  # no lane within match_m: off the network rather than a failed write-back
+        if "Could not map" not in str(exc):
+            raise
+        api.vehicle.moveToXY(ego_id, "", -1, bx, by, angle, KEEP_ROUTE_FALLBACK, MATCH_FALLBACK_M)
     api.vehicle.setSpeed(ego_id, max(vx_mps, 0.0))
