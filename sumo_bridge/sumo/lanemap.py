@@ -22,11 +22,13 @@ vertex that turns the lane by theta makes that ambiguous by up to ``l tan(theta 
 lanes turn by up to 40 degrees a vertex on hairpins), which is added (:meth:`LaneMap.tolerance_m`). A point
 of the same lane far along it (a lane that comes near itself) shows as tens of metres."""
 
-BOUNDARY_TOL_M = 0.75
+BOUNDARY_TOL_M = 0.5
 """SUMO may map the front bumper onto the lane before (at its end) or after (at its start) the one the path
-says while the bumper is within this distance [m] (plus the same lateral term) of the boundary between
-them: where two lane centres do not meet exactly (a junction lane joining a wider lane), the nearest lane
-is ambiguous there. Farther is SUMO holding the ego on a lane it has left."""
+says while the bumper is within this distance [m] of the joint between them, plus |lat| tan(theta) + gap
+(the joint turns by theta or leaves a gap, the bumper |lat| to the side: no lane is perpendicular to it
+there), the mapping at a joint being ambiguous by that much (the write-back maps the ego onto its route
+only up to JOINT_AFTER_M past a joint). Farther is SUMO holding the ego on a lane it has left (measured
+0.7-1.9 m at junctions with the code before issue 24)."""
 
 
 JUNCTION_MARGIN_M = 2.0
@@ -83,6 +85,8 @@ class LaneMap:
         self.scale = np.where(span > 1e-6, self.sumo_len_m / np.maximum(span, 1e-12), 0.0)
         if self.bend is None:
             self.bend = np.zeros(len(self.lane_ids))
+        if self.joint_tan is None:
+            self.joint_sin, self.joint_tan, self.joint_gap = (np.zeros(len(self.lane_ids)) for _ in range(3))
         self._index = {lid: k for k, lid in enumerate(self.lane_ids)}
 
     @classmethod
@@ -206,19 +210,26 @@ class LaneMap:
                 pos = g[i] + f * self.ds * self.scale[k]
         return float(min(max(pos, 0.0), self.sumo_len_m[k]))
 
-    def _near(self, k: int, lane_id: str) -> int | None:
-        """The index j (k-3 .. k+3, around the lap on a circuit) of ``lane_id`` or of a lane on the same
-        edge, the closest to k; None if it is not one of the route's lanes there."""
+    def _near(self, k: int, lane_id: str, s: float | None = None) -> int | None:
+        """The index jj (k-3 .. k+3; on a circuit unwrapped, jj // n laps on) of ``lane_id`` or of a lane on
+        the same edge, the one whose stretch of the path is nearest arc length ``s`` (nearest k without it);
+        None if it is not one of the route's lanes there."""
         edge = lane_id.rpartition("_")[0]
+        best, best_d = None, math.inf
         for d in (0, -1, 1, -2, 2, -3, 3):
-            j = k + d
-            if self.closed:
-                j %= self.n
-            elif not 0 <= j < self.n:
+            jj = k + d
+            if not self.closed and not 0 <= jj < self.n:
                 continue
-            if self.lane_ids[j] == lane_id or (self.edges[j][0] == edge and not edge.startswith(":")):
-                return j if not self.closed else k + d
-        return None
+            j = jj % self.n
+            if not (self.lane_ids[j] == lane_id or (self.edges[j][0] == edge and not edge.startswith(":"))):
+                continue
+            if s is None:
+                return jj
+            shift = (jj - j) // self.n * self.lap_m
+            gap = max(self.s_start_m[j] + shift - s, s - (self.s_end_m[j] + shift), 0.0)
+            if gap < best_d - 1e-9:
+                best, best_d = jj, gap
+        return best
 
     def tolerance_m(self, k: int, lat_m: float) -> float:
         """The lane-position tolerance on lane k for a front bumper ``lat_m`` to the side of its centre:
@@ -232,21 +243,24 @@ class LaneMap:
         BOUNDARY_TOL_M of their boundary), or a lane position farther than :meth:`tolerance_m` from the one
         the lane map gives."""
         s = self.wrap(s_m)
-        jj = self._near(k, lane_id)
+        jj = self._near(k, lane_id, s)
         if jj is None:
             return (f"ego on SUMO lane {lane_id}, not its route's lane {self.lane_ids[k]} at s = {s:.1f} m")
         j = jj % self.n
-        lap_shift = (jj - j) // self.n * self.lap_m if self.closed else 0.0
+        lap_shift = (jj - j) // self.n * self.lap_m
         st, en = self.s_start_m[j] + lap_shift, self.s_end_m[j] + lap_shift
         tol = max(self.tolerance_m(j, lat_m), self.tolerance_m(k, lat_m))
+        lat = abs(lat_m) if lat_m == lat_m else 0.0
+        self.last_over = 0.0
         if jj < k:  # SUMO still has the ego on an earlier lane
-            over = s - en
-            if over > BOUNDARY_TOL_M + tol - LANE_POS_TOL_M:
+            over = self.last_over = s - en
+            if over > BOUNDARY_TOL_M + lat * self.joint_tan[j] + self.joint_gap[j]:
                 return (f"ego's SUMO lane {lane_id} ends {over:.2f} m behind its front bumper (SUMO holds it on the "
                         f"lane before {self.lane_ids[k]})")
         elif jj > k:  # ... or already on a later one
             under = st - s
-            if under > BOUNDARY_TOL_M + tol - LANE_POS_TOL_M:
+            self.last_over = -under
+            if under > BOUNDARY_TOL_M + lat * self.joint_tan[k % self.n] + self.joint_gap[k % self.n]:
                 return (f"ego's SUMO lane {lane_id} starts {under:.2f} m ahead of its front bumper (SUMO has it on "
                         f"the lane after {self.lane_ids[k]})")
         if self.scale[j] == 0.0:  # a junction lane of no length: nothing to compare
