@@ -13,6 +13,7 @@ from ..sim.loop import DRIFT_FAULT_M, TrafficContext, one_line
 from ..sim.traffic import place_traffic
 from .demand import SumoFiles, sumo_command_extra
 from .ego import KEEP_ROUTE_HINTED, KEEP_ROUTE_ON_ROUTE, bumper_to_cog, from_sumo_angle_deg, push_ego
+from .curvespeed import apply_curve_speeds
 from .lanemap import LaneMap
 from .session import GuiOptions, sumo_command, sumo_session
 
@@ -86,6 +87,10 @@ class SumoBackend:
         for lid, fr in setup.road.lane_friction.items():  # the network's friction profile sc.mu_profile
             api.lane.setFriction(lid, float(fr))
         self.vclass = vclass
+        self.match_m = self._match_distance(setup)
+        self.lanes = LaneMap.build(setup.path, setup.lane_ids, setup.lane_idx, api.lane.getShape, api.lane.getLength)
+        if getattr(sc, "traffic_speed", "lane") == "feasible":  # traffic that respects curves (curvespeed.py)
+            apply_curve_speeds(api, setup, self.lanes, BG_TYPE)
         self._add_traffic(setup, edges)
         self.refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
         # issue 19: with no other vehicle loaded and none to come (no refill) the ego stays alone in SUMO
@@ -97,9 +102,6 @@ class SumoBackend:
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
         x, y, psi = pose0
-        self.match_m = self._match_distance(setup)
-        self.lanes = LaneMap.build(setup.path, setup.lane_ids, setup.lane_idx, api.lane.getShape, api.lane.getLength,
-                                   busy_junctions(api) if self.ROUTE_BOUND_JUNCTIONS else None)
         self._lat = 0.0  # the ego's lateral offset from its SUMO lane centre after the last step [m]
         self._write(x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), setup.start_s_m)
         api.simulationStep()
@@ -197,8 +199,6 @@ class SumoBackend:
     """Largest difference [rad] between SUMO's angle of the ego and its yaw the coupling check accepts."""
 
     MATCH_MARGIN_M = 2.0
-    ROUTE_BOUND_JUNCTIONS = True
-    """Map the ego onto its route's lanes only on the junction lanes of junctions with other connections."""
 
     def _match_distance(self, setup) -> float:
         """moveToXY's match distance [m]: lanes farther from the front bumper are not candidates (fewer to
@@ -414,21 +414,6 @@ def add_traffic_type(api, sc) -> None:
     api.vehicletype.copy("DEFAULT_VEHTYPE", BG_TYPE)
     if sc.traffic_speed_factor != 1.0:  # left untouched otherwise: SUMO's own default distribution
         api.vehicletype.setSpeedFactor(BG_TYPE, float(sc.traffic_speed_factor))
-
-
-def busy_junctions(api):
-    """``busy(lane_id)``: whether a junction lane's junction has more than one junction edge (another
-    connection than the route's: a merge, a crossing). Junction edges are named ``:<junction>_<n>``."""
-    count: dict[str, int] = {}
-    for eid in api.edge.getIDList():
-        if eid.startswith(":"):
-            j = eid[1:].rpartition("_")[0]
-            count[j] = count.get(j, 0) + 1
-
-    def busy(lane_id: str) -> bool:
-        return count.get(lane_id[1:].rpartition("_")[0].rpartition("_")[0], 0) > 1
-
-    return busy
 
 
 def lane_index(lane_id: str) -> int:

@@ -41,10 +41,9 @@ turns or does not meet, with the bumper to the side) it would take the ego off t
 KEEP_ROUTE_ON_ROUTE is used there (``lanemap.LaneMap.route_bound``). Measured on every catalogue network,
 README "The loop crosses itself"."""
 KEEP_ROUTE_ON_ROUTE = 3
-"""keepRoute 3 (the route's lanes only, the nearest wins, exact position) where the hint cannot hold: at a
-lane joint where the bumper can be perpendicular to no lane, on the junction lanes of a junction with other
-connections (keepRoute 0 or 2 would take a merging lane of another approach: the Spreewaldring's pit-lane
-merge) and at the end of an open route (not the road beyond it)."""
+"""keepRoute 3 (the route's lanes only, the nearest wins, exact position) where keepRoute 2 can find no lane
+the point is perpendicular to: just before and after a lane joint (it would put the ego off the network for
+a step) and at the end of an open route (not the road beyond it)."""
 KEEP_ROUTE_FALLBACK = 2
 MATCH_FALLBACK_M = 100.0
 """When no lane lies within the match distance (the ego far off its road) the pose is written once more with

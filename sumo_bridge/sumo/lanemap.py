@@ -31,9 +31,9 @@ only up to JOINT_AFTER_M past a joint). Farther is SUMO holding the ego on a lan
 0.7-1.9 m at junctions with the code before issue 24)."""
 
 
-JUNCTION_MARGIN_M = 2.0
-"""On a junction lane of a junction with other connections (a merge, a crossing), and this far [m] before
-and after it, the ego is mapped onto its route's lanes only (:meth:`LaneMap.route_bound`)."""
+END_MARGIN_M = 2.0
+"""Within this distance [m] of an open route's end the ego is mapped onto its route's lanes only (its last
+lane, not the road beyond it: the front bumper passes the end before the CG ends the run)."""
 
 JOINT_BEFORE_M = 0.5
 """Over the last JOINT_BEFORE_M [m] of a lane (plus |lat| tan(theta) + gap: the lanes turn by theta at the
@@ -72,7 +72,6 @@ class LaneMap:
     grid_pos: np.ndarray | None = field(default=None, repr=False)
     grid_lane: np.ndarray | None = field(default=None, repr=False)
     bend: np.ndarray | None = field(default=None, repr=False)
-    grid_bound: np.ndarray | None = field(default=None, repr=False)
     joint_sin: np.ndarray | None = field(default=None, repr=False)
     joint_tan: np.ndarray | None = field(default=None, repr=False)
     joint_gap: np.ndarray | None = field(default=None, repr=False)
@@ -90,11 +89,10 @@ class LaneMap:
         self._index = {lid: k for k, lid in enumerate(self.lane_ids)}
 
     @classmethod
-    def build(cls, path: ReferencePath, lane_ids, lane_idx, shape_of, length_of, busy=None) -> "LaneMap":
+    def build(cls, path: ReferencePath, lane_ids, lane_idx, shape_of, length_of) -> "LaneMap":
         """From the road's lanes in order (``lane_ids``), its per-grid-point lane lookup ``lane_idx`` (the
         coarse position of each lane on the path) and SUMO's lanes: ``shape_of(lane_id)`` the lane's shape
-        [(x, y), ...], ``length_of(lane_id)`` its length [m]; ``busy(lane_id)``: whether a junction lane's
-        junction has other connections than the route's (None: none has)."""
+        [(x, y), ...], ``length_of(lane_id)`` its length [m]."""
         lane_ids = tuple(lane_ids)
         shapes = [np.asarray([p[:2] for p in shape_of(lid)], float) for lid in lane_ids]
         n = len(lane_ids)
@@ -126,16 +124,6 @@ class LaneMap:
         lm = cls(lane_ids, starts, ends, lengths, lap, bool(path.closed))
         lm.bend = _bends(shapes, lm.closed)
         lm.grid_pos, lm.grid_lane = _grid_lane_pos(path, lm, shapes)
-        lm.grid_bound = np.zeros(len(s), bool)
-
-        def bound(a: float, b: float) -> None:
-            lm.grid_bound[(s >= a) & (s <= b)] = True
-            if lm.closed:  # around the seam
-                lm.grid_bound[(s >= a + lap) | (s <= b - lap)] = True
-
-        for k, lid in enumerate(lane_ids):
-            if lid.startswith(":") and busy is not None and busy(lid):
-                bound(lm.s_start_m[k] - JUNCTION_MARGIN_M, lm.s_end_m[k] + JUNCTION_MARGIN_M)
         lm.joint_sin, lm.joint_tan, lm.joint_gap = _joints(shapes, lm.closed)
         return lm
 
@@ -168,23 +156,16 @@ class LaneMap:
         return -(JOINT_BEFORE_M + w) <= d <= JOINT_AFTER_M + w
 
     def route_bound(self, s_m: float, lat_m: float = 0.0) -> bool:
-        """Whether the ego at arc length ``s_m`` is on (or within JUNCTION_MARGIN_M of) a junction lane of
-        a junction with other connections: there the lane it drives on may end or start beside another
-        junction lane (a merge), where a bumper to the side of it is perpendicular to neither lane and
-        moveToXY's lane hint does not hold; the ego is then mapped onto its route's lanes only. So it is
-        within JUNCTION_MARGIN_M of an open route's end."""
-        if not self.closed and s_m >= self.lap_m - JUNCTION_MARGIN_M:  # the end of an open route: its last
-            return True  # lane, never the road beyond it (the front bumper passes the end before the CG does)
-        s = self.wrap(s_m)
-        k = self._k
-        if self.joint_sin is not None and (self._at_joint(k, s, lat_m) or (k > 0 and self._at_joint(k - 1, s, lat_m))
-                                           or (self.closed and k == 0 and self._at_joint(self.n - 1, s + self.lap_m, lat_m))):
+        """Whether the ego's front bumper at arc length ``s_m``, ``lat_m`` to the side of its lane, is to be
+        mapped onto its route's lanes only: at a lane joint (:meth:`_at_joint`) or near an open route's end
+        (END_MARGIN_M)."""
+        if not self.closed and s_m >= self.lap_m - END_MARGIN_M:
             return True
-        g = self.grid_bound
-        if g is None or not len(g):
+        if self.joint_sin is None:
             return False
-        i = int(self.wrap(s_m) / self.ds)
-        return bool(g[min(max(i, 0), len(g) - 1)])
+        s, k = self.wrap(s_m), self._k
+        return bool(self._at_joint(k, s, lat_m) or (k > 0 and self._at_joint(k - 1, s, lat_m))
+                    or (self.closed and k == 0 and self._at_joint(self.n - 1, s + self.lap_m, lat_m)))
 
     def hint(self, k: int) -> tuple[str, int]:
         """(edge id, lane index) of lane k, as moveToXY's hint takes them."""
@@ -367,4 +348,4 @@ def _grid_lane_pos(path: ReferencePath, lm: LaneMap, shapes: list[np.ndarray]):
     return out, lane
 
 
-__all__ = ["LaneMap", "LANE_POS_TOL_M", "BOUNDARY_TOL_M", "JUNCTION_MARGIN_M", "JOINT_BEFORE_M", "JOINT_AFTER_M"]
+__all__ = ["LaneMap", "LANE_POS_TOL_M", "BOUNDARY_TOL_M", "END_MARGIN_M", "JOINT_BEFORE_M", "JOINT_AFTER_M"]
