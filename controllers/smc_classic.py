@@ -100,3 +100,5 @@ SPEC_SAT = ControllerSpec(
     step=smc_sat_step,
     gains={"paper": SMCSatGains(), "realistic": SMCSatGains()},
 )
+
+SPECS = (SPEC, SPEC_SAT)

@@ -303,3 +303,5 @@ SPEC_AFSMC = ControllerSpec(
         ),
     },
 )
+
+SPECS = (SPEC_ASMC, SPEC_AFSMC)

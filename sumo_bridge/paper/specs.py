@@ -18,8 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from controllers import registry as _registry
-
 L2_DOB_PAIR = 0.02
 """l2 of the DOB / DOB-FS pair of test 3. Larger l2 lets so much model error into d_hat
 (d_hat -> d + (l2/l1)[(a - a_hat) + (b - b_hat) u], docs/model.md 3.3) that the realistic configuration loses
@@ -67,9 +65,12 @@ _DOB_PAIR = (
     Entry(f"afsmc-dob/DOB-FS l2={L2_DOB_PAIR:g}", "afsmc-dob", (("l2", L2_DOB_PAIR), ("observer", 1.0))),
 )
 
-# every registered law that is not in the paper (stanley, pure-pursuit, lqr) joins test 1 as extra rows,
-# marked in_paper = false in the table
-BASELINES = tuple(Entry(n, n) for n, spec in _registry.CONTROLLERS.items() if not spec.in_paper)
+BASELINE_LAWS: tuple[str, ...] = ("stanley", "pure-pursuit", "lqr")
+"""The baselines (laws not in the paper) that join test 1 as extra rows, marked ``in_paper = false`` in the
+table. Stated here, not read from the registry: registering a new law does not change the reproduction
+(nor make the committed one stale); add its name here to run it in ``reproduce``."""
+
+BASELINES = tuple(Entry(n, n) for n in BASELINE_LAWS)
 
 TESTS: tuple[TestSpec, ...] = (
     TestSpec(

@@ -325,7 +325,8 @@ def test_controllers_lists_every_law_with_its_gains(capsys):
 
     assert main(["controllers"]) == 0
     text = capsys.readouterr().out
-    assert len(CONTROLLERS) == 8
+    listed = [block.split(":", 1)[0] for block in text.strip().split("\n\n") if "\n  gain " in block]
+    assert listed == list(CONTROLLERS)  # every registered law, in registry order, and nothing else
     for name, spec in CONTROLLERS.items():
         block = text.split(f"{name}: ", 1)[1].split("\n\n", 1)[0]
         docs = gain_docs(spec)
