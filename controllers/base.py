@@ -30,7 +30,6 @@ from typing import Callable
 import numpy as np
 
 
-
 class Obs(IntEnum):
     """Observation layout (all SI)."""
 
@@ -55,21 +54,21 @@ class Obs(IntEnum):
 N_OBS = len(Obs)
 
 
-class Nom(IntEnum):
-    """Nominal control-model layout (what the controller believes)."""
+Nom = IntEnum("Nom", [
+    "MASS_KG", "IZ_KGM2", "LF_M", "LR_M", "CF_N_PER_RAD", "CR_N_PER_RAD",  # the vehicle: NOM_VEHICLE_FIELDS
+    "LOOKAHEAD_M",  # L_s of y_L = e_y + L_s sin(e_psi) [m]   (P6)
+    "DELTA_MAX_RAD",  # steering limit the law knows about (anti-windup) [rad]
+    "USE_BRACKET",  # 1.0: include the known term of (C1) in a_nom
+    "PREVIEW_BASE_M",  # preview distance l_d = base + time * v_x [m] (both 0: no preview computed)
+    "PREVIEW_TIME_S",  # [s]
+], start=0)
+"""Nominal control-model layout (what the controller believes): the vehicle's parameters first
+(:data:`NOM_VEHICLE_FIELDS`, the Table-1 values, never the perturbed plant), then the law's settings."""
 
-    MASS_KG = 0
-    IZ_KGM2 = 1
-    LF_M = 2
-    LR_M = 3
-    CF_N_PER_RAD = 4
-    CR_N_PER_RAD = 5
-    LOOKAHEAD_M = 6  # L_s of y_L = e_y + L_s sin(e_psi)   (P6)
-    DELTA_MAX_RAD = 7  # steering limit the law knows about (anti-windup)
-    USE_BRACKET = 8  # 1.0: include the known term of (C1) in a_nom
-    PREVIEW_BASE_M = 9  # preview distance l_d = base + time * v_x (both 0: no preview computed)
-    PREVIEW_TIME_S = 10
-
+NOM_VEHICLE_FIELDS: tuple[str, ...] = ("mass_kg", "yaw_inertia_kgm2", "lf_m", "lr_m", "cf_n_per_rad", "cr_n_per_rad")
+"""The vehicle parameter set's fields at ``Nom.MASS_KG`` ... ``Nom.CR_N_PER_RAD``, in order (SI: kg, kg m^2,
+m, m, N/rad, N/rad). The plant's array starts with the same six (``vehiclemodel.params.SINGLE_TRACK_LAYOUT``;
+this package does not import the plant's, ``tests/sim/test_summary.py`` checks that the two agree)."""
 
 N_NOM = len(Nom)
 
@@ -105,20 +104,13 @@ class LateralObservation:
     s_m: float = 0.0
 
     def to_array(self) -> np.ndarray:
+        """The observation array (layout :class:`Obs`: each field at the entry of its upper-cased name;
+        ``s_dot_mps`` None means v_x; the preview entries stay 0)."""
         o = np.zeros(N_OBS)
-        o[Obs.T_S] = self.t_s
-        o[Obs.DT_S] = self.dt_s
-        o[Obs.E_Y_M] = self.e_y_m
-        o[Obs.E_PSI_RAD] = self.e_psi_rad
-        o[Obs.KAPPA_1PM] = self.kappa_1pm
-        o[Obs.DKAPPA_DS_1PM2] = self.dkappa_ds_1pm2
-        o[Obs.VX_MPS] = self.vx_mps
-        o[Obs.AX_MPS2] = self.ax_mps2
-        o[Obs.VY_MPS] = self.vy_mps
-        o[Obs.R_RADPS] = self.r_radps
-        o[Obs.DELTA_RAD] = self.delta_rad
-        o[Obs.S_DOT_MPS] = self.vx_mps if self.s_dot_mps is None else self.s_dot_mps
-        o[Obs.S_M] = self.s_m
+        for f in dataclasses.fields(self):
+            o[Obs[f.name.upper()]] = getattr(self, f.name)
+        if self.s_dot_mps is None:
+            o[Obs.S_DOT_MPS] = self.vx_mps
         return o
 
 
@@ -131,12 +123,8 @@ def nominal_array(vehicle, lookahead_m: float, delta_max_rad: float, use_bracket
     The preview fields stay 0 (no preview) unless the caller sets them.
     """
     nom = np.zeros(N_NOM)
-    nom[Nom.MASS_KG] = vehicle.mass_kg
-    nom[Nom.IZ_KGM2] = vehicle.yaw_inertia_kgm2
-    nom[Nom.LF_M] = vehicle.lf_m
-    nom[Nom.LR_M] = vehicle.lr_m
-    nom[Nom.CF_N_PER_RAD] = vehicle.cf_n_per_rad
-    nom[Nom.CR_N_PER_RAD] = vehicle.cr_n_per_rad
+    for i, field in enumerate(NOM_VEHICLE_FIELDS):
+        nom[i] = getattr(vehicle, field)
     nom[Nom.LOOKAHEAD_M] = lookahead_m
     nom[Nom.DELTA_MAX_RAD] = delta_max_rad
     nom[Nom.USE_BRACKET] = 1.0 if use_bracket else 0.0
@@ -183,6 +171,7 @@ class ControllerSpec:
     initial memory (it may depend on the first observation, e.g. the DOB's p(0) = -l1 x1(0)); a
     memoryless law leaves it at :func:`no_memory`. ``gains`` maps a configuration name (``paper``,
     ``realistic``) to the default gains dataclass; ``realistic`` is used for any configuration not listed.
+    One gains instance instead of a mapping is the default of both configurations.
     """
 
     name: str
@@ -195,6 +184,10 @@ class ControllerSpec:
     # (gains, dt_s, b1_plant, b1_nominal) -> the linearised loop gain of the law's boundary layer over one
     # control period; discrete-time stable below 2 (None: the law has no such bound)
     loop_gain: Callable | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.gains, dict):  # one instance: the same defaults in both configurations
+            object.__setattr__(self, "gains", {"paper": self.gains, "realistic": self.gains})
 
     def default_gains(self, config: str):
         """The law's gains dataclass for a configuration (``realistic`` when it lists none for it)."""
@@ -227,6 +220,19 @@ class LateralController:
         self.diag[:] = np.nan
 
     def steer(self, obs: LateralObservation | np.ndarray) -> float:
+        """One control step: the law's command for ``obs``, its memory and diagnostics updated.
+
+        Parameters
+        ----------
+        obs : LateralObservation or numpy.ndarray
+            The measurement (an array is laid out by :class:`Obs`, SI units); the first call resets the
+            memory from it.
+
+        Returns
+        -------
+        float
+            The road-wheel angle command delta_cmd [rad], unclipped (the caller applies the steering limit).
+        """
         o = obs.to_array() if isinstance(obs, LateralObservation) else np.asarray(obs, float)
         if self.mem is None:
             self.reset(o)

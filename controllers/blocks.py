@@ -40,6 +40,7 @@ def sat(z):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def clip(z, lo, hi):
+    """z limited to [lo, hi] (same unit as z)."""
     if z > hi:
         return hi
     if z < lo:

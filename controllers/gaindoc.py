@@ -52,17 +52,21 @@ def _unit_of(name: str, doc: str) -> tuple[str, str]:
 
 
 def field_comments(cls) -> dict[str, str]:
-    """{field name: its line comment} of a dataclass, read from its source ("" where there is none)."""
-    try:
-        lines = inspect.getsource(cls).splitlines()
-    except (OSError, TypeError):  # pragma: no cover - no source (frozen app)
-        return {}
+    """{field name: its line comment} of a dataclass, read from its source and its dataclass bases' (a
+    field declared in a base is documented there; "" where there is no comment)."""
     out = {}
     names = {f.name for f in dataclasses.fields(cls)}
-    for line in lines:
-        m = _FIELD.match(line)
-        if m and m.group("name") in names:
-            out[m.group("name")] = (m.group("doc") or "").strip()
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            lines = inspect.getsource(klass).splitlines()
+        except (OSError, TypeError):  # pragma: no cover - no source (frozen app)
+            continue
+        for line in lines:
+            m = _FIELD.match(line)
+            if m and m.group("name") in names:
+                out[m.group("name")] = (m.group("doc") or "").strip()
     return out
 
 

@@ -106,6 +106,16 @@ def lqr_init(gains_arr, nom, obs0):
 
 @njit(cache=True, error_model="numpy")
 def lqr_step(obs, nom, gains, mem, diag):
+    """Speed-scheduled discrete LQR with curvature feed-forward.
+
+        x = [e_y, e_y_dot, e_psi, e_psi_dot]     e_y_dot = v_x sin(e_psi) + v_y cos(e_psi) [m/s],
+                                                 e_psi_dot = r - kappa s_dot [rad/s]
+        delta = -K(v_x) x + kappa (L + k_v v_x^2) - K_3 (l_r kappa - l_f m v_x^2 kappa / (C_r L))   [rad]
+
+    K(v_x) interpolated linearly in v_x in the gain table of ``mem`` (:func:`lqr_init`); the feed-forward
+    with ``feedforward`` = 1. Arguments: the law interface of :mod:`controllers.base`, gains
+    :class:`LQRGains`. Returns delta_cmd [rad]; diagnostic delta_ff [rad] in ``Diag.AUX``.
+    """
     v = obs[Obs.VX_MPS]
     u = (min(max(v, V_MIN_MPS), V_MAX_MPS) - V_MIN_MPS) / DV_MPS
     i = min(int(u), N_V - 2)
@@ -136,11 +146,5 @@ def lqr_step(obs, nom, gains, mem, diag):
     return delta + ff
 
 
-SPEC = ControllerSpec(
-    name="lqr",
-    summary="discrete LQR on (e_y, e_y_dot, e_psi, e_psi_dot), speed-scheduled, curvature feed-forward",
-    step=lqr_step,
-    init_memory=lqr_init,
-    gains={"paper": LQRGains(), "realistic": LQRGains()},
-    in_paper=False,
-)
+SPEC = ControllerSpec("lqr", "discrete LQR on (e_y, e_y_dot, e_psi, e_psi_dot), speed-scheduled, curvature "
+                      "feed-forward", lqr_step, LQRGains(), init_memory=lqr_init, in_paper=False)

@@ -33,6 +33,15 @@ class PurePursuitGains:
 
 @njit(cache=True, error_model="numpy")
 def pure_pursuit_step(obs, nom, gains, mem, diag):
+    """Pure pursuit: steer the rear axle on the arc through the preview point.
+
+        (x_r, y_r) = (x_p + l_r, y_p),   kappa_cmd = 2 y_r / (x_r^2 + y_r^2)               [1/m]
+        delta = atan(L kappa_cmd)                                                          [rad]
+
+    (x_p, y_p): ``Obs.PREVIEW_X_M/Y_M``, the path point l_d = l_0 + t_la v_x ahead in the vehicle frame.
+    Arguments: the law interface of :mod:`controllers.base`, no gain read here, no memory. Returns
+    delta_cmd [rad]; diagnostic l_d [m] in ``Diag.AUX``.
+    """
     xr = obs[Obs.PREVIEW_X_M] + nom[Nom.LR_M]
     yr = obs[Obs.PREVIEW_Y_M]
     d2 = xr * xr + yr * yr
@@ -42,11 +51,6 @@ def pure_pursuit_step(obs, nom, gains, mem, diag):
     return delta
 
 
-SPEC = ControllerSpec(
-    name="pure-pursuit",
-    summary="pure pursuit on the reference path, speed-scheduled look-ahead",
-    step=pure_pursuit_step,
-    gains={"paper": PurePursuitGains(), "realistic": PurePursuitGains()},
-    in_paper=False,
-    preview=lambda g: (g.lookahead_base_m, g.lookahead_time_s),
-)
+SPEC = ControllerSpec("pure-pursuit", "pure pursuit on the reference path, speed-scheduled look-ahead",
+                      pure_pursuit_step, PurePursuitGains(), in_paper=False,
+                      preview=lambda g: (g.lookahead_base_m, g.lookahead_time_s))

@@ -60,7 +60,14 @@ def _equivalent_part(obs, nom, c):
 
 @njit(cache=True, error_model="numpy")
 def smc_step(obs, nom, gains, mem, diag):
-    """Eq. (33) with sign(sigma). Returns delta_cmd [rad] (unclipped)."""
+    """Conventional SMC, eq. (33) with sign.
+
+        sigma = x2 + c x1                                                   [m/s]
+        delta = -( a_nom + b2 rho + c x2 + k sign(sigma) ) / b1             [rad]
+
+    Arguments: the law interface of :mod:`controllers.base`, gains :class:`SMCGains`, no memory. Returns
+    delta_cmd [rad], unclipped; diagnostics sigma and k sign(sigma) [m/s^2].
+    """
     sigma, eq, b1 = _equivalent_part(obs, nom, gains[G.C_1PS])
     sw = gains[G.K_MPS2] * sign(sigma)  # k sign(sigma)            [m/s^2]
     delta = -(eq + sw) / b1  # (33)
@@ -71,7 +78,14 @@ def smc_step(obs, nom, gains, mem, diag):
 
 @njit(cache=True, error_model="numpy")
 def smc_sat_step(obs, nom, gains, mem, diag):
-    """Eq. (33) with sat(sigma/phi) (Fig. 7). Returns delta_cmd [rad] (unclipped)."""
+    """Conventional SMC with a boundary layer, eq. (33) with sat(sigma/phi) (Fig. 7).
+
+        delta = -( a_nom + b2 rho + c x2 + k sat(sigma / phi) ) / b1,   sat(z) = clip(z, -1, 1)   [rad]
+
+    sigma as in :func:`smc_step`. Arguments: the law interface of :mod:`controllers.base`, gains
+    :class:`SMCSatGains`, no memory. Returns delta_cmd [rad], unclipped; diagnostics sigma and the
+    switching term [m/s^2].
+    """
     sigma, eq, b1 = _equivalent_part(obs, nom, gains[GS.C_1PS])
     sw = gains[GS.K_MPS2] * sat(sigma / gains[GS.PHI_MPS])  # k sat(sigma/phi)   [m/s^2]
     delta = -(eq + sw) / b1  # (33), boundary layer
@@ -80,12 +94,8 @@ def smc_sat_step(obs, nom, gains, mem, diag):
     return delta
 
 
-SPEC = ControllerSpec(
-    name="smc",
-    summary="conventional SMC (eq. 33, sign)",
-    step=smc_step,
-    gains={"paper": SMCGains(), "realistic": SMCGains()},
-)
+SPEC = ControllerSpec("smc", "conventional SMC (eq. 33, sign)", smc_step, SMCGains())
+
 
 def boundary_layer_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nominal: float = 1.0) -> float:
     """(k / phi) Ts b/b_hat: inside the boundary layer sigma_dot = -(k/phi)(b/b_hat) sigma, so the forward-Euler
@@ -93,12 +103,7 @@ def boundary_layer_loop_gain(gains, dt_s: float, b1_plant: float = 1.0, b1_nomin
     return gains.k_mps2 / gains.phi_mps * dt_s * (b1_plant / b1_nominal)
 
 
-SPEC_SAT = ControllerSpec(
-    name="smc-sat",
-    summary="conventional SMC with boundary layer sat(sigma/phi) (eq. 33, Fig. 7)",
-    loop_gain=boundary_layer_loop_gain,
-    step=smc_sat_step,
-    gains={"paper": SMCSatGains(), "realistic": SMCSatGains()},
-)
+SPEC_SAT = ControllerSpec("smc-sat", "conventional SMC with boundary layer sat(sigma/phi) (eq. 33, Fig. 7)",
+                          smc_sat_step, SMCSatGains(), loop_gain=boundary_layer_loop_gain)
 
 SPECS = (SPEC, SPEC_SAT)

@@ -97,18 +97,10 @@ class ASMCDOBGains:
 
 
 @dataclass(frozen=True, slots=True)
-class AFSMCDOBGains:
-    """AFSMC-DOB (proposed controller): ASMC-DOB plus the adaptive fuzzy a_hat. Defaults: Table 2."""
+class AFSMCDOBGains(ASMCDOBGains):
+    """AFSMC-DOB (proposed controller): ASMC-DOB's gains (the same, first, in the same order) plus those of
+    the adaptive fuzzy a_hat. Defaults: Table 2."""
 
-    c_1ps: float = 5.0  # sliding-surface slope c [1/s]
-    k1_mps2: float = 1e4  # tanh gain k1 [m/s^2]
-    k2_mps2: float = 1e4  # asinh gain k2 [m/s^2]
-    alpha: float = 15.0  # tanh slope alpha [s/m]
-    eta: float = 10.0  # asinh scale eta [(s/m)^q]
-    q: float = 9.0  # power q [-]
-    l1_1ps: float = 6.0  # DOB gain l1 [1/s]
-    l2: float = 0.0  # DOB gain l2 [-]
-    dob_u_measured: float = 0.0  # 0: DOB uses the clipped command, 1: the measured road-wheel angle
     gamma1: float = 0.05  # adaptation weight gamma1 [s^2] (theta_dot = (1/gamma1) (...))
     kappa_sigma_s: float = 0.0  # sigma-modification kappa [s] (0: off, as in the paper)
     projection: float = 0.0  # 1: clip every theta_i to +-theta_max_mps2
@@ -165,7 +157,17 @@ def _sliding(obs, nom, p, c, l1, l2):
 
 @njit(cache=True, error_model="numpy")
 def asmc_dob_step(obs, nom, gains, mem, diag):
-    """ASMC-DOB, eqs. (2), (6), (9), (10) corrected. Returns delta_cmd [rad] (unclipped)."""
+    """ASMC-DOB, eqs. (2), (6), (9), (10) corrected: the nominal model and the standard DOB.
+
+        d_hat = p + l1 x1 + l2 x2,   sigma = x2 + c x1 + d_hat                              [m/s]
+        delta = -( a_nom + b2 rho + c (x2 + d_hat) + R(sigma) ) / b1                          [rad]
+        p <- p + Ts p_dot (the DOB, fed the clipped command)
+
+    with R(sigma) = k1 tanh(alpha sigma) + k2 |sigma| asinh(eta sgnpow(sigma, q)) [m/s^2]
+    (:func:`reaching_term`). Arguments: the law interface of :mod:`controllers.base`, gains
+    :class:`ASMCDOBGains`, ``mem = [p]``. Returns delta_cmd [rad], unclipped; diagnostics sigma, d_hat and
+    R(sigma).
+    """
     c, l1, l2 = gains[GA.C_1PS], gains[GA.L1_1PS], gains[GA.L2]
     p = mem[M.P]
     x1, x2, a_nom, b1, b2rho, d_hat, sigma = _sliding(obs, nom, p, c, l1, l2)
@@ -182,7 +184,17 @@ def asmc_dob_step(obs, nom, gains, mem, diag):
 
 @njit(cache=True, error_model="numpy")
 def afsmc_dob_step(obs, nom, gains, mem, diag):
-    """AFSMC-DOB, eqs. (2), (3), (6), (9), (10), (20) corrected. Returns delta_cmd [rad] (unclipped)."""
+    """AFSMC-DOB, eqs. (2), (3), (6), (9), (10), (20) corrected: the fuzzy-corrected model and DOB-FS.
+
+        a_hat = a_nom + theta' xi(z)                                                          [m/s^2]
+        delta = -( a_hat + b2 rho + c (x2 + d_hat) + R(sigma) ) / b1                          [rad]
+        theta <- theta + (Ts / gamma1) ( sigma xi(z) - kappa theta )    (frozen while saturating)
+
+    sigma, d_hat and R(sigma) as in :func:`asmc_dob_step`; the DOB uses a_hat (``observer`` = 1) or a_nom.
+    Arguments: the law interface of :mod:`controllers.base`, gains :class:`AFSMCDOBGains`, memory
+    ``[p, theta (25), xi scratch (25)]``. Returns delta_cmd [rad], unclipped; diagnostics sigma, d_hat,
+    |theta| and theta' xi.
+    """
     c, l1, l2 = gains[G.C_1PS], gains[G.L1_1PS], gains[G.L2]
     dt = obs[Obs.DT_S]
     p = mem[M.P]
@@ -274,34 +286,16 @@ _REALISTIC_COMMON = dict(
     c_1ps=5.0, k1_mps2=15.0, k2_mps2=5.0, alpha=15.0, eta=10.0, q=9.0, l1_1ps=6.0, l2=0.0
 )
 
-SPEC_ASMC = ControllerSpec(
-    name="asmc-dob",
-    summary="DOB + double hyperbolic reaching law, nominal model (eqs. 2, 6, 9, 10 corrected)",
-    step=asmc_dob_step,
-    init_memory=asmc_dob_init,
-    loop_gain=reaching_loop_gain,
-    gains={"paper": ASMCDOBGains(), "realistic": ASMCDOBGains(**_REALISTIC_COMMON)},
-)
+SPEC_ASMC = ControllerSpec("asmc-dob", "DOB + double hyperbolic reaching law, nominal model (eqs. 2, 6, 9, 10 "
+                           "corrected)", asmc_dob_step,
+                           {"paper": ASMCDOBGains(), "realistic": ASMCDOBGains(**_REALISTIC_COMMON)},
+                           init_memory=asmc_dob_init, loop_gain=reaching_loop_gain)
 
-SPEC_AFSMC = ControllerSpec(
-    name="afsmc-dob",
-    summary="adaptive fuzzy SMC + DOB-FS, double hyperbolic reaching law (eqs. 2-10, 20 corrected)",
-    step=afsmc_dob_step,
-    init_memory=afsmc_dob_init,
-    loop_gain=reaching_loop_gain,
-    gains={
-        "paper": AFSMCDOBGains(),
-        "realistic": AFSMCDOBGains(
-            **_REALISTIC_COMMON,
-            gamma1=0.05,
-            kappa_sigma_s=0.01,
-            projection=1.0,
-            theta_max_mps2=50.0,
-            fuzzy_inputs=1.0,
-            observer=1.0,
-            freeze_on_saturation=1.0,
-        ),
-    },
-)
+# realistic: sigma-modification on (Errata E8), projection, fuzzy inputs (beta, r), DOB-FS, freeze
+_AFSMC_REALISTIC = AFSMCDOBGains(**_REALISTIC_COMMON, gamma1=0.05, kappa_sigma_s=0.01, projection=1.0,
+                                 theta_max_mps2=50.0, fuzzy_inputs=1.0, observer=1.0, freeze_on_saturation=1.0)
+SPEC_AFSMC = ControllerSpec("afsmc-dob", "adaptive fuzzy SMC + DOB-FS, double hyperbolic reaching law (eqs. 2-10, "
+                            "20 corrected)", afsmc_dob_step, {"paper": AFSMCDOBGains(), "realistic": _AFSMC_REALISTIC},
+                            init_memory=afsmc_dob_init, loop_gain=reaching_loop_gain)
 
 SPECS = (SPEC_ASMC, SPEC_AFSMC)

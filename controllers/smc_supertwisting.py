@@ -37,6 +37,15 @@ G = gain_index(STGains)
 
 @njit(cache=True, error_model="numpy")
 def st_step(obs, nom, gains, mem, diag):
+    """Super-twisting SMC, eq. (32) with its sign corrected.
+
+        sigma = x2 + c x1                                                                 [m/s]
+        delta = -( a_nom + b2 rho + c x2 + alpha1 |sigma|^(1/2) sign(sigma) + z ) / b1      [rad]
+        z <- z + Ts alpha2 sign(sigma)      (frozen while the command saturates and z drives it out)
+
+    Arguments: the law interface of :mod:`controllers.base`, gains :class:`STGains`, ``mem = [z]``
+    [m/s^2]. Returns delta_cmd [rad], unclipped; diagnostics sigma and z.
+    """
     c = gains[G.C_1PS]
     alpha1 = gains[G.ALPHA1]
     alpha2 = gains[G.ALPHA2]
@@ -62,10 +71,5 @@ def st_init(gains_arr, nom, obs0):
     return np.zeros(1)
 
 
-SPEC = ControllerSpec(
-    name="st-smc",
-    summary="super-twisting SMC (eq. 32, sign corrected, anti-windup)",
-    step=st_step,
-    init_memory=st_init,
-    gains={"paper": STGains(), "realistic": STGains()},
-)
+SPEC = ControllerSpec("st-smc", "super-twisting SMC (eq. 32, sign corrected, anti-windup)", st_step, STGains(),
+                      init_memory=st_init)

@@ -36,6 +36,15 @@ G = gain_index(StanleyGains)
 
 @njit(cache=True, error_model="numpy")
 def stanley_step(obs, nom, gains, mem, diag):
+    """Stanley: the front-axle cross-track error and the heading error.
+
+        e_fa  = e_y + l_f sin(e_psi)                                                   [m]
+        delta = -e_psi - atan(k e_fa / (k_soft + v_x)) + atan(L kappa)                 [rad]
+
+    (the feed-forward atan(L kappa) with ``feedforward`` = 1). Arguments: the law interface of
+    :mod:`controllers.base`, gains :class:`StanleyGains`, no memory. Returns delta_cmd [rad]; diagnostic
+    e_fa in ``Diag.SIGMA``.
+    """
     epsi = obs[Obs.E_PSI_RAD]
     e_fa = obs[Obs.E_Y_M] + nom[Nom.LF_M] * math.sin(epsi)
     v = max(obs[Obs.VX_MPS], 0.0)
@@ -46,10 +55,5 @@ def stanley_step(obs, nom, gains, mem, diag):
     return delta
 
 
-SPEC = ControllerSpec(
-    name="stanley",
-    summary="Stanley (front-axle cross-track + heading error, softening constant)",
-    step=stanley_step,
-    gains={"paper": StanleyGains(), "realistic": StanleyGains()},
-    in_paper=False,
-)
+SPEC = ControllerSpec("stanley", "Stanley (front-axle cross-track + heading error, softening constant)",
+                      stanley_step, StanleyGains(), in_paper=False)

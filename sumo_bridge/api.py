@@ -44,6 +44,7 @@ class RunResult:
 
     @property
     def completed(self) -> bool:
+        """Whether the run drove its duration or its whole open route (``summary["completed"]``)."""
         return bool(self.summary.get("completed"))
 
 
@@ -60,10 +61,27 @@ def _base_mapping(scenario) -> dict:
 
 
 def make_scenario(scenario=None, **overrides) -> Scenario:
-    """A Scenario from a base (a Scenario, a mapping of its fields, a scenario TOML path or the name of a
-    shipped example, or None for the defaults) with keyword overrides: Scenario fields (``controller=``,
-    ``duration_s=``, ``traffic=``), ``gains={name: value}`` / ``vehicle={name: value}`` / ``plant={name:
-    factor}`` merged into the base's tables, or flat names (``**{"vehicle.mass_kg": 1600.0}``)."""
+    """A Scenario from a base and keyword overrides, validated.
+
+    Parameters
+    ----------
+    scenario : Scenario, mapping, str, Path or None
+        The base: a Scenario, a mapping of its fields, a scenario TOML path or the name of a shipped example
+        (``"example"``), or None for the defaults.
+    **overrides
+        Scenario fields (``controller=``, ``duration_s=`` [s], ``traffic=``), ``gains={name: value}`` /
+        ``vehicle={name: value}`` / ``plant={name: factor}`` merged into the base's tables, or flat names
+        (``**{"vehicle.mass_kg": 1600.0}``). Units are SI, as the names say.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    sumo_bridge.errors.UserError
+        An unknown field, a value of the wrong type or out of range.
+    """
     m = _base_mapping(scenario)
     for k, v in overrides.items():
         if k in TABLES and isinstance(v, Mapping):
@@ -86,14 +104,32 @@ def _frame(rows):
 
 def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = None, overwrite: bool = False,
         progress: bool = False, plot: bool = True, **overrides) -> RunResult:
-    """Run one scenario (see :func:`make_scenario` for ``scenario`` and the overrides).
+    """Run one scenario.
 
-    ``backend``: ``libsumo`` (default), ``traci`` or ``none`` (offline, no traffic). ``out``: also write the
-    run folder there (``timeseries.csv``, ``summary.json``, ``scenario.json`` and, with ``plot``, a figure),
-    as ``lateral-study run --out`` does; a non-empty folder needs ``overwrite=True``. Bad input raises
-    :class:`sumo_bridge.errors.UserError`; a diverging run is a result (``summary["completed"]`` false).
-    Ctrl-C raises :class:`sumo_bridge.sim.loop.RunInterrupted` (a KeyboardInterrupt) whose ``result`` is
-    the RunResult so far (``end_reason = "interrupted"``); with ``out`` its files are written too.
+    Parameters
+    ----------
+    scenario, **overrides
+        The scenario, as :func:`make_scenario` takes them.
+    backend : str
+        ``libsumo`` (default), ``traci`` or ``none`` (offline, no traffic).
+    out : str, Path or None
+        Also write the run folder there (``timeseries.csv``, ``summary.json``, ``scenario.json`` and, with
+        ``plot``, a figure), as ``lateral-study run --out`` does; a non-empty folder needs ``overwrite=True``.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    RunResult
+        A diverging run is a result too (``summary["completed"]`` false, with the time and the reason).
+
+    Raises
+    ------
+    sumo_bridge.errors.UserError
+        Bad input (one message, nothing run).
+    sumo_bridge.sim.loop.RunInterrupted
+        Ctrl-C (a KeyboardInterrupt); its ``result`` is the RunResult so far (``end_reason =
+        "interrupted"``), and with ``out`` its files are written too.
     """
     from .runner import run_into_dir, run_scenario, stop_on_signals
 
@@ -115,8 +151,18 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
 
 
 def load_study(path: str | Path) -> "Study":
-    """A study spec, parsed and validated (``lateral-study batch --dry-run``): a TOML path, or the name of a
-    shipped spec (``"traffic_density"``)."""
+    """A study spec, parsed and validated (``lateral-study batch --dry-run``); nothing is run.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML path, or the name of a shipped spec (``"traffic_density"``).
+
+    Returns
+    -------
+    sumo_bridge.studies.spec.Study
+        Its runs (``.runs``), each with its resolved Scenario and run id.
+    """
     from .studies.spec import load_study as _load_study
 
     return _load_study(resolve_toml(path, "studies"))
@@ -125,9 +171,24 @@ def load_study(path: str | Path) -> "Study":
 def run_batch(study: "Study | str | Path", out: str | Path, *, workers: int | None = None,
               backend: str = "process", scheduler=None, resume: bool = False, overwrite: bool = False,
               progress: bool = False) -> "BatchOutcome":
-    """Run a study (a :class:`~sumo_bridge.studies.spec.Study` or a spec path/name) into the folder ``out``,
-    as ``lateral-study batch`` does; returns the counts, and ``.runs()`` reads ``runs.csv`` as a DataFrame.
-    See :func:`sumo_bridge.studies.batch.run_batch` for the backends, ``resume`` and ``overwrite``."""
+    """Run a study into the folder ``out``, as ``lateral-study batch`` does.
+
+    Parameters
+    ----------
+    study : Study, str or Path
+        A :class:`~sumo_bridge.studies.spec.Study` (:func:`load_study`) or a spec path or name.
+    out : str or Path
+        The batch folder (``runs.csv``, ``runs/``, ``manifest.json``, ``timing.csv``).
+    workers : int or None
+        Worker processes (default: the CPU count).
+    backend, scheduler, resume, overwrite
+        See :func:`sumo_bridge.studies.batch.run_batch`.
+
+    Returns
+    -------
+    sumo_bridge.studies.batch.BatchOutcome
+        The counts; ``.runs()`` reads ``runs.csv`` as a DataFrame.
+    """
     from .studies.batch import run_batch as _run_batch
     from .studies.spec import Study
 

@@ -38,10 +38,14 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .sim.results import RunSummary
 
 GOALS = {  # name: (operator, bound, what)
     "coupling_ratio": ("<=", 1.5, "(2)/(1) co-simulated / SUMO alone, 50 vehicles"),
@@ -72,20 +76,20 @@ def _prepared(sc):
     return prepare(sc)
 
 
-def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, dict]:
+def cosim_run_s(sc, backend: str, subscriptions: bool | None = None) -> tuple[float, "RunSummary"]:
     """Wall time of the stepping loop of one co-simulated run (SUMO start-up excluded) and its summary."""
     from .sim.loop import run_episode
     from .sumo.backend import SumoBackend
 
     _rows, summ = run_episode(_prepared(sc), SumoBackend(api_name=backend, subscriptions=subscriptions))
-    return summ["wall_loop_s"], summ
+    return summ.wall_loop_s, summ
 
 
 def offline_run_s(sc) -> float:
     """Wall time of the loop of the same run without SUMO (kernel + Python loop)."""
     from .sim.loop import NullBackend, run_episode
 
-    return run_episode(_prepared(sc), NullBackend())[1]["wall_loop_s"]
+    return run_episode(_prepared(sc), NullBackend())[1].wall_loop_s
 
 
 class _CallTimer:
@@ -137,7 +141,7 @@ def kernel_steps_per_s(sc, n_periods: int) -> float:
     from .sim.loop import NullBackend, run_episode
 
     setup = prepare(replace(sc, duration_s=n_periods * sc.resolved_dt_control_s))
-    return n_periods / run_episode(setup, NullBackend())[1]["wall_loop_s"]
+    return n_periods / run_episode(setup, NullBackend())[1].wall_loop_s
 
 
 _PLAIN_SNIPPET = """
@@ -257,137 +261,168 @@ def _load() -> list[float]:
         return []
 
 
-def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
-              lateral_resolution_m: float = 0.8) -> dict:
-    from .sim.scenario import Scenario
+@dataclass
+class _Bench:
+    """One bench: its scenarios, repeats, the figures so far (``res``) and the goals checked."""
 
-    reps = repeats or (1 if quick else 3)
-    r2 = max(1, reps - 1)
-    dur = 5.0 if quick else 90.0
-    levels = (0, 50) if quick else (0, 50, 200, 500)
-    level_dur = 1.0 if quick else 1.5  # 150 SUMO steps: a stable per-step cost; 500 vehicles cost 14 ms a step
-    base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=dur,
-                    traffic=traffic, seed=0, sumo_lateral_resolution_m=lateral_resolution_m)
-    res: dict = {"quick": quick, "repeats": reps, "duration_s": dur, "traffic": traffic,
-                 "sumo_lateral_resolution_m": lateral_resolution_m, "controller": base.controller,
-                 "cpu_count": os.cpu_count(), "load_average_before": _load()}
-    progress(f"lateral-study bench: medians of {reps} repeat(s); {os.cpu_count()} CPUs, load average "
-             f"{' '.join(map(str, res['load_average_before']))} (1, 5, 15 min)")
-    if lateral_resolution_m != 0.8:
-        progress(f"SUMO sublane resolution {lateral_resolution_m:g} m" if lateral_resolution_m > 0
-                 else "SUMO sublane model off")
-    n_sumo = int(round(dur / base.sumo_step_s))
-    paper = replace(base, config="paper", traffic=0, controller="asmc-dob", duration_s=dur)
-    empty = replace(base, traffic=0)
+    quick: bool
+    reps: int
+    traffic: int
+    lateral_resolution_m: float
+    progress: Callable[[str], None]
+    res: dict = field(default_factory=dict)
+    goals: list = field(default_factory=list)
+    setup: object = None  # the RunSetup of ``base`` (after the warm-up)
 
-    progress("warming up (compiled code from the cache, SUMO start) ...")
-    cosim_run_s(replace(base, duration_s=0.5), "libsumo")
-    cosim_run_s(replace(paper, duration_s=0.05), "libsumo")
-    setup = _prepared(base)
-    goals = []
+    def __post_init__(self) -> None:
+        from .sim.scenario import Scenario
 
+        self.r2 = max(1, self.reps - 1)
+        self.dur = 5.0 if self.quick else 90.0
+        self.base = Scenario(network="paper_track", controller="st-smc", config="realistic", duration_s=self.dur,
+                             traffic=self.traffic, seed=0, sumo_lateral_resolution_m=self.lateral_resolution_m)
+        self.paper = replace(self.base, config="paper", traffic=0, controller="asmc-dob")
+        self.empty = replace(self.base, traffic=0)
+        self.n_sumo = int(round(self.dur / self.base.sumo_step_s))
+
+    def us_per_step(self, t_s: float) -> float:
+        """A run's wall time as microseconds per SUMO step of the bench's duration."""
+        return t_s / self.n_sumo * 1e6
+
+    def goal(self, name: str, value: float) -> None:
+        self.goals.append(_check(name, value))
+
+
+def _start(b: _Bench) -> None:
+    b.res.update(quick=b.quick, repeats=b.reps, duration_s=b.dur, traffic=b.traffic,
+                 sumo_lateral_resolution_m=b.lateral_resolution_m, controller=b.base.controller,
+                 cpu_count=os.cpu_count(), load_average_before=_load())
+    b.progress(f"lateral-study bench: medians of {b.reps} repeat(s); {os.cpu_count()} CPUs, load average "
+               f"{' '.join(map(str, b.res['load_average_before']))} (1, 5, 15 min)")
+    if b.lateral_resolution_m != 0.8:
+        b.progress(f"SUMO sublane resolution {b.lateral_resolution_m:g} m" if b.lateral_resolution_m > 0
+                   else "SUMO sublane model off")
+    b.progress("warming up (compiled code from the cache, SUMO start) ...")
+    cosim_run_s(replace(b.base, duration_s=0.5), "libsumo")
+    cosim_run_s(replace(b.paper, duration_s=0.05), "libsumo")
+    b.setup = _prepared(b.base)
+
+
+def _coupling(b: _Bench) -> None:
+    """(1) SUMO alone, (2) co-simulated through libsumo, (3) through TraCI."""
+    res, dur, traffic = b.res, b.dur, b.traffic
     counts: list = []
-    t1 = _median(lambda: floor_run_s(base, setup, counts), reps)
-    res["1_floor_s"] = t1
-    res["1_floor_us_per_step"] = t1 / n_sumo * 1e6
-    res["1_mean_vehicles"] = statistics.fmean(counts)
-    progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:              {t1:8.3f} s  "
-             f"({t1 / n_sumo * 1e6:.0f} us/step; {res['1_mean_vehicles']:.1f} vehicles on average)")
+    t1 = _median(lambda: floor_run_s(b.base, b.setup, counts), b.reps)
+    res.update({"1_floor_s": t1, "1_floor_us_per_step": b.us_per_step(t1), "1_mean_vehicles": statistics.fmean(counts)})
+    b.progress(f"(1) SUMO alone, {traffic} vehicles, {dur:g} s:              {t1:8.3f} s  "
+               f"({b.us_per_step(t1):.0f} us/step; {res['1_mean_vehicles']:.1f} vehicles on average)")
+    t2 = _median(lambda: cosim_run_s(b.base, "libsumo")[0], b.reps)
+    res.update({"2_cosim_libsumo_s": t2, "2_over_1": t2 / t1})
+    b.goal("coupling_ratio", t2 / t1)
+    b.progress(f"(2) co-simulated, realistic, libsumo:             {t2:8.3f} s  ({b.us_per_step(t2):.0f} us/step)  "
+               f"(2)/(1) = {t2 / t1:.2f}")
+    t3 = _median(lambda: cosim_run_s(b.base, "traci")[0], b.r2)
+    res.update({"3_cosim_traci_s": t3, "3_over_2": t3 / t2, "3_traci_us_per_step": b.us_per_step(t3),
+                "3_traci_extra_us_per_step": b.us_per_step(t3 - t2)})
+    b.progress(f"(3) co-simulated, realistic, TraCI:               {t3:8.3f} s  ({b.us_per_step(t3):.0f} us/step, "
+               f"{b.us_per_step(t3 - t2):.0f} us more than libsumo)  TraCI/libsumo = {t3 / t2:.2f}  [no goal]")
 
-    t2 = _median(lambda: cosim_run_s(base, "libsumo")[0], reps)
-    res["2_cosim_libsumo_s"] = t2
-    res["2_over_1"] = t2 / t1
-    goals.append(_check("coupling_ratio", t2 / t1))
-    progress(f"(2) co-simulated, realistic, libsumo:             {t2:8.3f} s  ({t2 / n_sumo * 1e6:.0f} us/step)  "
-             f"(2)/(1) = {t2 / t1:.2f}")
 
-    t3 = _median(lambda: cosim_run_s(base, "traci")[0], r2)
-    res["3_cosim_traci_s"] = t3
-    res["3_over_2"] = t3 / t2
-    res["3_traci_us_per_step"] = t3 / n_sumo * 1e6
-    res["3_traci_extra_us_per_step"] = (t3 - t2) / n_sumo * 1e6
-    progress(f"(3) co-simulated, realistic, TraCI:               {t3:8.3f} s  ({t3 / n_sumo * 1e6:.0f} us/step, "
-             f"{(t3 - t2) / n_sumo * 1e6:.0f} us more than libsumo)  TraCI/libsumo = {t3 / t2:.2f}  [no goal]")
-
-    t4 = _median(lambda: cosim_run_s(paper, "libsumo")[0], reps)
+def _kernel(b: _Bench) -> None:
+    """(4) the paper-literal run, (5) the kernel against plain Python."""
+    res, dur, paper = b.res, b.dur, b.paper
+    t4 = _median(lambda: cosim_run_s(paper, "libsumo")[0], b.reps)
     n4 = dur / paper.resolved_dt_control_s
-    res["4_paper_s"] = t4
-    res["4_paper_steps_per_s"] = n4 / t4
-    res["4_paper_realtime_factor"] = dur / t4
-    if not quick:
-        goals.append(_check("paper_run_s", t4))
-    progress(f"(4) paper config (10 us), asmc-dob, no traffic:   {t4:8.3f} s  ({n4 / 1e6:.1f} M steps, "
-             f"{n4 / t4 / 1e6:.2f} M steps/s, {dur / t4:.1f}x real time)")
-
-    n5 = 200_000 if quick else 1_000_000
-    k5 = _median(lambda: kernel_steps_per_s(paper, n5), reps)
+    res.update({"4_paper_s": t4, "4_paper_steps_per_s": n4 / t4, "4_paper_realtime_factor": dur / t4})
+    if not b.quick:
+        b.goal("paper_run_s", t4)
+    b.progress(f"(4) paper config (10 us), asmc-dob, no traffic:   {t4:8.3f} s  ({n4 / 1e6:.1f} M steps, "
+               f"{n4 / t4 / 1e6:.2f} M steps/s, {dur / t4:.1f}x real time)")
+    n5 = 200_000 if b.quick else 1_000_000
+    k5 = _median(lambda: kernel_steps_per_s(paper, n5), b.reps)
     p5 = plain_python_steps_per_s({"network": "paper_track", "controller": "asmc-dob", "config": "paper",
-                                   "traffic": 0}, 3_000 if quick else 20_000)
-    res["5_kernel_steps_per_s"] = k5
-    res["5_plain_python_steps_per_s"] = p5
-    res["5_speedup"] = k5 / p5
-    goals.append(_check("kernel_speedup", k5 / p5))
-    progress(f"(5) plant+controller alone: compiled {k5 / 1e6:.2f} M steps/s, plain Python {p5 / 1e3:.1f} k "
-             f"steps/s: {k5 / p5:.0f}x")
+                                   "traffic": 0}, 3_000 if b.quick else 20_000)
+    res.update({"5_kernel_steps_per_s": k5, "5_plain_python_steps_per_s": p5, "5_speedup": k5 / p5})
+    b.goal("kernel_speedup", k5 / p5)
+    b.progress(f"(5) plant+controller alone: compiled {k5 / 1e6:.2f} M steps/s, plain Python {p5 / 1e3:.1f} k "
+               f"steps/s: {k5 / p5:.0f}x")
 
-    with tempfile.TemporaryDirectory(prefix="lateral-bench-") as tmp:
-        work = Path(tmp)
-        t_run, t_bare = startup_s(work, setup.net_file, reps, lateral_resolution_m)
-        res["6_startup_run_s"] = t_run
-        res["6_startup_bare_s"] = t_bare
-        res["6_startup_ratio"] = t_run / t_bare
-        goals.append(_check("startup_ratio", t_run / t_bare))
-        progress(f"(6) start-up: `run --duration 1 --traffic 0 --no-plot --quiet` {t_run:.2f} s; bare libsumo "
-                 f"script (start, 100 steps) {t_bare:.2f} s: {t_run / t_bare:.2f}x")
 
-        b = batch_figures(work, 6 if quick else 40, 2.0 if quick else 10.0, 5)
-        res["7_batch"] = b
-        if not quick:
-            goals.append(_check("batch_margin", b["margin"]))
-        progress(f"(7) batch: {b['runs']} runs of {b['duration_s']:g} s, traffic {b['traffic']}, {b['workers']} "
-                 f"workers: {b['wall_s']:.1f} s; sum of wall_loop_s {b['sum_wall_loop_s']:.1f} s, bound "
-                 f"1.3 x {b['sum_wall_loop_s']:.1f}/{b['workers']} + 2 = {b['bound_s']:.1f} s "
-                 f"(wall/bound {b['margin']:.2f})")
+def _processes(b: _Bench, work: Path) -> None:
+    """(6) start-up and (7) a batch, as whole commands."""
+    t_run, t_bare = startup_s(work, b.setup.net_file, b.reps, b.lateral_resolution_m)
+    b.res.update({"6_startup_run_s": t_run, "6_startup_bare_s": t_bare, "6_startup_ratio": t_run / t_bare})
+    b.goal("startup_ratio", t_run / t_bare)
+    b.progress(f"(6) start-up: `run --duration 1 --traffic 0 --no-plot --quiet` {t_run:.2f} s; bare libsumo "
+               f"script (start, 100 steps) {t_bare:.2f} s: {t_run / t_bare:.2f}x")
+    bt = batch_figures(work, 6 if b.quick else 40, 2.0 if b.quick else 10.0, 5)
+    b.res["7_batch"] = bt
+    if not b.quick:
+        b.goal("batch_margin", bt["margin"])
+    b.progress(f"(7) batch: {bt['runs']} runs of {bt['duration_s']:g} s, traffic {bt['traffic']}, {bt['workers']} "
+               f"workers: {bt['wall_s']:.1f} s; sum of wall_loop_s {bt['sum_wall_loop_s']:.1f} s, bound "
+               f"1.3 x {bt['sum_wall_loop_s']:.1f}/{bt['workers']} + 2 = {bt['bound_s']:.1f} s "
+               f"(wall/bound {bt['margin']:.2f})")
 
-        t8 = _median(lambda: cosim_run_s(empty, "libsumo")[0], reps)
-        t8_off = _median(lambda: offline_run_s(empty), reps)
-        res["8_no_traffic_us_per_step"] = t8 / n_sumo * 1e6
-        res["8_offline_us_per_step"] = t8_off / n_sumo * 1e6
-        res["8_sumo_side_us_per_step"] = (t8 - t8_off) / n_sumo * 1e6
-        goals.append(_check("no_traffic_step_us", res["8_no_traffic_us_per_step"]))
-        progress(f"(8) no traffic, {dur:g} s: co-simulated {t8 / n_sumo * 1e6:.0f} us/step = our loop "
-                 f"{t8_off / n_sumo * 1e6:.0f} us (offline) + SUMO's side {(t8 - t8_off) / n_sumo * 1e6:.0f} us")
-        calls = sumo_call_costs(empty)
-        res["8_sumo_calls_us_per_step"] = calls
-        top = [(k, v) for k, v in calls.items() if v >= 0.5]
-        rest = sum(v for k, v in calls.items() if v < 0.5)
-        progress("    SUMO's side per step: " + ", ".join(f"{k} {v:.1f} us" for k, v in top)
-                 + f", {len(calls) - len(top)} other calls {rest:.1f} us")
 
-        if quick:
-            progress("(9) cold-cache compile: skipped with --quick")
-        else:
-            c = cold_compile_s(work)
-            res["9_cold"] = c
-            progress(f"(9) cold-cache compile: `lateral-study warmup` with an empty cache {c['warmup_s']:.1f} s "
-                     f"(the kernel for every law, with the helpers it calls: {c['kernel_s']:.1f} s)  [no goal]")
+def _no_traffic(b: _Bench, work: Path) -> None:
+    """(8) the step without traffic and SUMO's calls in it, (9) the cold-cache compile."""
+    t8 = _median(lambda: cosim_run_s(b.empty, "libsumo")[0], b.reps)
+    t8_off = _median(lambda: offline_run_s(b.empty), b.reps)
+    b.res.update({"8_no_traffic_us_per_step": b.us_per_step(t8), "8_offline_us_per_step": b.us_per_step(t8_off),
+                  "8_sumo_side_us_per_step": b.us_per_step(t8 - t8_off)})
+    b.goal("no_traffic_step_us", b.res["8_no_traffic_us_per_step"])
+    b.progress(f"(8) no traffic, {b.dur:g} s: co-simulated {b.us_per_step(t8):.0f} us/step = our loop "
+               f"{b.us_per_step(t8_off):.0f} us (offline) + SUMO's side {b.us_per_step(t8 - t8_off):.0f} us")
+    calls = sumo_call_costs(b.empty)
+    b.res["8_sumo_calls_us_per_step"] = calls
+    top = [(k, v) for k, v in calls.items() if v >= 0.5]
+    rest = sum(v for k, v in calls.items() if v < 0.5)
+    b.progress("    SUMO's side per step: " + ", ".join(f"{k} {v:.1f} us" for k, v in top)
+               + f", {len(calls) - len(top)} other calls {rest:.1f} us")
+    if b.quick:
+        b.progress("(9) cold-cache compile: skipped with --quick")
+        return
+    c = cold_compile_s(work)
+    b.res["9_cold"] = c
+    b.progress(f"(9) cold-cache compile: `lateral-study warmup` with an empty cache {c['warmup_s']:.1f} s "
+               f"(the kernel for every law, with the helpers it calls: {c['kernel_s']:.1f} s)  [no goal]")
 
-    res["10_levels"] = []
+
+def _levels(b: _Bench) -> None:
+    """(10) the per-step cost of (1) and (2) against the traffic count."""
+    levels = (0, 50) if b.quick else (0, 50, 200, 500)
+    level_dur = 1.0 if b.quick else 1.5  # 150 SUMO steps: a stable per-step cost; 500 vehicles cost 14 ms a step
+    b.res["10_levels"] = []
     for n in levels:
-        sc = replace(base, traffic=n, duration_s=level_dur)
+        sc = replace(b.base, traffic=n, duration_s=level_dur)
         ns = int(round(level_dur / sc.sumo_step_s))
         st = _prepared(sc)
-        f = _median(lambda: floor_run_s(sc, st), r2)
-        c = _median(lambda: cosim_run_s(sc, "libsumo")[0], r2)
+        f = _median(lambda: floor_run_s(sc, st), b.r2)
+        c = _median(lambda: cosim_run_s(sc, "libsumo")[0], b.r2)
         row = {"traffic": n, "floor_us_per_step": f / ns * 1e6, "cosim_us_per_step": c / ns * 1e6, "ratio": c / f}
-        res["10_levels"].append(row)
-        progress(f"(10) traffic {n:4d}: SUMO alone {row['floor_us_per_step']:7.0f} us/step, co-simulated "
-                 f"{row['cosim_us_per_step']:7.0f} us/step, ratio {row['ratio']:.2f}")
+        b.res["10_levels"].append(row)
+        b.progress(f"(10) traffic {n:4d}: SUMO alone {row['floor_us_per_step']:7.0f} us/step, co-simulated "
+                   f"{row['cosim_us_per_step']:7.0f} us/step, ratio {row['ratio']:.2f}")
 
-    res["goals"] = goals
+
+def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
+              lateral_resolution_m: float = 0.8) -> dict:
+    """Measure every figure of the module docstring; returns them (with ``goals``, each met or not) and
+    prints each line through ``progress`` as it is measured."""
+    b = _Bench(quick, repeats or (1 if quick else 3), traffic, lateral_resolution_m, progress)
+    _start(b)
+    _coupling(b)
+    _kernel(b)
+    with tempfile.TemporaryDirectory(prefix="lateral-bench-") as tmp:
+        _processes(b, Path(tmp))
+        _no_traffic(b, Path(tmp))
+    _levels(b)
+    res = b.res
+    res["goals"] = b.goals
     res["load_average_after"] = _load()
     progress("goals:")
-    for g in goals:
+    for g in b.goals:
         progress(f"  {'met    ' if g['met'] else 'NOT MET'}  {g['what']}: {g['value']:.3g} {g['op']} {g['bound']:g}")
     if quick:
         progress("  (--quick: (4) is a 5 s run, so its 90 s goal is not checked; (7) is a 6-run batch)")

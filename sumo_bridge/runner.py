@@ -9,6 +9,7 @@ SUMO; ``run_to_dir`` writes a run folder (``timeseries.csv``, ``summary.json``, 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import platform
@@ -16,12 +17,15 @@ import signal
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from vehiclemodel.path import ReferencePath
 
 from .sim.loop import NullBackend, RunInterrupted, TrafficBackend, run_episode
-from .sim.results import write_json, write_timeseries
+from .sim.results import RunSummary, write_json, write_timeseries
 from .sim.scenario import Scenario
 from .sim.setup import Road, RunSetup
 from .sim.setup import prepare as prepare_on
@@ -119,14 +123,13 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
         rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
                                     should_stop=stop.is_set if stop is not None else None, trace=trace)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
-        exc.summary = {**summary_header(sc, setup), **exc.summary}
+        exc.summary = summary_record(sc, setup, exc.summary)
         exc.setup = setup
         raise
     finally:
         if bar is not None:
             bar.close()
-    summary = {**summary_header(sc, setup), **summary}
-    return setup, rows, summary
+    return setup, rows, summary_record(sc, setup, summary)
 
 
 @contextlib.contextmanager
@@ -170,6 +173,13 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
         "route_length_m": setup.path.length_m,
         "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
     }
+
+
+def summary_record(sc: Scenario, setup: RunSetup, summary: RunSummary) -> dict:
+    """The summary record of a run, as ``summary.json`` holds it: :func:`summary_header`, then the metrics
+    of :class:`~sumo_bridge.sim.results.RunSummary` in :data:`~sumo_bridge.sim.results.SUMMARY_METRICS`
+    order."""
+    return {**summary_header(sc, setup), **summary.as_dict()}
 
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
@@ -239,28 +249,69 @@ def worker_name() -> str:
     return f"{platform.node()}:{os.getpid()}"
 
 
-def execute_task(task: dict) -> dict:
-    """Run one scenario in *this* process (libsumo: one simulation per process at a time).
+@dataclass(frozen=True)
+class RunTask:
+    """One run for a worker (:func:`execute_task`): the pool, the Dask helpers, the batch and the tuner pass
+    these.
 
-    ``task``: ``run_id``, ``scenario`` (a Scenario), ``attempt``, ``ts_path`` (write the time series
-    there) or None (return the rows in the result instead, for remote workers); optional ``sumo``
-    (``libsumo``, the default, or ``auto``: offline when the scenario has no traffic, see
-    :func:`backend_for`) and ``rows`` (False: keep only the summary).
+    ``sumo``: the backend, as :func:`backend_for` takes it (``libsumo``, ``traci``, ``none``, or ``auto``:
+    offline when the scenario has no traffic). ``ts_path``: write the time series there; without one the
+    rows come back in the result (``rows`` True, for remote workers) or are dropped (``rows`` False: the
+    summary alone). ``network_path``: a network file the Dask client did not ship, which every worker must
+    have at that path. ``attempt`` counts from 1; a retry is the same task with ``attempt + 1``.
     """
+
+    run_id: str
+    scenario: Scenario
+    attempt: int = 1
+    sumo: str = "libsumo"
+    ts_path: str | None = None
+    rows: bool = True
+    network_path: str | None = None
+
+    def retry(self) -> "RunTask":
+        """The same task, one attempt later."""
+        return dataclasses.replace(self, attempt=self.attempt + 1)
+
+
+@dataclass
+class TaskResult:
+    """What a worker returns for a :class:`RunTask`.
+
+    ``status``: ``ok`` (the run produced its results; see ``summary["completed"]``), ``error`` (it raised:
+    ``error`` says what) or ``crashed`` (its worker died; set by the caller). ``summary``: the summary record
+    (:func:`summary_record`, the keys of ``summary.json``) of an ``ok`` run; ``n_rows`` its time-series
+    rows; ``rows`` the time series itself when the task asked for it back; ``wall_s`` [s] the run's wall
+    time (None when unknown); ``worker``: ``host:pid`` of the process that ran it.
+    """
+
+    run_id: str
+    status: str
+    wall_s: float | None = None
+    worker: str = ""
+    summary: dict | None = None
+    n_rows: int | None = None
+    rows: np.ndarray | None = None
+    error: str = ""
+
+
+def execute_task(task: RunTask) -> TaskResult:
+    """Run one scenario in *this* process (libsumo: one simulation per process at a time). Never raises:
+    an exception is a result of status ``error`` (the caller retries once, then records it)."""
     t0 = time.perf_counter()
     try:
-        sc = task["scenario"]
-        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.get("sumo", "libsumo")))
+        sc = task.scenario
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo))
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        return {"run_id": task["run_id"], "status": "error", "error": f"{type(exc).__name__}: {msg}",
-                "wall_s": time.perf_counter() - t0, "worker": worker_name()}
-    res = {"run_id": task["run_id"], "status": "ok", "summary": summary, "n_rows": int(len(rows)),
-           "wall_s": summary.get("wall_s", time.perf_counter() - t0), "worker": worker_name(), "rows": None}
-    if task.get("ts_path"):
-        write_timeseries(Path(task["ts_path"]), rows)
-    elif task.get("rows", True):
-        res["rows"] = rows
+        return TaskResult(task.run_id, "error", time.perf_counter() - t0, worker_name(),
+                          error=f"{type(exc).__name__}: {msg}")
+    res = TaskResult(task.run_id, "ok", summary.get("wall_s", time.perf_counter() - t0), worker_name(),
+                     summary=summary, n_rows=int(len(rows)))
+    if task.ts_path:
+        write_timeseries(Path(task.ts_path), rows)
+    elif task.rows:
+        res.rows = rows
     return res
 
 

@@ -29,7 +29,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams
+from .params import G_MPS2, TYRE_MODELS, ActuatorParams, VehicleParams, put_single_track, single_track_layout
 from .path import PathCol, interp_index
 from .tires import tyre_force_n
 
@@ -49,34 +49,22 @@ class X(IntEnum):
 N_X = len(X)
 
 
-class P(IntEnum):
-    """Plant parameter-array layout (float64), built by :func:`plant_array`."""
-
-    MASS_KG = 0
-    IZ_KGM2 = 1
-    LF_M = 2
-    LR_M = 3
-    CF_N_PER_RAD = 4
-    CR_N_PER_RAD = 5
-    FZF_N = 6
-    FZR_N = 7
-    TYRE = 8  # tires.LINEAR / LINEAR_MU / DUGOFF
-    ACT_RATE = 9  # 0: direct (held) steering, 1: rate-limited lag
-    DELTA_MAX_RAD = 10
-    RATE_MAX_RADPS = 11
-    TAU_S = 12
-    MU_OVERRIDE = 13  # > 0: use this friction instead of the path's
-    KV_1PS = 14  # speed-tracking gain
-    A_ACC_MPS2 = 15
-    A_DEC_MPS2 = 16
-    D_KIND = 17  # disturbance: 0 none, 1 sine, 2 smoothed steps
-    D_AMP_MPS = 18
-    D_T0_S = 19
-    D_PERIOD_S = 20
-    V_FLOOR_MPS = 21
-    KV_CAP_1PS = 22  # gain towards a car-following cap (1 / SUMO step: reach SUMO's next-step speed)
-    A_EMERG_MPS2 = 23  # braking limit while following (SUMO's emergency deceleration of a car)
-
+P = single_track_layout("P", (
+    "FZF_N", "FZR_N",  # static axle loads [N]
+    "TYRE",  # tires.LINEAR / LINEAR_MU / DUGOFF
+    "ACT_RATE",  # 0: direct (held) steering, 1: rate-limited lag
+    "DELTA_MAX_RAD", "RATE_MAX_RADPS", "TAU_S",
+    "MU_OVERRIDE",  # > 0: use this friction instead of the path's
+    "KV_1PS",  # speed-tracking gain
+    "A_ACC_MPS2", "A_DEC_MPS2",
+    "D_KIND",  # disturbance: 0 none, 1 sine, 2 smoothed steps
+    "D_AMP_MPS", "D_T0_S", "D_PERIOD_S",
+    "V_FLOOR_MPS",
+    "KV_CAP_1PS",  # gain towards a car-following cap (1 / SUMO step: reach SUMO's next-step speed)
+    "A_EMERG_MPS2",  # braking limit while following (SUMO's emergency deceleration of a car)
+))
+"""Plant parameter-array layout (float64), built by :func:`plant_array`: the vehicle's
+:data:`~vehiclemodel.params.SINGLE_TRACK_LAYOUT` first (``P.MASS_KG`` ... ``P.CR_N_PER_RAD``), then the rest."""
 
 N_P = len(P)
 
@@ -105,12 +93,7 @@ def plant_array(
         raise ValueError(f"disturbance must be one of {DIST_KINDS}, got {disturbance!r}")
     p = np.zeros(N_P)
     fzf, fzr = vehicle.axle_loads_n()
-    p[P.MASS_KG] = vehicle.mass_kg
-    p[P.IZ_KGM2] = vehicle.yaw_inertia_kgm2
-    p[P.LF_M] = vehicle.lf_m
-    p[P.LR_M] = vehicle.lr_m
-    p[P.CF_N_PER_RAD] = vehicle.cf_n_per_rad
-    p[P.CR_N_PER_RAD] = vehicle.cr_n_per_rad
+    put_single_track(p, vehicle)
     p[P.FZF_N] = fzf
     p[P.FZR_N] = fzr
     p[P.TYRE] = TYRE_MODELS.index(tyre)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 G_MPS2 = 9.81  # gravitational acceleration used throughout (docs/model.md 1.1)
 
@@ -39,6 +40,7 @@ class VehicleParams:
 
     @property
     def wheelbase_m(self) -> float:
+        """Wheelbase L = l_f + l_r [m]."""
         return self.lf_m + self.lr_m
 
     @property
@@ -61,6 +63,47 @@ class VehicleParams:
             cf_n_per_rad=self.cf_n_per_rad * (1 + p),
             cr_n_per_rad=self.cr_n_per_rad * (1 + p),
         )
+
+
+SINGLE_TRACK_LAYOUT: tuple[tuple[str, str], ...] = (
+    ("MASS_KG", "mass_kg"), ("IZ_KGM2", "yaw_inertia_kgm2"), ("LF_M", "lf_m"), ("LR_M", "lr_m"),
+    ("CF_N_PER_RAD", "cf_n_per_rad"), ("CR_N_PER_RAD", "cr_n_per_rad"),
+)
+"""The single-track model's parameters, first and in this order in both the plant's parameter array
+(:data:`vehiclemodel.dynamics.P`) and the controller's nominal model (:data:`controllers.base.Nom`):
+(layout name, :class:`VehicleParams` field)."""
+
+
+def single_track_layout(name: str, rest: tuple[str, ...]) -> type[IntEnum]:
+    """An array layout that starts with :data:`SINGLE_TRACK_LAYOUT` and goes on with ``rest``.
+
+    Parameters
+    ----------
+    name : str
+        The enum's name (``"P"``, ``"Nom"``).
+    rest : tuple of str
+        The names of the entries after the vehicle's, in order.
+
+    Returns
+    -------
+    IntEnum
+        ``MASS_KG = 0`` ... ``CR_N_PER_RAD = 5``, then ``rest`` from 6 on.
+    """
+    return IntEnum(name, [n for n, _ in SINGLE_TRACK_LAYOUT] + list(rest), start=0)
+
+
+def put_single_track(arr, vehicle) -> None:
+    """Write a vehicle's :data:`SINGLE_TRACK_LAYOUT` parameters (SI) into the first entries of ``arr``.
+
+    Parameters
+    ----------
+    arr : numpy.ndarray
+        A float64 array laid out by :func:`single_track_layout`; written in place.
+    vehicle : VehicleParams or any object with the same fields
+        The parameter set (mass [kg], yaw inertia [kg m^2], l_f, l_r [m], C_f, C_r [N/rad]).
+    """
+    for i, (_name, field) in enumerate(SINGLE_TRACK_LAYOUT):
+        arr[i] = getattr(vehicle, field)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

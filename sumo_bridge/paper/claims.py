@@ -76,6 +76,12 @@ def _done(t, test, ctrl, config, variant=V) -> bool:
 
 
 # ------------------------------------------------------------------------------------------- test 1
+def _reproduced_in(where, what: str = "reproduced in") -> str:
+    """The verdict of a claim that holds in some configurations (or variants) ``where``: ``what`` and
+    their names, or ``not reproduced`` for none."""
+    return f"{what} {', '.join(where)}" if where else "not reproduced"
+
+
 def c_sign_chatter(t: Table) -> dict:
     two_k_b1 = 2 * 3.0 / b1_nominal()
     ok = []
@@ -113,7 +119,7 @@ def c_sign_grows(t: Table) -> dict:
                 y_l="max |y_L| over paper t 0-30 s / 65-90 s: " + "; ".join(
                     f"{SHORT[c]}: {g(a)} / {g(b)}" for c, a, b in pairs),
                 e_y=f"max |e_y| {cell(t, '1', 'smc', 'max_abs_e_y_m')}",
-                verdict=("reproduced in " + ", ".join(grows)) if grows else "not reproduced",
+                verdict=_reproduced_in(grows),
                 why=("The error at the end is more than three times that at the start in " + ", ".join(grows)
                      + ", on roads of similar curvature.") if grows else
                     "With a fixed step the chattering is bounded and the sliding surface holds: the error follows "
@@ -150,7 +156,7 @@ def c_st_peak(t: Table) -> dict:
     return dict(claim="Super-twisting: a peak of about 2e-3 m in the sharp turn (t in [52, 58] s)", fig="8",
                 y_l=f"max |y_L| in the turn {cell(t, '1', 'st-smc', 'max_abs_y_l_turn_m')}",
                 e_y=f"max |e_y| in the turn {cell(t, '1', 'st-smc', 'max_abs_e_y_turn_m')}",
-                verdict=("magnitude reproduced in " + ", ".join(close)) if close else "not reproduced",
+                verdict=_reproduced_in(close, "magnitude reproduced in"),
                 why="Idealised (p) the turn costs ST microns; realistic, the Dugoff tyre at 80 % of mu g "
                     "leaves ST's small gains decimetres. The e_y peak is the CG offset L_s beta of any law holding y_L (E5).")
 
@@ -202,7 +208,7 @@ def _afsmc_over_asmc(t: Table, test: str, below: float, claim: str, fig: str, wh
     return dict(claim=claim, fig=fig,
                 y_l=f"rms y_L ASMC {cell(t, test, 'asmc-dob', 'rms_y_l_m')}; AFSMC {cell(t, test, 'afsmc-dob', 'rms_y_l_m')}",
                 e_y="ratio AFSMC/ASMC: " + "; ".join(f"{SHORT[c]}: {r:.3g}" for c, r in rat.items()),
-                verdict=("reproduced in " + ", ".join(sig)) if sig else "not reproduced", why=why)
+                verdict=_reproduced_in(sig), why=why)
 
 
 def c_1b(t: Table) -> dict:
@@ -221,8 +227,7 @@ def c_2_st(t: Table) -> dict:
     return dict(claim="Test 2 (+30 %, mu = 0.1): ST clearly larger error, sensitive to speed and curvature", fig="13-14",
                 y_l=f"max |y_L| ST {cell(t, '2', 'st-smc', 'max_abs_y_l_m')}; AFSMC {cell(t, '2', 'afsmc-dob', 'max_abs_y_l_m')}",
                 e_y=f"max |e_y| ST {cell(t, '2', 'st-smc', 'max_abs_e_y_m')}",
-                verdict="reproduced" if all(ok) else "reproduced in " + ", ".join(
-                    c for c, o in zip(CONFIG_ORDER, ok) if o) if any(ok) else "not reproduced",
+                verdict="reproduced" if all(ok) else _reproduced_in([c for c, o in zip(CONFIG_ORDER, ok) if o]),
                 why="mu = 0.1 allows 0.98 m/s^2; on the speed-capped road ST's small gains cannot absorb the model "
                     "error of the saturating (r) or ten-times-softer (p) tyre, the DOB laws' large gains can.")
 
@@ -242,7 +247,7 @@ def c_st_rises(t: Table) -> dict:
                     f"{SHORT[c]}: {g(a)} / {g(float(r['max_abs_y_l_m']) if r is not None else math.nan)}"
                     + ("" if r is None or r["completed"] else " (left the road)") for c, (a, r) in pairs.items()),
                 e_y=f"test 2 max |e_y| {cell(t, '2', 'st-smc', 'max_abs_e_y_m')}",
-                verdict=("reproduced in " + ", ".join(ok)) if ok else "not reproduced",
+                verdict=_reproduced_in(ok),
                 why="Test 2 doubles the plant error and cuts friction to 0.1: ST's fixed small gains see a larger "
                     "uncertainty.")
 
@@ -261,8 +266,7 @@ def c_afsmc_scales(t: Table) -> dict:
     return dict(claim="AFSMC-DOB's robustness holds as the perturbation grows (tests 1 -> 2 -> 3)", fig="10, 15, 16",
                 y_l="AFSMC max |y_L| tests 1 / 2 / 3: " + "; ".join(out),
                 e_y=f"test 3 max |e_y| {cell(t, '3', 'afsmc-dob', 'max_abs_e_y_m')}",
-                verdict=("reproduced in " + ", ".join(c for c, o in zip(CONFIG_ORDER, ok) if o)) if any(ok)
-                else "not reproduced",
+                verdict=_reproduced_in([c for c, o in zip(CONFIG_ORDER, ok) if o]),
                 why="Its error grows less than ST's from test 1 to test 2 (or ST leaves the road); test 3's "
                     "disturbance on a mu = 0.1 road is beyond what friction allows in r (E10).")
 
@@ -291,7 +295,7 @@ def c_3_dob(t: Table) -> dict:
     return dict(claim="Test 3: ASMC-DOB and AFSMC-DOB stabilise the path-following errors", fig="16",
                 y_l=f"max |y_L| ASMC {cell(t, '3', 'asmc-dob', 'max_abs_y_l_m')}; AFSMC {cell(t, '3', 'afsmc-dob', 'max_abs_y_l_m')}",
                 e_y=f"max |e_y| AFSMC {cell(t, '3', 'afsmc-dob', 'max_abs_e_y_m')}",
-                verdict=("reproduced in " + ", ".join(ok)) if ok else "not reproduced",
+                verdict=_reproduced_in(ok),
                 why="Here the DOB has a mismatched d to see: it cancels it in y_L (residual ~ |d_dot|/(l1 c)). In r the "
                     "disturbance needs friction a mu = 0.1 Dugoff road does not have (E10).")
 
@@ -321,7 +325,7 @@ def c_dobfs(t: Table) -> dict:
                 y_l=f"rms(d - d_hat) at l2 = {_DOB_PAIR[0].gains[0][1]:g}, DOB-FS against DOB: " + "; ".join(
                     f"{SHORT[c]}: {p:+.2g} %" for c, p in pct.items()),
                 e_y="with the paper's l2 = 0 the two are one filter (docs/model.md 3.7 #6)",
-                verdict=("reproduced only at l2 != 0, in " + ", ".join(better)) if better else "not reproduced",
+                verdict=_reproduced_in(better, "reproduced only at l2 != 0, in"),
                 why="With l2 = 0 a_hat cannot enter d_hat; at l2 != 0 the model error leaks in and a better a_hat helps "
                     "only as much as the fuzzy term has learned.")
 

@@ -19,15 +19,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from .specs import TRACED, WINDOWS  # noqa: E402
-from .track import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s  # noqa: E402
+from ..sim.plots import subplots
+from .specs import TRACED, WINDOWS
+from .track import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s
 
 STYLE = {"smc": ("tab:gray", "-"), "smc-sat": ("tab:brown", "--"), "st-smc": ("tab:blue", "-"),
          "asmc-dob": ("tab:orange", "--"), "afsmc-dob": ("tab:green", ":"), "stanley": ("tab:red", "-."),
@@ -92,7 +89,6 @@ def _save(fig, out, name, title) -> Path:
     fig.tight_layout()
     p = out / "figures" / f"{name}.png"
     fig.savefig(p, dpi=90)
-    plt.close(fig)
     return p
 
 
@@ -102,7 +98,7 @@ def _logabs(v) -> np.ndarray:
 
 def fig_lateral(out, runs, test, variant, config) -> Path:
     s0, s1 = _window_s("turn")
-    fig, ax = plt.subplots(3, 1, figsize=(10, 10))
+    fig, ax = subplots(3, 1, figsize=(10, 10))
     for k, (lab, df, row) in enumerate(runs):
         c, ls = _style(lab, k)
         kw = dict(lw=1.0, color=c, ls=ls)
@@ -124,7 +120,7 @@ def fig_lateral(out, runs, test, variant, config) -> Path:
 
 
 def fig_steering(out, runs, test, variant, config) -> Path:
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    fig, ax = subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     for k, (lab, df, row) in enumerate(runs):
         c, ls = _style(lab, k)
         ax[0].plot(df.t_paper_s, df.delta_rad, lw=0.9, color=c, ls=ls, label=lab + _failed_note(row))
@@ -148,7 +144,7 @@ def fig_steering(out, runs, test, variant, config) -> Path:
 
 def fig_map(out, runs, road, test, variant, config) -> Path:
     s0, s1 = _window_s("turn")
-    fig, ax = plt.subplots(1, 2, figsize=(12, 5.5))
+    fig, ax = subplots(1, 2, figsize=(12, 5.5))
     nx, ny = -np.sin(road.psi_rad), np.cos(road.psi_rad)
     for a in ax:
         a.plot(road.x_m, road.y_m, "k--", lw=0.8, label="reference (lane-0 centre)")
@@ -177,7 +173,7 @@ def fig_map(out, runs, road, test, variant, config) -> Path:
 
 
 def fig_disturbance(out, runs, test, variant, config) -> Path:
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(10, 6.5), sharex=True)
     drawn = False
     for k, (lab, df, row) in enumerate(runs):
         if not np.isfinite(df.d_hat).any():
@@ -224,7 +220,7 @@ def fig_chattering(out, table: pd.DataFrame) -> Path | None:
             panels.append((r, pd.read_csv(f)))
     if not panels:
         return None
-    fig, ax = plt.subplots(len(panels), 1, figsize=(10, 2.6 * len(panels)), squeeze=False)
+    fig, ax = subplots(len(panels), 1, figsize=(10, 2.6 * len(panels)), squeeze=False)
     for a, (r, tr) in zip(ax[:, 0], panels):
         hz, p2p = limit_cycle(tr)
         c, ls = _style(r["controller"], 0)
@@ -250,7 +246,7 @@ def fig_sensitivity(out) -> Path | None:
     d = pd.read_csv(p, keep_default_na=False, na_values=["nan"])
     if d.empty:
         return None
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, ax = subplots(1, 2, figsize=(12, 4.5))
     ts = d[d.sweep == "ts"].sort_values("dt_control_s")
     if not ts.empty:
         a = ax[0]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..sim.results import atomic_write_text
+from ..sim.results import atomic_write_text, markdown_table
 from . import figures
 from .claims import Table, cell, claims_table, g
 from .specs import CONFIG_ORDER, KAPPA_CHECK, L2_DOB_PAIR
@@ -29,16 +29,6 @@ def report(out: Path, fair: Path | None = None) -> dict:
     figs = figures.make_figures(out)
     md = write_report(out, figs, fair)
     return {"figures": figs, "report": md}
-
-
-def md_table(header, rows) -> str:
-    """A markdown table; a ``|`` inside a cell (``max |y_L|``) is escaped."""
-    def esc(c) -> str:
-        return str(c).replace("|", "\\|")
-
-    out = ["| " + " | ".join(esc(h) for h in header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def _conditions(t: Table) -> list[str]:
@@ -65,7 +55,7 @@ def _feasibility(out: Path) -> list[str]:
              "yes" if str(r.feasible_as_stated).lower() == "true" else "no", g(r.max_v2_kappa_feasible_mps2),
              r.variants] for r in feas.itertuples()]
     return ["## Feasibility (largest v^2 |kappa| against mu g, as-stated profile)\n",
-            md_table(["test", "mu", "max v^2 kappa [m/s^2]", "mu g there", "ratio", "drivable as stated",
+            markdown_table(["test", "mu", "max v^2 kappa [m/s^2]", "mu g there", "ratio", "drivable as stated",
                       "feasible variant", "variants run"], rows),
             "\nInfeasible tests run `as-stated` (lane limits) and `feasible` (speed capped at "
             "sqrt(0.8 mu g/|kappa|)); the claims use `feasible`.\n"]
@@ -77,7 +67,7 @@ def _claims(t: Table, fair: Path | None) -> list[str]:
         rows.append([k, f"{c['claim']} (Fig. {c['fig']})", c["y_l"], c["e_y"], f"**{c['verdict']}**", c["why"]])
     return ["## Claims\n",
             "p / r: the paper / realistic configuration, feasible variant. Each verdict is computed from the tables.\n",
-            md_table(["#", "the paper says", "ours (y_L)", "ours (e_y, or more)", "verdict", "why"], rows), ""]
+            markdown_table(["#", "the paper says", "ours (y_L)", "ours (e_y, or more)", "verdict", "why"], rows), ""]
 
 
 def _mechanism(t: Table, fair: Path | None) -> list[str]:
@@ -89,7 +79,7 @@ def _mechanism(t: Table, fair: Path | None) -> list[str]:
          "With the paper's l = [6, 0] the observer is d_hat_dot = l1 (d - d_hat): it sees only a mismatched "
          "disturbance on e_y_dot, never the matched model error (a - a_hat) + (b - b_hat) u (docs/model.md 3.3). "
          "The largest |d_hat| of the DOB laws, feasible variant:\n",
-         md_table(["test", "1", "1b", "2", "3 (d up to 1 m/s)"], [["max |d_hat| [m/s]", *(g(dh[x]) for x in
+         markdown_table(["test", "1", "1b", "2", "3 (d up to 1 m/s)"], [["max |d_hat| [m/s]", *(g(dh[x]) for x in
                                                                                           ("1", "1b", "2", "3"))]]),
          "\nWithout a mismatched disturbance (tests 1, 1b, 2) d_hat stays near zero: the observer does not "
          "estimate the lumped model error, and what separates ASMC-DOB from the conventional SMC and ST is its "
@@ -105,7 +95,7 @@ def _mechanism(t: Table, fair: Path | None) -> list[str]:
         piv = a.pivot_table(index="variant", columns="test", values="rms_y_l_m", sort=False)
         rows = [[v, *(g(float(piv.loc[v, c])) for c in piv.columns)] for v in piv.index]
         L += [f"\nThe fair comparison's ablations (results/{fair.name}, tuned gains, rms y_L [m]):\n",
-              md_table(["variant", *piv.columns], rows),
+              markdown_table(["variant", *piv.columns], rows),
               "\nSwitching the DOB off (l1 = 0) changes nothing where d = 0 and matters under the disturbance."]
     return L + [""]
 
@@ -119,7 +109,7 @@ def _sensitivity(t: Table) -> list[str]:
     L = ["## Sensitivity: the literal gains against the control period and the actuator lag\n",
          "AFSMC-DOB with Table-2 gains on test 1 (feasible, paper configuration) at other control periods. "
          "The E4 bound k1 alpha Ts (1 + l2) b/b_hat < 2 holds up to about 12 us:\n",
-         md_table(["Ts [s]", "k1 alpha Ts b/b_hat", "completed", "max |y_L| [m]", "command p2p per step [rad]",
+         markdown_table(["Ts [s]", "k1 alpha Ts b/b_hat", "completed", "max |y_L| [m]", "command p2p per step [rad]",
                    "reversals [1/s]", "saturated"],
                   [[g(r.dt_control_s), g(r.loop_gain_e4), "yes" if str(r.completed).lower() == "true" else
                     f"left at {g(r.failure_time_s, 's')}", g(r.max_abs_y_l_m), g(r.mean_cmd_p2p_rad),
@@ -129,7 +119,7 @@ def _sensitivity(t: Table) -> list[str]:
          "chattering-free result needs Ts below about 12 us (E13).\n",
          "Against the actuator lag (realistic actuator, 0.7 rad/s rate limit behind tau, Ts = 10 us, Table-2 "
          "gains, the first 20 s of test 1 feasible):\n",
-         md_table(["law", "tau [s]", "completed", "max |y_L| [m]", "command p2p per step [rad]"],
+         markdown_table(["law", "tau [s]", "completed", "max |y_L| [m]", "command p2p per step [rad]"],
                   [[r.controller, g(r.actuator_tau_s), "yes" if str(r.completed).lower() == "true" else
                     f"left at {g(r.failure_time_s, 's')}", g(r.max_abs_y_l_m), g(r.mean_cmd_p2p_rad)]
                    for r in tau.itertuples()]),
@@ -153,7 +143,7 @@ def _lag_sentence(tau) -> str:
 def _figures(figs: list[Path]) -> list[str]:
     L = ["## Figures\n", "Where each of the paper's figures is reproduced (every figure redraws from the "
          "committed CSVs: `lateral-study reproduce --report-only`):\n",
-         md_table(["paper", "shows", "ours"], [list(r) for r in figures.FIGURE_INDEX])]
+         markdown_table(["paper", "shows", "ours"], [list(r) for r in figures.FIGURE_INDEX])]
     names = {Path(f).name for f in figs}
     if "chattering.png" in names:
         L += ["\n![chattering](figures/chattering.png)\n",
@@ -172,7 +162,7 @@ def _reference(t: Table) -> list[str]:
             f = ours / ref if ours == ours else math.nan
             rows.append([ctrl, v, g(ref), g(ours), g(f), "yes" if (f == f and (f > 3 or f < 1 / 3)) else "no"])
     return ["## Test 1 against the independent simulation (realistic, max |y_L|)\n",
-            md_table(["law", "variant", "reference [m]", "ours [m]", "ours / reference", "off by > 3x"], rows),
+            markdown_table(["law", "variant", "reference [m]", "ours [m]", "ours / reference", "off by > 3x"], rows),
             f"\nThe reference used curvature x {KAPPA_CHECK:g} at the stated speeds (our `kappa-{KAPPA_CHECK:g}` rows, "
             "offline since SUMO's lanes cannot be bent); our `feasible` variant caps the speed instead and drives the "
             "turn at 80 % of mu g, where the Dugoff tyre keeps 16 % of its cornering stiffness: the low-gain laws "
@@ -187,7 +177,7 @@ def _baselines(t: Table) -> list[str]:
     rows = [[c, cell(t, "1", c, "max_abs_y_l_m"), cell(t, "1", c, "max_abs_e_y_m")]
             for c in ("smc-sat", "st-smc", "afsmc-dob", *base)]
     return ["## Baselines beside the SMC family (not in the paper; test 1 feasible)\n",
-            md_table(["law", "max |y_L| [m]", "max |e_y| [m]"], rows),
+            markdown_table(["law", "max |y_L| [m]", "max |e_y| [m]"], rows),
             "\nThe baselines keep their sourced default gains here; the fair comparison tunes them too.\n"]
 
 
@@ -198,7 +188,7 @@ def _runs(t: Table) -> list[str]:
                      f"no, {r.failure_time_s:.2f} s", g(r.max_abs_y_l_m), g(r.max_abs_e_y_m), g(r.rms_y_l_m),
                      g(r.mean_cmd_p2p_rad)])
     return ["## Every run\n", "Full columns in `table.csv`.\n",
-            md_table(["test", "variant", "config", "law", "completed", "max |y_L| [m]", "max |e_y| [m]", "rms y_L [m]",
+            markdown_table(["test", "variant", "config", "law", "completed", "max |y_L| [m]", "max |e_y| [m]", "rms y_L [m]",
                       "command p2p [rad]"], rows), ""]
 
 
@@ -239,4 +229,4 @@ def write_report(out: Path, figs: list[Path], fair: Path | None = None) -> Path:
     return p
 
 
-__all__ = ["report", "write_report", "md_table"]
+__all__ = ["report", "write_report"]

@@ -33,7 +33,7 @@ from controllers import registry as _registry
 from vehiclemodel.params import G_MPS2
 from vehiclemodel.path import PathCol, ReferencePath
 
-from ..runner import prepare, run_scenario, summary_header
+from ..runner import prepare, run_scenario, summary_record
 from ..sim.loop import TRACE_COLUMNS, NullBackend, run_episode
 from ..sim.results import Col, atomic_write_text, csv_text
 from ..sim.scenario import Scenario
@@ -235,22 +235,40 @@ def _run_kappa_scaled(sc, scale: float):
     # the path keeps the lanes' mu; the feasibility window is taken from the route's start
     su2 = prepare(dataclasses.replace(sc, mu_profile="none"), path=path, start_s_m=su.start_s_m)
     rows, summ = run_episode(su2, NullBackend())
-    return su2, rows, {**summary_header(sc, su2), **summ}
+    return su2, rows, summary_record(sc, su2, summ)
 
 
-def run_job(task: dict) -> dict:
+@dataclass(frozen=True)
+class JobTask:
+    """One reproduction run for the worker pool: the job, the output folder and the rows' decimation."""
+
+    run_id: str
+    job: Job
+    out: str
+    runs_every: int
+    attempt: int = 1
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """A finished job: its index among the jobs, its table row and its timing row."""
+
+    index: int
+    row: dict
+    timing: dict
+
+
+def run_job(task: JobTask) -> JobResult:
     """Worker (:func:`sumo_bridge.studies.pool.run_process_pool`): one run, retried once if it raised.
-    Never raises: an exception becomes ``completed = false`` with its reason. Returns ``{"index", "row",
-    "timing"}``."""
-    job, out_dir, runs_every = task["job"], task["out"], task["runs_every"]
+    Never raises: an exception becomes ``completed = false`` with its reason."""
     t0 = time.perf_counter()
-    idx, row, tim = _run_job_once(job, out_dir, runs_every)
+    idx, row, tim = _run_job_once(task.job, task.out, task.runs_every)
     attempts = 1
     if str(row.get("failure_reason", "")).startswith("error:"):
-        idx, row, tim = _run_job_once(job, out_dir, runs_every)
+        idx, row, tim = _run_job_once(task.job, task.out, task.runs_every)
         attempts = 2
     tim.update(wall_s=time.perf_counter() - t0, attempts=attempts)
-    return {"index": idx, "row": row, "timing": tim}
+    return JobResult(idx, row, tim)
 
 
 def _run_job_once(job, out_dir, runs_every) -> tuple[int, dict, dict]:
@@ -324,25 +342,24 @@ def reproduce(out: Path, quick: bool = False, workers: int | None = None, progre
     bar = tqdm(total=len(jobs), unit="run", desc="reproduce", file=sys.stderr, disable=not progress,
                mininterval=0.5)
 
-    def on_result(task, res) -> bool:
-        rows[res["index"]] = res["row"]
-        timing[res["index"]] = res["timing"]
-        bar.set_postfix_str(res["row"]["run"][:40], refresh=False)
+    def on_result(task: JobTask, res: JobResult) -> bool:
+        rows[res.index] = res.row
+        timing[res.index] = res.timing
+        bar.set_postfix_str(res.row["run"][:40], refresh=False)
         bar.update(1)
         return False
 
-    def on_crash(task, reason) -> bool:
-        if task["attempt"] < 2:
+    def on_crash(task: JobTask, reason) -> bool:
+        if task.attempt < 2:
             return True
-        j = task["job"]  # a run whose worker died twice is a row of the table, not a crash
+        j = task.job  # a run whose worker died twice is a row of the table, not a crash
         rows[j.index] = {"test": j.test, "variant": j.variant, "config": j.config, "controller": j.label,
                          "run": j.name, "completed": False, "failure_reason": f"error: {reason}"}
-        timing[j.index] = {"run": j.name, "wall_s": math.nan, "worker": 0, "attempts": task["attempt"]}
+        timing[j.index] = {"run": j.name, "wall_s": math.nan, "worker": 0, "attempts": task.attempt}
         bar.update(1)
         return False
 
-    tasks = [{"run_id": j.name, "attempt": 1, "job": j, "out": str(out), "runs_every": runs_every}
-             for j in order]
+    tasks = [JobTask(j.name, j, str(out), runs_every) for j in order]
     try:
         run_process_pool(tasks, n_workers, on_result, on_crash, work=run_job)
     finally:

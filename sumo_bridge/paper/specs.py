@@ -53,6 +53,9 @@ class Entry:
 
 @dataclass(frozen=True)
 class TestSpec:
+    """One of the paper's tests: its name and title, the scenario fields it sets, its controllers and what
+    the paper reports for it."""
+
     name: str
     title: str
     base: dict

@@ -25,7 +25,7 @@ from vehiclemodel.path import PathCol, path_pose
 from ..errors import UserError
 from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, new_stats, record_row
 from .kernel_cache import make_advance
-from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col
+from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col, RunSummary
 from .setup import RunSetup
 
 NOISE_STREAM = 0x5E2501
@@ -287,7 +287,7 @@ period that starts at ``t_s`` and the road-wheel angle at its end."""
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None,
                 should_stop: Callable[[], bool] | None = None,
-                trace: list | None = None) -> tuple[np.ndarray, dict]:
+                trace: list | None = None) -> tuple[np.ndarray, RunSummary]:
     """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
 
     ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
@@ -351,9 +351,9 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
         trace.extend(ep.trace)
     summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
     if interrupted:
-        summary["end_reason"] = "interrupted"
-    summary["wall_s"] = time.perf_counter() - wall0
-    summary["wall_loop_s"] = time.perf_counter() - loop0
+        summary.end_reason = "interrupted"
+    summary.wall_s = time.perf_counter() - wall0
+    summary.wall_loop_s = time.perf_counter() - loop0
     if interrupted:
         raise RunInterrupted(rows, summary)
     return rows, summary
@@ -364,13 +364,15 @@ INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
 
 class RunInterrupted(KeyboardInterrupt):
     """A run stopped by Ctrl-C (or SIGTERM): ``rows`` holds the time series up to then and ``summary`` its
-    statistics, with ``completed = false`` and ``end_reason = "interrupted"``.
+    statistics, with ``completed = false`` and ``end_reason = "interrupted"`` (the :class:`RunSummary` from
+    :func:`run_episode`; ``sumo_bridge.runner.run_scenario`` replaces it with the summary record, the dict
+    of ``summary.json``).
 
     A KeyboardInterrupt, so a caller that does not look at it stops as on any Ctrl-C; ``run_to_dir``
     writes the partial results and re-raises it."""
 
-    def __init__(self, rows: np.ndarray, summary: dict):
-        super().__init__(f"interrupted at t = {summary.get('t_end_s', math.nan):.2f} s")
+    def __init__(self, rows: np.ndarray, summary: RunSummary):
+        super().__init__(f"interrupted at t = {summary.t_end_s:.2f} s")
         self.rows = rows
         self.summary = summary
 
@@ -382,8 +384,8 @@ def _nanmin(col: np.ndarray) -> float:
 
 
 def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, reason: str,
-             failure_time: float, health: _Coupling, backend: TrafficBackend) -> dict:
-    """The run's summary (results.SUMMARY_METRICS but the wall times), statistics at the control rate."""
+             failure_time: float, health: _Coupling, backend: TrafficBackend) -> RunSummary:
+    """The run's summary (its wall times are set by the caller), statistics at the control rate."""
     stats = ep.stats
     n = max(stats[St.N], 1.0)
     t_end = float(rows[-1, Col.T_S])
@@ -394,43 +396,43 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
         end = status.name.lower()  # left_road, spin, nonfinite_state, nonfinite_command
     else:
         end = health.end_reason or "sumo_fault"
-    return {
-        "completed": completed,
-        "end_reason": end,
-        "failure_reason": reason,
-        "failure_time_s": failure_time,
-        "t_end_s": t_end,
-        "rms_e_y_m": math.sqrt(stats[St.SUM_EY2] / n),
-        "max_abs_e_y_m": stats[St.MAX_EY],
-        "rms_y_l_m": math.sqrt(stats[St.SUM_YL2] / n),
-        "max_abs_y_l_m": stats[St.MAX_YL],
-        "rms_e_psi_rad": math.sqrt(stats[St.SUM_EPSI2] / n),
-        "rms_delta_rad": math.sqrt(stats[St.SUM_D2] / n),
-        "max_abs_delta_rad": stats[St.MAX_D],
-        "rms_delta_rate_radps": math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
-        "tv_delta_radps": stats[St.TV_D] / max(t_end, 1e-9),
-        "saturated_fraction": stats[St.N_SAT] / n,
-        "rms_delta_fb_rad": math.sqrt(stats[St.SUM_FB2] / n),
-        "rms_delta_fb_rate_radps": math.sqrt(stats[St.SUM_FBR2] / max(n - 1, 1.0)),
-        "cmd_reversals_per_s": stats[St.N_REV] / max(t_end, 1e-9),
-        "mean_cmd_p2p_rad": stats[St.SUM_P2P] / max(stats[St.N_STEPS], 1.0),
-        "max_abs_ay_mps2": stats[St.MAX_AY],
-        "max_abs_beta_rad": math.atan(stats[St.MAX_BETA]),
-        "max_lateral_demand_mps2": setup.max_lateral_demand_mps2,
-        "feasible": setup.feasible,
-        "max_sumo_drift_m": health.max_drift_m if backend.name != "null" else math.nan,
-        "n_drift_over_1cm": health.n_drift,
-        "n_off_route_steps": health.n_off_route,
-        "first_off_route_time_s": health.first_off_route_s,
-        "sumo_coupled": (backend.name != "null" and health.n_off_route == 0 and health.n_drift == 0
-                         and not health.lost),
-        "collisions": health.collisions,
-        "sumo_faults": "; ".join(health.faults),
-        "min_ttc_s": _nanmin(rows[:, Col.TTC_S]),
-        "min_leader_gap_m": _nanmin(rows[:, Col.LEADER_GAP_M]),
-        "n_control_steps": int(stats[St.N]),
-        "warnings": "; ".join(setup.warnings),
-    }
+    return RunSummary(
+        completed=completed,
+        end_reason=end,
+        failure_reason=reason,
+        failure_time_s=failure_time,
+        t_end_s=t_end,
+        rms_e_y_m=math.sqrt(stats[St.SUM_EY2] / n),
+        max_abs_e_y_m=stats[St.MAX_EY],
+        rms_y_l_m=math.sqrt(stats[St.SUM_YL2] / n),
+        max_abs_y_l_m=stats[St.MAX_YL],
+        rms_e_psi_rad=math.sqrt(stats[St.SUM_EPSI2] / n),
+        rms_delta_rad=math.sqrt(stats[St.SUM_D2] / n),
+        max_abs_delta_rad=stats[St.MAX_D],
+        rms_delta_rate_radps=math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
+        tv_delta_radps=stats[St.TV_D] / max(t_end, 1e-9),
+        saturated_fraction=stats[St.N_SAT] / n,
+        rms_delta_fb_rad=math.sqrt(stats[St.SUM_FB2] / n),
+        rms_delta_fb_rate_radps=math.sqrt(stats[St.SUM_FBR2] / max(n - 1, 1.0)),
+        cmd_reversals_per_s=stats[St.N_REV] / max(t_end, 1e-9),
+        mean_cmd_p2p_rad=stats[St.SUM_P2P] / max(stats[St.N_STEPS], 1.0),
+        max_abs_ay_mps2=stats[St.MAX_AY],
+        max_abs_beta_rad=math.atan(stats[St.MAX_BETA]),
+        max_lateral_demand_mps2=setup.max_lateral_demand_mps2,
+        feasible=setup.feasible,
+        max_sumo_drift_m=health.max_drift_m if backend.name != "null" else math.nan,
+        n_drift_over_1cm=health.n_drift,
+        n_off_route_steps=health.n_off_route,
+        first_off_route_time_s=health.first_off_route_s,
+        sumo_coupled=(backend.name != "null" and health.n_off_route == 0 and health.n_drift == 0
+                      and not health.lost),
+        collisions=health.collisions,
+        sumo_faults="; ".join(health.faults),
+        min_ttc_s=_nanmin(rows[:, Col.TTC_S]),
+        min_leader_gap_m=_nanmin(rows[:, Col.LEADER_GAP_M]),
+        n_control_steps=int(stats[St.N]),
+        warnings="; ".join(setup.warnings),
+    )
 
 
 __all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line",

@@ -1,15 +1,40 @@
-"""Figures, drawn only from saved CSVs (never from inside a run)."""
+"""Figures, drawn only from saved CSVs (never from inside a run).
+
+Every figure of the package is a :class:`matplotlib.figure.Figure` made by :func:`subplots` and written with
+``Figure.savefig``: matplotlib's object API, so no backend is chosen and no pyplot state is touched
+(a caller's own pyplot session and backend are left as they are).
+"""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-import matplotlib
+import pandas as pd
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], constrained_layout: bool = False,
+             **kw):
+    """A new figure and its grid of axes, as ``pyplot.subplots`` gives them but without pyplot.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        The grid of axes.
+    figsize : (float, float)
+        Width and height [inch].
+    constrained_layout : bool
+        Lay the axes out with matplotlib's constrained layout.
+    **kw
+        ``sharex``, ``squeeze``, ``gridspec_kw``, ... of :meth:`matplotlib.figure.Figure.subplots`.
+
+    Returns
+    -------
+    (Figure, Axes or array of Axes)
+    """
+    fig = Figure(figsize=figsize, constrained_layout=constrained_layout)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def plot_run(run_dir: Path, name: str = "lateral_error.png") -> Path:
@@ -17,7 +42,7 @@ def plot_run(run_dir: Path, name: str = "lateral_error.png") -> Path:
     run_dir = Path(run_dir)
     df = pd.read_csv(run_dir / "timeseries.csv")
     summ = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
-    fig, ax = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig, ax = subplots(3, 1, figsize=(9, 7.5), sharex=True)
     ax[0].plot(df.t_s, df.e_y_m, label="e_y (CG)", lw=1)
     ax[0].plot(df.t_s, df.y_l_m, label="y_L (look-ahead)", lw=1)
     ax[0].set_ylabel("lateral error [m]")
@@ -40,5 +65,4 @@ def plot_run(run_dir: Path, name: str = "lateral_error.png") -> Path:
     fig.tight_layout()
     out = run_dir / name
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out

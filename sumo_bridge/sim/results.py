@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import tempfile
-from pathlib import Path
-
+from dataclasses import dataclass
 from enum import IntEnum
+from pathlib import Path
 
 import numpy as np
 
@@ -49,34 +50,73 @@ TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo
                                     "leader_gap_m", "ttc_s", "n_vehicles")
 """The columns filled from a step's :class:`~sumo_bridge.sim.loop.TrafficContext` (same names)."""
 
-SUMMARY_METRICS: tuple[str, ...] = (
-    "completed", "end_reason", "failure_reason", "failure_time_s", "t_end_s",
-    "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m", "rms_e_psi_rad",
-    "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps",
-    "saturated_fraction", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "cmd_reversals_per_s",
-    "mean_cmd_p2p_rad", "max_abs_ay_mps2", "max_abs_beta_rad",
-    "max_lateral_demand_mps2", "feasible",
-    "max_sumo_drift_m", "n_drift_over_1cm", "n_off_route_steps", "first_off_route_time_s", "sumo_coupled",
-    "collisions", "sumo_faults", "min_ttc_s", "min_leader_gap_m",
-    "n_control_steps", "warnings", "wall_s", "wall_loop_s",
-)
-"""Per-run metrics (statistics at the control rate). ``tv_delta_radps`` is the steering total
-variation per second. Effort beyond what the road demands: ``rms_delta_fb_rad`` and
-``rms_delta_fb_rate_radps`` are the rms of delta - delta_ff and of its rate (delta_ff: the nominal model's
-steady-state steering for the curvature). Chattering: ``cmd_reversals_per_s`` counts reversals of the
-applied command's direction per second (a sign law switching every period reverses at the control rate),
-``mean_cmd_p2p_rad`` is the mean over SUMO steps of the applied command's peak-to-peak within the step.
-``end_reason`` is a short code of why the run ended (one of :data:`END_REASONS`); ``failure_reason`` says
-the same in words, with details.
+@dataclass(slots=True)
+class RunSummary:
+    """One run's metrics, the one declaration of the summary schema (:data:`SUMMARY_METRICS` is its field
+    names, ``summary.json`` and ``runs.csv`` write them in this order). Statistics at the control rate.
 
-The coupling health: ``max_sumo_drift_m`` and ``n_drift_over_1cm`` (SUMO's pose against the model's),
-``n_off_route_steps`` and ``first_off_route_time_s`` (SUMO steps on which SUMO did not hold the ego on its
-route, so the traffic could not see it; NaN if none), ``sumo_coupled`` (true only for a SUMO run with
-neither drift nor off-route steps, nor a fatal SUMO fault).
+    ``tv_delta_radps`` is the steering total variation per second. Effort beyond what the road demands:
+    ``rms_delta_fb_rad`` and ``rms_delta_fb_rate_radps`` are the rms of delta - delta_ff and of its rate
+    (delta_ff: the nominal model's steady-state steering for the curvature). Chattering:
+    ``cmd_reversals_per_s`` counts reversals of the applied command's direction per second (a sign law
+    switching every period reverses at the control rate), ``mean_cmd_p2p_rad`` is the mean over SUMO steps of
+    the applied command's peak-to-peak within the step. ``end_reason`` is a short code of why the run ended
+    (one of :data:`END_REASONS`); ``failure_reason`` says the same in words, with details.
 
-Safety (per SUMO step, over the run): ``min_ttc_s`` the least time to collision with the ego's leader
-(NaN/null if the ego never closed in on one), ``min_leader_gap_m`` the least bumper-to-bumper gap to it
-(NaN/null without a leader); the time-series columns ``ttc_s`` and ``leader_gap_m``."""
+    The coupling health: ``max_sumo_drift_m`` and ``n_drift_over_1cm`` (SUMO's pose against the model's),
+    ``n_off_route_steps`` and ``first_off_route_time_s`` (SUMO steps on which SUMO did not hold the ego on
+    its route, so the traffic could not see it; NaN if none), ``sumo_coupled`` (true only for a SUMO run
+    with neither drift nor off-route steps, nor a fatal SUMO fault).
+
+    Safety (per SUMO step, over the run): ``min_ttc_s`` the least time to collision with the ego's leader
+    (NaN/null if the ego never closed in on one), ``min_leader_gap_m`` the least bumper-to-bumper gap to it
+    (NaN/null without a leader); the time-series columns ``ttc_s`` and ``leader_gap_m``.
+    """
+
+    completed: bool  # the run drove its duration or its whole open route
+    end_reason: str  # a key of END_REASONS
+    failure_reason: str  # why it stopped, in words ("" when completed)
+    failure_time_s: float  # when it stopped [s] (NaN when completed)
+    t_end_s: float  # the last row's time [s]
+    rms_e_y_m: float  # rms of the CG lateral error e_y [m]
+    max_abs_e_y_m: float  # max |e_y| [m]
+    rms_y_l_m: float  # rms of the look-ahead error y_L [m]
+    max_abs_y_l_m: float  # max |y_L| [m]
+    rms_e_psi_rad: float  # rms of the heading error [rad]
+    rms_delta_rad: float  # rms of the road-wheel angle [rad]
+    max_abs_delta_rad: float  # max |delta| [rad]
+    rms_delta_rate_radps: float  # rms of d delta / dt [rad/s]
+    tv_delta_radps: float  # total variation of delta per second [rad/s]
+    saturated_fraction: float  # fraction of control periods at the steering limit [-]
+    rms_delta_fb_rad: float  # rms of delta - delta_ff [rad]
+    rms_delta_fb_rate_radps: float  # rms of d (delta - delta_ff) / dt [rad/s]
+    cmd_reversals_per_s: float  # reversals of the applied command's direction per second [1/s]
+    mean_cmd_p2p_rad: float  # mean over SUMO steps of the applied command's peak-to-peak [rad]
+    max_abs_ay_mps2: float  # max |lateral acceleration| [m/s^2]
+    max_abs_beta_rad: float  # max |side-slip angle| [rad]
+    max_lateral_demand_mps2: float  # max v_ref^2 |kappa| of the speed profile [m/s^2]
+    feasible: bool  # the profile's demand is within the friction (RunSetup.feasible)
+    max_sumo_drift_m: float  # max distance of SUMO's pose from the model's [m] (NaN offline)
+    n_drift_over_1cm: int  # SUMO steps with a drift over 1 cm
+    n_off_route_steps: int  # SUMO steps with the ego off its SUMO route
+    first_off_route_time_s: float  # the first of them [s] (NaN if none)
+    sumo_coupled: bool  # a SUMO run with no drift, no off-route step, no fatal fault
+    collisions: int  # collisions of the ego
+    sumo_faults: str  # the SUMO-side faults, first of each kind, "; "-separated
+    min_ttc_s: float  # least time to collision with the leader [s] (NaN if never closing in)
+    min_leader_gap_m: float  # least bumper-to-bumper gap to the leader [m] (NaN without a leader)
+    n_control_steps: int  # control periods simulated
+    warnings: str  # the set-up's warnings, "; "-separated
+    wall_s: float = math.nan  # wall-clock time of the whole run [s]
+    wall_loop_s: float = math.nan  # wall-clock time from SUMO's start on [s]
+
+    def as_dict(self) -> dict:
+        """The metrics by name, in :data:`SUMMARY_METRICS` order (the values as computed)."""
+        return {name: getattr(self, name) for name in SUMMARY_METRICS}
+
+
+SUMMARY_METRICS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(RunSummary))
+"""The summary metrics by name, in order: the fields of :class:`RunSummary`."""
 
 END_REASONS: dict[str, str] = {
     "duration": "the run reached its duration (completed)",
@@ -174,6 +214,25 @@ def csv_text(columns, rows) -> str:
     for r in rows:
         out.append(",".join(format_float(v) for v in r))
     return "\n".join(out) + "\n"
+
+
+def markdown_table(header, rows) -> str:
+    """A markdown table, the one writer of every report and table: a header row, the ``|---|`` rule and one
+    line per row, cells as ``str(cell)`` with a ``|`` inside a cell (``max |y_L|``) escaped; no final newline.
+
+    Parameters
+    ----------
+    header : sequence
+        The column titles.
+    rows : iterable of sequences
+        The cells, already formatted as the caller wants them shown (``str`` is applied).
+    """
+    def esc(c) -> str:
+        return str(c).replace("|", "\\|")
+
+    out = ["| " + " | ".join(esc(h) for h in header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
 
 
 def write_timeseries(path: Path, data: np.ndarray) -> None:

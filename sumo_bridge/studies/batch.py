@@ -50,7 +50,7 @@ from ..sim.results import (
     RUNS_CONTEXT_COLUMNS, RUNS_ID_COLUMNS, RUNS_METRICS, TIMESERIES_COLUMNS, TIMING_COLUMNS, _jsonable,
     atomic_write_text, csv_text, write_json, write_timeseries,
 )
-from ..runner import sumo_version
+from ..runner import RunTask, TaskResult, sumo_version
 from .dask_backend import run_dask
 from .pool import run_process_pool
 from .spec import Run, Study, format_identical, name_of, param_value, scenario_defaults, spec_hash
@@ -81,14 +81,14 @@ def _same_scenario(stored, run: Run) -> bool:
     return all(stored.get(k, defaults.get(k)) == v for k, v in cur.items())
 
 
-def make_record(run: Run, result: dict, attempts: int) -> dict:
+def make_record(run: Run, result: TaskResult, attempts: int) -> dict:
     """A run's record as it is stored in ``runs/<run_id>.json`` (and read back on --resume)."""
     rec = {
-        "run_id": run.run_id, "name": name_of(run), "index": run.index, "status": result["status"],
+        "run_id": run.run_id, "name": name_of(run), "index": run.index, "status": result.status,
         "attempts": attempts,
-        "error": result.get("error", ""), "params": {k: param_value(run, k) for k in run.params},
-        "scenario": run.scenario.asdict(), "summary": result.get("summary"),
-        "n_rows": result.get("n_rows"), "wall_s": result.get("wall_s"), "worker": result.get("worker", ""),
+        "error": result.error, "params": {k: param_value(run, k) for k in run.params},
+        "scenario": run.scenario.asdict(), "summary": result.summary,
+        "n_rows": result.n_rows, "wall_s": result.wall_s, "worker": result.worker,
     }
     return _json_roundtrip(rec)
 
@@ -313,8 +313,8 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
                      scheduler=str(scheduler) if scheduler else None, to_run=len(todo))
     b.write_manifest()
     b.write_tables()
-    tasks = [{"run_id": r.run_id, "scenario": r.scenario, "attempt": 1, "sumo": sumo, "rows": timeseries,
-              "ts_path": str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None}
+    tasks = [RunTask(r.run_id, r.scenario, sumo=sumo, rows=timeseries,
+                     ts_path=str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None)
              for r in todo]
 
     def start_bar():
@@ -400,10 +400,10 @@ class _Batch:
         return sum(1 for rec in self.records.values()
                    if rec["status"] != "ok" or not (rec.get("summary") or {}).get("completed"))
 
-    def record(self, task: dict, result: dict, attempts: int) -> None:
-        run = self.by_id[task["run_id"]]
-        if result.get("rows") is not None:  # remote worker: the parent writes the time series
-            write_timeseries(self.out / "runs" / f"{run.run_id}.csv", result["rows"])
+    def record(self, task: RunTask, result: TaskResult, attempts: int) -> None:
+        run = self.by_id[task.run_id]
+        if result.rows is not None:  # remote worker: the parent writes the time series
+            write_timeseries(self.out / "runs" / f"{run.run_id}.csv", result.rows)
         rec = make_record(run, result, attempts)
         write_json(self.out / "runs" / f"{run.run_id}.json", rec)
         self.records[run.run_id] = rec
@@ -413,25 +413,24 @@ class _Batch:
             self.bar.update(1)
             self.bar.set_postfix(failed=self.n_failed(), refresh=False)
 
-    def on_result(self, task: dict, result: dict) -> bool:
-        if result["status"] == "error" and task["attempt"] < MAX_ATTEMPTS:
+    def on_result(self, task: RunTask, result: TaskResult) -> bool:
+        if result.status == "error" and task.attempt < MAX_ATTEMPTS:
             # usually deterministic, but not always (e.g. numba failing to write its cache while
             # another process recompiles): one more try, in whichever worker is free
-            _note(self.bar, f"run {task['run_id']}: {result.get('error')} (attempt {task['attempt']} of "
+            _note(self.bar, f"run {task.run_id}: {result.error} (attempt {task.attempt} of "
                             f"{MAX_ATTEMPTS}); retrying")
             return True
-        self.record(task, result, task["attempt"])
+        self.record(task, result, task.attempt)
         return False
 
-    def on_crash(self, task: dict, reason: str) -> bool:
-        msg = f"run {task['run_id']}: {reason} (attempt {task['attempt']} of {MAX_ATTEMPTS})"
-        if task["attempt"] < MAX_ATTEMPTS:
+    def on_crash(self, task: RunTask, reason: str) -> bool:
+        msg = f"run {task.run_id}: {reason} (attempt {task.attempt} of {MAX_ATTEMPTS})"
+        if task.attempt < MAX_ATTEMPTS:
             _note(self.bar, msg + "; retrying")
             return True
         _note(self.bar, msg + "; recorded as crashed")
-        self.record(task, {"run_id": task["run_id"], "status": "crashed",
-                           "error": f"{reason} on {MAX_ATTEMPTS} attempts", "wall_s": None, "worker": ""},
-                    task["attempt"])
+        self.record(task, TaskResult(task.run_id, "crashed", error=f"{reason} on {MAX_ATTEMPTS} attempts"),
+                    task.attempt)
         return False
 
     def finish(self, interrupted: bool) -> None:

@@ -29,7 +29,8 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..sim.flat import flat_scenario
-from ..sim.results import RUNS_METRICS, TIMESERIES_COLUMNS, TIMESERIES_UNITS, atomic_write_text, csv_text
+from ..sim.results import (RUNS_METRICS, TIMESERIES_COLUMNS, TIMESERIES_UNITS, atomic_write_text, csv_text,
+                           markdown_table)
 from ..sim.scenario import SCENARIO_FIELDS, scenario_from_mapping
 
 QUANTITIES: tuple[tuple[str, str], ...] = (
@@ -206,9 +207,7 @@ def markdown(cols: list[str], rows: list[list], fields: list[str] | None = None)
         fields = [c for c in cols if c not in RUNS_METRICS and c not in ("label", "source")
                   and not c.startswith("gains.")]
     keep = [i for i, c in enumerate(cols) if c == "label" or c in fields or c in MD_METRICS]
-    lines = ["| " + " | ".join(cols[i] for i in keep) + " |", "|" + "|".join("---" for _ in keep) + "|"]
-    lines += ["| " + " | ".join(_fmt(r[i]) for i in keep) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return markdown_table([cols[i] for i in keep], ([_fmt(r[i]) for i in keep] for r in rows)) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------- figures
@@ -216,8 +215,7 @@ def overlay(refs: list[RunRef], x: str, by: list[str], folder: Path) -> list[Pat
     """One figure per quantity of :data:`QUANTITIES`, every run one line (drawn from the saved CSVs)."""
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..sim.plots import subplots
     import pandas as pd
 
     xcol, xlabel = X_AXES[x]
@@ -232,13 +230,13 @@ def overlay(refs: list[RunRef], x: str, by: list[str], folder: Path) -> list[Pat
     for r in refs:
         key = tuple(_fmt(_value(r, c)) for c in by) if by else (r.label,)
         groups.setdefault(key, len(groups))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     styles = ["-", "--", ":", "-."]
     within: dict[tuple, int] = {}
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     for q, title in QUANTITIES:
-        fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
+        fig, ax = subplots(figsize=(9, 4), constrained_layout=True)
         within.clear()
         for r, df in zip(refs, series):
             key = tuple(_fmt(_value(r, c)) for c in by) if by else (r.label,)
@@ -255,7 +253,6 @@ def overlay(refs: list[RunRef], x: str, by: list[str], folder: Path) -> list[Pat
             ax.legend(fontsize=7, loc="best")
         p = folder / f"{q}_vs_{x}.png"
         fig.savefig(p, dpi=110)
-        plt.close(fig)
         out.append(p)
     return out
 

@@ -37,6 +37,7 @@ import threading
 from pathlib import Path
 
 from ..errors import UserError
+from ..runner import RunTask, TaskResult
 
 _local = threading.local()
 
@@ -111,27 +112,27 @@ def _helper() -> subprocess.Popen:
     return p
 
 
-def run_task(task: dict, blob: NetBlob | None = None) -> dict:
+def run_task(task: RunTask, blob: NetBlob | None = None) -> TaskResult:
     """The Dask task: run ``task`` (see :func:`sumo_bridge.runner.execute_task`) in this thread's helper;
     ``blob`` is the scenario's network file when the client shipped it."""
-    sc = task["scenario"]
+    sc = task.scenario
     network = sc.network
     if blob is not None:
         sc = dataclasses.replace(sc, network=str(_local_copy(blob)))
-    elif task.get("network_path") and not Path(task["network_path"]).is_file():
-        return {"run_id": task["run_id"], "status": "error", "wall_s": 0.0, "worker": _worker_name(),
-                "error": f"network file {task['network_path']} does not exist on Dask worker {_worker_name()}: "
-                         "put it at that path on a filesystem every worker shares"}
+    elif task.network_path and not Path(task.network_path).is_file():
+        return TaskResult(task.run_id, "error", 0.0, _worker_name(),
+                          error=f"network file {task.network_path} does not exist on Dask worker {_worker_name()}: "
+                                "put it at that path on a filesystem every worker shares")
     p = _helper()
     try:
-        _send(p.stdin, {**task, "scenario": sc, "ts_path": None})
+        _send(p.stdin, dataclasses.replace(task, scenario=sc, ts_path=None))
         res = _recv(p.stdout)
     except (EOFError, OSError, pickle.UnpicklingError):
         code = p.wait()
         _local.proc = None
         raise HelperDied(f"helper process died (exit code {code})") from None
-    if blob is not None and isinstance(res.get("summary"), dict):
-        res["summary"]["network"] = network  # the client's name for it, not the worker's copy
+    if blob is not None and res.summary is not None:
+        res.summary["network"] = network  # the client's name for it, not the worker's copy
     return res
 
 
@@ -180,7 +181,7 @@ def _connect(client_cls, scheduler, timeout_s: float):
     return box["client"]
 
 
-def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2, on_connected=None) -> None:
+def run_dask(tasks: list[RunTask], scheduler, on_result, on_crash, workers: int = 2, on_connected=None) -> None:
     """Submit ``tasks`` to the Dask scheduler at ``scheduler`` (an address, a cluster object, or
     ``"local"`` for a loopback ``LocalCluster`` of ``workers`` single-threaded processes) and hand each
     result to ``on_result`` in this process; ``on_crash(task, reason)`` decides on a retry.
@@ -216,7 +217,7 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
             on_connected()
         blobs = {}  # network -> (scattered NetBlob future, or None and the path the workers must share)
         for t in tasks:
-            net = t["scenario"].network
+            net = t.scenario.network
             p = None if net in blobs else _path_network(net)
             if p is None:
                 blobs.setdefault(net, (None, None))  # a catalogue network: every worker has it
@@ -229,10 +230,10 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
             blobs[net] = (client.scatter(blob, broadcast=False, hash=False), None)
 
         def submit(t):
-            fut, unshipped = blobs.get(t["scenario"].network, (None, None))
-            args = (t, fut) if fut is not None else ({**t, "network_path": unshipped},)
+            fut, unshipped = blobs.get(t.scenario.network, (None, None))
+            args = (t, fut) if fut is not None else (dataclasses.replace(t, network_path=unshipped),)
             f = client.submit(run_task, *args, pure=False,
-                              key=f"lateral-run-{t['run_id']}-a{t['attempt']}-{os.getpid()}")
+                              key=f"lateral-run-{t.run_id}-a{t.attempt}-{os.getpid()}")
             futures[f] = t
             return f
 
@@ -243,10 +244,10 @@ def run_dask(tasks: list[dict], scheduler, on_result, on_crash, workers: int = 2
                 res = fut.result()
             except Exception as exc:  # the helper or the Dask worker died during the run
                 if on_crash(t, f"{type(exc).__name__}: {exc}"):
-                    ac.add(submit({**t, "attempt": t["attempt"] + 1}))
+                    ac.add(submit(t.retry()))
                 continue
             if on_result(t, res):
-                ac.add(submit({**t, "attempt": t["attempt"] + 1}))
+                ac.add(submit(t.retry()))
     finally:
         if futures:
             client.cancel(list(futures))

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim.results import atomic_write_text
+from ..sim.results import atomic_write_text, markdown_table
 from .stats import describe
 from .table import paired_table, plot_groups, read_runs
 
@@ -31,15 +31,6 @@ def _g(v, unit="") -> str:
     if isinstance(v, (float, np.floating)):
         return f"{v:.3g}" + (f" {unit}" if unit else "")
     return str(v)
-
-
-def _md(header, rows) -> str:
-    """A markdown table; a ``|`` inside a cell (``max |e_y|``) is escaped."""
-    def esc(c) -> str:
-        return str(c).replace("|", "\\|")
-
-    return "\n".join(["| " + " | ".join(esc(h) for h in header) + " |", "|" + "---|" * len(header)]
-                     + ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows])
 
 
 def _ci(v, seed=0) -> str:
@@ -196,7 +187,7 @@ def write_fair_report(spec, d: Path) -> Path:
          f"with its bootstrap interval and the Wilcoxon signed-rank p; \"better\" needs the interval below 1 and "
          f"p < {ALPHA}.\n"]
     L.append("## Tuned gains and the effort they use (training set)\n")
-    L.append(_md(["measure", "law", "tuned gains", "training cost", "effort (of budget)", "within 10 %",
+    L.append(markdown_table(["measure", "law", "tuned gains", "training cost", "effort (of budget)", "within 10 %",
                   "at a search bound", "saturated", "loop gain", "default gains' cost", "candidates"],
                  _tuned_rows(d, ms, spec.tune.bounds)))
     L.append("\nA law that ends well below its budget found no lower cost with more effort inside its bounds "
@@ -235,14 +226,14 @@ def _test_section(spec, d: Path, L: list) -> list[str]:
                 g = sub[sub.controller == r["controller"]]
                 rows.append([_law(r["controller"], off), r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]),
                              _ci(g["max_abs_e_y_m"]), _ci(g["rms_delta_fb_rate_radps"]), _ci(g["rms_delta_rate_radps"])])
-            L.append(_md(["law", "runs", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
+            L.append(markdown_table(["law", "runs", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                           "rms fb rate [CI]", "rms delta rate [CI]"], rows))
             L.append("")
         sub = df[df.measure == m.name]
         others = [c for c in spec.tune.controllers if c != spec.proposed]
         L.append(f"Paired on the test set (measure `{m.name}`, matched on test scenario and noise): "
                  f"{spec.proposed} against each law, ratio of `{METRIC}`.\n")
-        L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
+        L.append(markdown_table(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
                      _paired_rows(sub, spec.proposed, others, on=["test", "noise"], off=off)))
         L.append("")
         verdicts.append("- " + _best_verdict(f"Measure `{m.name}`, test set (noise off and on together)",
@@ -285,12 +276,12 @@ def _mc_section(spec, d: Path, L: list, verdicts: list) -> None:
         g = df[df.controller == r["controller"]]
         rows.append([_law(r["controller"], off), r["n"], r["failed"], _g(r["median"]), _ci(g[METRIC]), _ci(g["max_abs_e_y_m"]),
                      _ci(g["rms_delta_fb_rate_radps"])])
-    L.append(_md(["law", "draws", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
+    L.append(markdown_table(["law", "draws", "failed", f"median {METRIC}", f"mean {METRIC} [CI]", "max |e_y| [CI]",
                   "rms fb rate [CI]"], rows))
     L.append("")
     others = [c for c in spec.tune.controllers if c != spec.proposed]
     L.append(f"Paired over the draws: {spec.proposed} against each law.\n")
-    L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
+    L.append(markdown_table(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p", "verdict"],
                  _paired_rows(df, spec.proposed, others, on=["draw"], off=off)))
     plot_groups(df, ["controller"], d / "figures" / f"monte_carlo_{METRIC}.png", METRIC)
     L.append(f"\n![Monte Carlo](figures/monte_carlo_{METRIC}.png)\n")
@@ -323,7 +314,7 @@ def _ablation_section(spec, d: Path, L: list) -> None:
                          if len(m) else "-")
         rows.append(cells)
     head = [f"{t}: {METRIC}" for t in tests] + ([f"Monte Carlo ({mc.test.nunique()} draws): median"] if len(mc) else [])
-    L.append(_md(["variant", *head], rows))
+    L.append(markdown_table(["variant", *head], rows))
     L.append("")
     mc_vars = list(dict.fromkeys(mc.variant))
     if spec.proposed in mc_vars and len(mc_vars) > 1:
@@ -334,7 +325,7 @@ def _ablation_section(spec, d: Path, L: list) -> None:
             res = paired_table(mc, "variant", spec.proposed, o, METRIC, on=["test"])
             pr.append([f"{spec.proposed} / {o}", res["n_pairs"], _g(res["median_ratio"]),
                        f"[{_g(res['ratio_ci_lo'])}, {_g(res['ratio_ci_hi'])}]", _g(res["wilcoxon_p"])])
-        L.append(_md(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p"], pr))
+        L.append(markdown_table(["pair", "pairs", "median ratio", "95 % CI", "Wilcoxon p"], pr))
         L.append("")
 
 

@@ -9,6 +9,7 @@ SIGTERM when it is interrupted.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 from collections import deque
@@ -34,7 +35,7 @@ def _worker_main(conn, work, kill_on: dict | None = None) -> None:  # pragma: no
             break
         if task is None:
             break
-        if kill_on and task["attempt"] <= kill_on.get(task["run_id"], 0):
+        if kill_on and task.attempt <= kill_on.get(task.run_id, 0):
             os.kill(os.getpid(), signal.SIGKILL)
         conn.send(work(task))
 
@@ -43,10 +44,15 @@ def _worker_main(conn, work, kill_on: dict | None = None) -> None:  # pragma: no
 class _Slot:
     proc: object
     conn: object
-    task: dict | None = None
+    task: object | None = None
 
 
-def run_process_pool(tasks: list[dict], workers: int, on_result, on_crash, work=None,
+def _retry(task):
+    """The same task one attempt later (any dataclass with an ``attempt`` field)."""
+    return dataclasses.replace(task, attempt=task.attempt + 1)
+
+
+def run_process_pool(tasks: list, workers: int, on_result, on_crash, work=None,
                      kill_on: dict | None = None) -> None:
     """Execute ``tasks`` on ``workers`` spawned processes, one SUMO each, in the order given (a one-shot
     :class:`WorkerPool`; see there for ``work``, ``on_result`` and ``on_crash``)."""
@@ -58,10 +64,12 @@ class WorkerPool:
     """Spawned worker processes that stay up between :meth:`run` calls (a tuner evaluates one
     generation per call; the workers keep their compiled kernels and caches).
 
-    Each task is a dict with at least ``run_id`` and ``attempt``; ``work(task) -> result`` (a module-level
-    function, default :func:`sumo_bridge.runner.execute_task`) runs it in a worker. ``on_result(task,
-    result)`` is called in this process for every finished task and ``on_crash(task, reason)`` when a
-    worker died during it; either returns True to queue the task again (``attempt + 1``). Leaving the
+    Each task is a picklable dataclass with at least ``run_id`` and ``attempt`` (a
+    :class:`sumo_bridge.runner.RunTask` for the default work); ``work(task) -> result`` (a module-level
+    function, default :func:`sumo_bridge.runner.execute_task`, which returns a
+    :class:`~sumo_bridge.runner.TaskResult`) runs it in a worker. ``on_result(task, result)`` is called in
+    this process for every finished task and ``on_crash(task, reason)`` when a worker died during it; either
+    returns True to queue the task again (``attempt + 1``). Leaving the
     ``with`` block normally asks the workers to exit; an exception (Ctrl-C) terminates them.
     """
 
@@ -105,7 +113,7 @@ class WorkerPool:
             s.conn.send(t)
         s.task = t
 
-    def run(self, tasks: list[dict], on_result, on_crash) -> None:
+    def run(self, tasks: list, on_result, on_crash) -> None:
         """Run ``tasks`` to the end (retries included) on the pool's workers."""
         from multiprocessing.connection import wait
 
@@ -137,7 +145,7 @@ class WorkerPool:
         if res is not None:
             t = s.task
             if on_result(t, res):
-                self.pending.appendleft({**t, "attempt": t["attempt"] + 1})
+                self.pending.appendleft(_retry(t))
             self._assign(s)
         elif s.proc.sentinel in ready or not s.proc.is_alive():
             t = s.task
@@ -147,7 +155,7 @@ class WorkerPool:
             why = (f"killed by {signal.Signals(-code).name}" if code is not None and code < 0
                    else f"exit code {code}")
             if on_crash(t, f"worker process died ({why})"):
-                self.pending.appendleft({**t, "attempt": t["attempt"] + 1})
+                self.pending.appendleft(_retry(t))
             self.slots.remove(s)
             if self.pending:
                 n = self._start()

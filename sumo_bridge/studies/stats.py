@@ -1,6 +1,7 @@
 """Statistics for controller comparisons: seeded bootstrap intervals and paired tests.
 
-- :func:`describe`: n, mean, std (ddof 1), median and a percentile-bootstrap 95 % interval of the mean;
+- :func:`describe`: n, mean, std (ddof 1), median and a percentile-bootstrap 95 % interval of the mean
+  (``scipy.stats.bootstrap``, ``method="percentile"``);
 - :func:`paired`: matched runs of two controllers (the same scenario, draw and seed): the median of the
   per-pair ratio A/B with a bootstrap interval, the fraction of pairs where A is smaller, and the
   Wilcoxon signed-rank p-value of A - B (``scipy.stats.wilcoxon``, two-sided).
@@ -26,18 +27,36 @@ def _finite(values) -> np.ndarray:
 
 def bootstrap_ci(values, stat=np.mean, n_boot: int = N_BOOT, level: float = LEVEL,
                  seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``stat`` (a reduction taking ``axis``) over the finite values."""
+    """Percentile bootstrap interval of ``stat`` over the finite values (``scipy.stats.bootstrap``).
+
+    Parameters
+    ----------
+    values : array_like
+        The sample; NaN and infinite values are dropped.
+    stat : callable
+        A reduction that takes ``axis`` (``np.mean``, ``np.median``).
+    n_boot : int
+        Number of resamples.
+    level : float
+        Confidence level of the two-sided interval.
+    seed : int
+        Seed of ``numpy.random.default_rng``: the same values and seed give the same interval.
+
+    Returns
+    -------
+    (float, float)
+        The interval's ends; ``(v, v)`` for one value, NaN for none.
+    """
+    from scipy.stats import bootstrap
+
     v = _finite(values)
     if v.size == 0:
         return math.nan, math.nan
     if v.size == 1:
         return float(v[0]), float(v[0])
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, v.size, size=(n_boot, v.size))
-    boot = stat(v[idx], axis=1)
-    a = (1.0 - level) / 2.0
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return float(lo), float(hi)
+    res = bootstrap((v,), stat, n_resamples=n_boot, confidence_level=level, method="percentile",
+                    vectorized=True, rng=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def describe(values, seed: int = 0) -> dict:

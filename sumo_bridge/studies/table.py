@@ -22,7 +22,7 @@ import math
 from pathlib import Path
 
 from ..errors import UserError
-from ..sim.results import atomic_write_text, csv_text
+from ..sim.results import atomic_write_text, csv_text, markdown_table
 from .stats import LEVEL, describe, paired
 
 LATERAL_METRICS: tuple[str, ...] = ("max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m")
@@ -96,9 +96,8 @@ def _g(v) -> str:
 
 
 def markdown(cols, rows) -> str:
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(_g(v) for v in r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    """The markdown table of ``rows`` (floats to 3 significant digits), with a final newline."""
+    return markdown_table(cols, ([_g(v) for v in r] for r in rows)) + "\n"
 
 
 def compact_markdown(cols, rows, by: list[str], columns) -> str:
@@ -121,10 +120,7 @@ def compact_markdown(cols, rows, by: list[str], columns) -> str:
 
 def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") -> Path:
     """Box plots of ``metric`` per group (status ok runs), one box per group, in table order."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..sim.plots import subplots
     import numpy as np
 
     ok = df[df["status"] == "ok"] if "status" in df.columns else df
@@ -133,7 +129,7 @@ def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") ->
         v = g[metric].to_numpy(dtype=float)
         labels.append("\n".join(f"{b}={k}" for b, k in zip(by, key)))
         data.append(v[np.isfinite(v)])
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(data) + 2.0), 4.0), constrained_layout=True)
+    fig, ax = subplots(figsize=(max(4.0, 1.2 * len(data) + 2.0), 4.0), constrained_layout=True)
     ax.boxplot(data, showmeans=True)
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
     ax.set_ylabel(metric)
@@ -143,7 +139,6 @@ def plot_groups(df, by: list[str], path: Path, metric: str = "max_abs_e_y_m") ->
     ax.grid(True, axis="y", alpha=0.3)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..runner import RunTask, TaskResult
 from ..sim.results import SUMMARY_METRICS, atomic_write_text, csv_text
 from ..sim.scenario import Scenario, read_toml, scenario_from_mapping
 
@@ -84,6 +85,9 @@ class Measure:
 
 @dataclass(frozen=True)
 class TuneSpec:
+    """A validated ``[tune]`` table (:func:`load_tune_spec`): the base scenario, the controllers and their
+    gain bounds, the training scenarios, the budgeted measures, the cost and the optimiser's settings."""
+
     path: Path
     name: str
     base: dict
@@ -289,7 +293,7 @@ class _Tuner:
                 k = self._key(g, i)
                 if k not in self.journal and k not in seen:
                     seen.add(k)
-                    tasks.append({"run_id": k, "attempt": 1, "scenario": sc, "sumo": "auto", "rows": False})
+                    tasks.append(RunTask(k, sc, sumo="auto", rows=False))
         if tasks:
             self.pool.run(tasks, self._on_result, self._on_crash)
         out = []
@@ -304,20 +308,20 @@ class _Tuner:
             self.bar.update(len(cands))
         return out
 
-    def _on_result(self, task, res) -> bool:
-        if res.get("status") == "ok":
-            summ = {k: res["summary"][k] for k in KEEP}
+    def _on_result(self, task: RunTask, res: TaskResult) -> bool:
+        if res.status == "ok":
+            summ = {k: res.summary[k] for k in KEEP}
         else:  # a run that raised is a failed run of the candidate
-            summ = {"completed": False, "failure_reason": res.get("error")}
-        self.journal[task["run_id"]] = summ
+            summ = {"completed": False, "failure_reason": res.error}
+        self.journal[task.run_id] = summ
         with open(self.journal_path, "a") as fh:  # the resume journal: one finished run per line
-            fh.write(json.dumps({"key": task["run_id"], "summary": summ}, allow_nan=True) + "\n")
+            fh.write(json.dumps({"key": task.run_id, "summary": summ}, allow_nan=True) + "\n")
         return False
 
-    def _on_crash(self, task, reason) -> bool:
-        if task["attempt"] < 2:
+    def _on_crash(self, task: RunTask, reason) -> bool:
+        if task.attempt < 2:
             return True
-        return self._on_result(task, {"status": "error", "error": reason})
+        return self._on_result(task, TaskResult(task.run_id, "error", error=reason))
 
     def run(self) -> dict:
         from scipy.optimize import differential_evolution
@@ -428,12 +432,9 @@ def _gstr(g: dict) -> str:
 
 
 def plot_convergence(results: dict, path: Path, m: Measure) -> Path:
-    import matplotlib
+    from ..sim.plots import subplots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, ax = subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for c, r in results.items():
         costs = np.array([e["cost"] for e in r["evals"]])
         best = np.minimum.accumulate(costs)
@@ -452,7 +453,6 @@ def plot_convergence(results: dict, path: Path, m: Measure) -> Path:
     ax[1].set_title("every candidate: error against effort")
     fig.suptitle(f"tune, measure {m.name}")
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

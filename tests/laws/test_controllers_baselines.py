@@ -27,7 +27,7 @@ def test_converges_on_straight_from_1m_offset(law, config, duration_s):
     path = straight_path(800.0).with_column(PathCol.VREF_MPS, 20.0)
     rows, summ = run_episode(prepare(Scenario(controller=law, config=config, duration_s=duration_s,
                                               traffic=0, e_y0_m=1.0), path=path), NullBackend())
-    assert summ["completed"], summ
+    assert summ.completed, summ
     assert rows[0, COL["e_y_m"]] == pytest.approx(1.0)
     assert abs(rows[-1, COL["e_y_m"]]) < 0.05
     assert abs(rows[-1, COL["e_psi_rad"]]) < 0.01
@@ -38,7 +38,7 @@ def test_constant_radius_steady_error_bound(law):
     path = circle_path(200.0, 800.0).with_column(PathCol.VREF_MPS, 20.0)
     rows, summ = run_episode(prepare(Scenario(controller=law, config="realistic", duration_s=20.0, traffic=0),
                                      path=path), NullBackend())
-    assert summ["completed"]
+    assert summ.completed
     late = rows[:, COL["t_s"]] > 12.0
     ey = rows[late, COL["e_y_m"]]
     assert np.max(np.abs(ey)) < STEADY_BOUND_M[law]

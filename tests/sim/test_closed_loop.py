@@ -33,7 +33,7 @@ def test_constant_curvature_nominal_plant_bounded_error(law, config, duration_s,
                   e_y0_m=0.3 if config == "realistic" else 0.05)
     setup = prepare(sc, path=_circle())
     rows, summ = run_episode(setup, NullBackend())
-    assert summ["completed"], summ
+    assert summ.completed, summ
     t = rows[:, COL["t_s"]]
     late = t > duration_s * 0.6
     assert np.all(np.isfinite(rows[:, COL["y_l_m"]]))
@@ -47,7 +47,7 @@ def test_every_registered_law_runs_in_both_configs():
         for config in ("paper", "realistic"):
             sc = Scenario(controller=name, config=config, duration_s=0.2, traffic=0)
             _, summ = run_episode(prepare(sc, path=_circle()), NullBackend())
-            assert summ["completed"], (name, config, summ)
+            assert summ.completed, (name, config, summ)
 
 
 _PLAIN = r"""

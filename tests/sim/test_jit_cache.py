@@ -184,8 +184,8 @@ def test_the_switch_kernel_gives_the_closure_kernels_rows(controller, config):
     assert kernel_cache.make_advance(alias.step).owner is None
     rows_closure, s_closure = run_episode(dataclasses.replace(setup, spec=alias), NullBackend())
     assert np.array_equal(rows_switch, rows_closure, equal_nan=True)
-    assert {k: v for k, v in s_switch.items() if "wall" not in k} == \
-        {k: v for k, v in s_closure.items() if "wall" not in k}
+    assert {k: v for k, v in s_switch.as_dict().items() if "wall" not in k} == \
+        {k: v for k, v in s_closure.as_dict().items() if "wall" not in k}
 
 
 def _rewrap(step):

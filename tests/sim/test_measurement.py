@@ -36,9 +36,9 @@ def test_noise_is_seeded_and_raises_the_steering_rate():
     rows2, _ = _run(seed=7, **NOISE)
     assert np.array_equal(rows1, rows1b, equal_nan=True)  # same seed: the same draws
     assert not np.array_equal(rows1, rows2, equal_nan=True)  # another seed: other draws
-    assert s1["rms_delta_rate_radps"] > 5 * s0["rms_delta_rate_radps"]
-    assert s1["cmd_reversals_per_s"] > 5 * s0["cmd_reversals_per_s"]
-    assert s1["completed"] and s0["completed"]
+    assert s1.rms_delta_rate_radps > 5 * s0.rms_delta_rate_radps
+    assert s1.cmd_reversals_per_s > 5 * s0.cmd_reversals_per_s
+    assert s1.completed and s0.completed
 
 
 @njit(cache=False)
@@ -68,7 +68,7 @@ def test_feedforward_is_the_road_demand_and_feedback_effort_is_small_on_a_linear
     ff = rows[late, Col.DELTA_FF_RAD]
     np.testing.assert_allclose(rows[late, Col.DELTA_RAD], ff, rtol=0.02)
     # over the whole run (the first 0.05 s ramp the steering up from 0) the feedback is a tenth of it
-    assert s["rms_delta_fb_rad"] < 0.1 * float(np.sqrt(np.mean(rows[:, Col.DELTA_RAD] ** 2)))
+    assert s.rms_delta_fb_rad < 0.1 * float(np.sqrt(np.mean(rows[:, Col.DELTA_RAD] ** 2)))
 
 
 def test_sign_smc_chatters_at_the_control_rate_with_2k_over_b1():
@@ -78,13 +78,13 @@ def test_sign_smc_chatters_at_the_control_rate_with_2k_over_b1():
     v = VehicleParams()
     b1 = input_gain_b1(v.mass_kg, v.yaw_inertia_kgm2, v.lf_m, v.cf_n_per_rad, 5.0)
     rate = 1.0 / Scenario(config="paper").resolved_dt_control_s
-    assert s["cmd_reversals_per_s"] > 0.2 * rate
+    assert s.cmd_reversals_per_s > 0.2 * rate
     env = rows[1:, Col.DELTA_CMD_MAX_RAD] - rows[1:, Col.DELTA_CMD_MIN_RAD]
     sliding = rows[1:, Col.T_S] > 0.5  # after the reaching phase (sigma(0) = -0.9 m/s, k = 3 m/s^2)
     assert np.median(env[sliding]) == pytest.approx(2 * 3.0 / b1, rel=0.05)
-    assert s["mean_cmd_p2p_rad"] == pytest.approx(float(np.mean(env)), rel=1e-9)  # the summary's mean
+    assert s.mean_cmd_p2p_rad == pytest.approx(float(np.mean(env)), rel=1e-9)  # the summary's mean
     _, s_sat = _run(duration_s=1.0, controller="smc-sat", config="paper", tyre="linear")
-    assert s_sat["mean_cmd_p2p_rad"] < 0.05 * s["mean_cmd_p2p_rad"]
+    assert s_sat.mean_cmd_p2p_rad < 0.05 * s.mean_cmd_p2p_rad
 
 
 def test_a_control_rate_trace_changes_nothing_and_shows_the_sign_law_switching():
@@ -99,8 +99,8 @@ def test_a_control_rate_trace_changes_nothing_and_shows_the_sign_law_switching()
     trace: list = []
     rows1, s1 = run(setup, NullBackend(), trace=trace)
     assert np.array_equal(rows0, rows1, equal_nan=True)
-    assert {k: v for k, v in s0.items() if not k.startswith("wall")} == \
-        {k: v for k, v in s1.items() if not k.startswith("wall")}
+    assert {k: v for k, v in s0.as_dict().items() if not k.startswith("wall")} == \
+        {k: v for k, v in s1.as_dict().items() if not k.startswith("wall")}
     tr = np.array(trace)
     dt = sc.resolved_dt_control_s
     assert len(tr) == round(0.01 / dt)  # every period of the window

@@ -242,6 +242,6 @@ def test_kernel_never_applies_more_than_delta_max(name, config, ey0, factor):
     dmax = sc.run_config.actuator.delta_max_rad
     delta = rows[:, 13]
     assert np.all(np.abs(delta[np.isfinite(delta)]) <= dmax + 1e-12)
-    assert summ["max_abs_delta_rad"] <= dmax + 1e-12
-    if not summ["completed"]:
-        assert summ["failure_reason"] and summ["failure_time_s"] == summ["failure_time_s"]
+    assert summ.max_abs_delta_rad <= dmax + 1e-12
+    if not summ.completed:
+        assert summ.failure_reason and summ.failure_time_s == summ.failure_time_s

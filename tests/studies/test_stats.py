@@ -137,3 +137,17 @@ def test_the_fuzzy_off_ablation_is_compared_per_test_scenario(tmp_path):
         "variant,test,rms_y_l_m\nafsmc-dob,a,1.0\nafsmc-dob,b,2.0\nafsmc-dob,c,4.0\n"
         f"\"{FUZZY_OFF}\",a,1.01\n\"{FUZZY_OFF}\",b,2.2\n\"{FUZZY_OFF}\",c,3.98\n")
     assert abs(fuzzy_off_ratio(tmp_path) - 0.01) < 1e-12  # |ratio - 1| = 0.01, 0.1, 0.005: median 0.01
+
+
+def test_bootstrap_is_scipys_percentile_interval_of_the_seeded_resamples():
+    """bootstrap_ci is scipy.stats.bootstrap(method="percentile") on default_rng(seed): the resamples are
+    rng.integers(0, n, (n_boot, n)), and the interval is their statistic's 2.5 and 97.5 % quantiles (scipy's
+    quantile, which can differ from numpy's in the last bit)."""
+    rng = np.random.default_rng(4)
+    for n in (2, 7, 40):
+        x = rng.lognormal(size=n)
+        for stat in (np.mean, np.median):
+            idx = np.random.default_rng(11).integers(0, n, size=(4000, n))
+            lo, hi = np.quantile(stat(x[idx], axis=1), [0.025, 0.975])
+            got = bootstrap_ci(x, stat, seed=11)
+            assert got == pytest.approx((lo, hi), rel=1e-14, abs=0.0), (n, stat)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sumo_bridge.runner import execute_task
+from sumo_bridge.runner import RunTask, execute_task
 from sumo_bridge.sim.scenario import scenario_from_mapping
 from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, run_tune, train_scenarios
 
@@ -61,8 +61,8 @@ def _grid_cost(spec, k, phi):
     scs = train_scenarios(spec, m, "smc-sat", {"k_mps2": k, "phi_mps": phi})
     summ = []
     for sc in scs:
-        res = execute_task({"run_id": "g", "scenario": sc, "sumo": "auto", "rows": False})
-        summ.append({key: res["summary"][key] for key in KEEP})
+        res = execute_task(RunTask("g", sc, sumo="auto", rows=False))
+        summ.append({key: res.summary[key] for key in KEEP})
     return candidate_cost(spec, m, summ, math.nan)["cost"]
 
 

@@ -136,7 +136,7 @@ def test_spreewaldring_long_edge_is_crossed_on_route_with_traffic(monkeypatch):
             return ctx
 
     rows, summ = run_episode(setup, Probe())
-    assert summ["completed"] and summ["n_off_route_steps"] == 0 and summ["sumo_coupled"]
+    assert summ.completed and summ.n_off_route_steps == 0 and summ.sumo_coupled
     roads = [r for r, _ in seen]
     assert "172927073#3" in roads and "172927073#4" in roads  # it did cross the long edge's end
     assert all(p >= 0.0 for _, p in seen)
@@ -203,6 +203,6 @@ def test_a_lane_position_jump_on_the_self_crossing_loop_is_reported_and_its_lead
     flagged = [c for *_, c in seen if c.off_route]
     assert flagged and all("crosses itself" in c.off_route for c in flagged)
     assert all(c.off_route and c.leader_gap_m != c.leader_gap_m for c in jumps[::2])  # jump away: flagged
-    assert summ["n_off_route_steps"] == len(flagged) and summ["sumo_coupled"] is False
-    assert summ["min_leader_gap_m"] >= 0.0 and summ["collisions"] == 0
-    assert "e042" in summ["sumo_faults"]
+    assert summ.n_off_route_steps == len(flagged) and summ.sumo_coupled is False
+    assert summ.min_leader_gap_m >= 0.0 and summ.collisions == 0
+    assert "e042" in summ.sumo_faults

@@ -87,13 +87,13 @@ def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
     assert sc.traffic == 0  # the demand is the traffic: no synthetic vehicles unless asked
     be = SumoBackend("libsumo")
     rows, summ = run_episode(prepare(sc), be)
-    assert summ["completed"] and summ["sumo_coupled"] and summ["collisions"] == 0
+    assert summ.completed and summ.sumo_coupled and summ.collisions == 0
     # the ego entered at 40 s (the configuration's end, 30 s, did not cut the run short) ...
     assert be.t0 == pytest.approx(40.0 + sc.sumo_step_s)
     # ... behind the trucks of the flow (12 m/s, the ego's profile 20 m/s): it followed them
     assert be.leader_ids and all(lid.startswith("trucks.") for lid in be.leader_ids), be.leader_ids
     assert (rows[1:, Col.V_CAP_MPS] < 19.0).any()
-    assert math.isfinite(summ["min_ttc_s"]) and summ["min_leader_gap_m"] > 0.0
+    assert math.isfinite(summ.min_ttc_s) and summ.min_leader_gap_m > 0.0
     # the vehicle count is SUMO's own (its summary output, written for the step that begins dt earlier)
     running = _summary_running(truck_cfg.parent / "summary.xml")
     t_abs = rows[1:, Col.SUMO_TIME_S] + be.t0
@@ -247,10 +247,10 @@ def test_shipped_example_scenario_runs_the_ego_in_its_demand():
     assert setup.road.route_files and setup.road.additional_files and setup.route_edges[0] == "264306385"
     be = SumoBackend("libsumo")
     rows, summ = run_episode(setup, be)
-    assert summ["completed"] and summ["sumo_coupled"] and summ["collisions"] == 0
+    assert summ.completed and summ.sumo_coupled and summ.collisions == 0
     assert rows[1:, Col.N_VEHICLES].min() >= 30  # the demand has filled the road by 120 s
     assert be.leader_ids and all(lid.startswith(("car", "truck")) for lid in be.leader_ids)
-    assert summ["min_leader_gap_m"] > 0.0
+    assert summ.min_leader_gap_m > 0.0
 
 
 def test_gui_without_a_display_fails_at_once_with_one_line(tmp_path):
@@ -307,7 +307,7 @@ def test_gui_follows_the_ego_under_a_virtual_display(tmp_path, short_road):
         sc = Scenario(network=str(short_road), route="e0,e1", duration_s=3.0, traffic=0)
         be = Shooting("traci", gui=GuiOptions(delay_ms=0.0, close=True))
         rows, summ = run_episode(prepare(sc), be)
-        assert summ["completed"] and summ["sumo_coupled"]
+        assert summ.completed and summ.sumo_coupled
         import matplotlib.image as mpimg
 
         img = mpimg.imread(shot)[:, :, :3]

@@ -136,9 +136,9 @@ def test_auto_route_is_connected_and_drivable_in_sumo(ring, tmp_path):
     setup = prepare(sc)
     setup = dataclasses.replace(setup, road=dataclasses.replace(setup.road, start_s_m=max(s_k - 60.0, 0.0)))
     rows, summ = run_episode(setup, SumoBackend())
-    assert summ["completed"], summ
-    assert summ["max_sumo_drift_m"] < 0.01 and summ["n_drift_over_1cm"] == 0
-    assert summ["max_abs_e_y_m"] < 1.0
+    assert summ.completed, summ
+    assert summ.max_sumo_drift_m < 0.01 and summ.n_drift_over_1cm == 0
+    assert summ.max_abs_e_y_m < 1.0
     assert len(setup.route_edges) > len(rs.edges)  # the circuit repeated for SUMO
 
 

@@ -30,5 +30,5 @@ def test_the_ego_leaves_an_edge_longer_than_the_route_horizon(tmp_path, monkeypa
     backend = _RoadLog()
     backend.roads = []
     _rows, summ = run_episode(prepare(sc), backend)
-    assert summ["completed"] and summ["max_sumo_drift_m"] < 1e-6
+    assert summ.completed and summ.max_sumo_drift_m < 1e-6
     assert backend.roads[:3] == ["e0", "e1", "e2"], backend.roads
