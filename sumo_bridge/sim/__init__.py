@@ -1,13 +1,14 @@
-"""The SUMO-agnostic simulation core: Scenario -> RunSetup -> run_episode -> rows and summary.
+"""The SUMO-agnostic simulation core: Scenario -> RunSetup -> run_episode -> rows and a RunSummary.
 
 - ``scenario``: the frozen Scenario (from the command line or TOML, validated at the boundary) and the
   configurations; ``setup``: Road + Scenario -> the frozen, typed RunSetup (plant, controller, speed
   profile, feasibility, the E4 stability check);
 - ``loop``: ``run_episode``, the ``TrafficBackend`` protocol, the per-step ``TrafficContext`` and the offline
   ``NullBackend``; ``kernel``: the compiled plant + controller between two SUMO steps;
-- ``traffic``: where background vehicles start (pure); ``results``: the one results schema and atomic
-  writers; ``flat``: the flat, stable names of a resolved scenario (``vehicle.mass_kg``, ``gains.c_1ps``);
-  ``plots``: figures from saved CSVs.
+- ``traffic``: where background vehicles start (pure); ``results``: the one results schema (the time-series
+  columns, the ``RunSummary`` dataclass whose fields are the summary metrics), the atomic writers and the
+  one markdown-table writer; ``flat``: the flat, stable names of a resolved scenario (``vehicle.mass_kg``, ``gains.c_1ps``);
+  ``plots``: figures from saved CSVs (matplotlib's object API, no backend switched).
 
 May import ``vehiclemodel``, ``controllers`` and ``sumo_bridge.errors``; never libsumo, traci, sumolib,
 nor ``sumo_bridge.sumo``, ``studies``, ``paper``, ``runner``, ``cli`` or ``bench``.
