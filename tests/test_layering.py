@@ -156,6 +156,9 @@ def test_imports_follow_the_rules():
     ("sumo_bridge.studies.table", "from ..paper import report", "studies must not import paper"),
     ("controllers.stanley", "from vehiclemodel.params import VehicleParams", "pure numerics"),
     ("sumo_bridge.sim.results", "def f():\n    from .loop import run_episode", "import cycle"),
+    ("sumo_bridge.studies.batch", "from ..cli.common import Parser", "studies must not import cli"),
+    ("sumo_bridge.runner", "from .cli import main", "runner must not import cli"),
+    ("sumo_bridge.cli.run", "from ..api import run", "cli must not import api"),
 ])
 def test_a_forbidden_import_is_caught(mod, line, expect):
     """The checker itself: adding one forbidden import (or a function-local cycle) to the real tree fails."""

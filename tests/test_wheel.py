@@ -83,5 +83,5 @@ def test_readme_setup_leaves_the_checkout_clean():
         assert r.returncode == 0, f"{rel} is not git-ignored"
     tracked = subprocess.run(["git", "-C", str(REPO), "ls-files", OUT_ROOT], capture_output=True, text=True)
     assert tracked.stdout == ""
-    assert "REPO_RESULTS" not in (REPO / "sumo_bridge" / "cli.py").read_text()
+    assert not [f for f in (REPO / "sumo_bridge" / "cli").glob("*.py") if "REPO_RESULTS" in f.read_text()]
 

@@ -12,7 +12,6 @@ Two named configurations (docs/model.md 3.6 and errata E3, E4, E6):
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from vehiclemodel.params import TYRE_MODELS, ActuatorParams, VehicleParams
 from vehiclemodel.profile import SPEED_PROFILES
 
 from ..errors import UserError
+from .fields import FieldSpec, check, check_number, coerce, declare, resolve
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -53,94 +53,156 @@ CONFIGS: dict[str, RunConfig] = {
 }
 
 
-NOISE_FIELDS = ("noise_e_y_m", "noise_e_psi_rad", "noise_r_radps", "noise_v_y_mps", "noise_v_x_mps")
+NOISE_CHANNELS = {"e_y": ("noise_e_y_m", "m"), "e_psi": ("noise_e_psi_rad", "rad"), "r": ("noise_r_radps", "rad/s"),
+                  "v_y": ("noise_v_y_mps", "m/s"), "v_x": ("noise_v_x_mps", "m/s")}
+"""The measured channels that take sensor noise (``--noise CHANNEL=STD``): channel -> (field, unit), in the
+kernel's channel order."""
+
+NOISE_FIELDS = tuple(f for f, _unit in NOISE_CHANNELS.values())
 """Scenario fields of the sensor-noise standard deviations, in the kernel's channel order."""
 
 SEED_MAX = 2**31 - 1  # SUMO's --seed is a 32-bit integer
 SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whole milliseconds
 MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
 MIN_DT_CONTROL_S = 1e-6  # the paper's finest control period is 5 us
+MAX_DELAY_PERIODS = 10_000
 
+
+def _controller_names() -> tuple[str, ...]:
+    from controllers.registry import CONTROLLERS  # read when needed: the registry imports every law
+
+    return tuple(CONTROLLERS)
+
+
+def _noise(channel: str) -> dataclasses.Field:
+    field, unit = NOISE_CHANNELS[channel]
+    return declare(0.0, f"sensor noise on the measured {channel} (standard deviation, white, seeded by seed); "
+                        "0 = exact", unit=unit, ge=0.0, flag=f"--noise {channel}=STD")
 
 
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
-    """Everything that defines one run. SI units; ``None`` means "from the network / configuration"."""
+    """Everything that defines one run. SI units; ``None`` means "from the network / configuration".
 
-    network: str = "paper_track"
-    route: str = ""  # catalogue route name or edge list; "" = the network's default route
-    controller: str = "st-smc"
-    config: str = "realistic"
-    duration_s: float = 90.0
-    traffic: int = 20  # background vehicles on the route's roads
-    # a background vehicle that reaches the route's end is replaced by one entering at its start, so an
-    # open route keeps its traffic (False: the traffic thins out as vehicles leave)
-    traffic_refill: bool = True
-    # mean of the background vehicles' SUMO speed factor (desired speed = factor x lane limit, spread 0.1):
-    # below 1 the traffic is slower than the ego's profile, so leaders make the ego brake and follow
-    traffic_speed_factor: float = 1.0
-    seed: int = 0
-    speed_profile: str = "feasible"
-    # the feasible profile's lateral-acceleration margin: curves driven at most at sqrt(margin mu g/|kappa|)
-    friction_margin: float = 0.8
-    # ... and its steering margin: the profile asks at most this fraction of the configuration's steering
-    # angle and rate limits for the path's steady-state steering (the rest is the controller's)
-    steering_margin: float = 0.8
-    mu: float | None = None  # constant friction for all route lanes; None = the lanes' friction
-    # "none", or the name of a friction profile the network ships (one value per lane; the paper track's
-    # "paper-cos" is test 1's mu in [0.8, 1]); SUMO's lanes and the plant get the same values
-    mu_profile: str = "none"
-    uncertainty: float = 0.0  # plant m, C_f, C_r scaled by (1 + uncertainty)
-    tyre: str | None = None  # None = the configuration's tyre
-    disturbance: str = "none"  # mismatched disturbance on e_y_dot: none | sine | steps
-    d_amp_mps: float = 1.0
-    d_t0_s: float = 10.0
-    d_period_s: float = 20.0
-    lookahead_m: float = 5.0  # L_s of y_L (docs/model.md 1.2)
-    # sensor noise (standard deviation, white, seeded by ``seed``) on the measured channels; 0 = exact
-    noise_e_y_m: float = 0.0
-    noise_e_psi_rad: float = 0.0
-    noise_r_radps: float = 0.0
-    noise_v_y_mps: float = 0.0
-    noise_v_x_mps: float = 0.0
-    delay_periods: int = 0  # measurement delay in control periods (the law sees the state this many ago)
-    # a control-rate trace of the steering command over [trace_start_s, + trace_duration_s) (0: none),
-    # written beside the time series: chattering at its true frequency (the time series is per SUMO step)
-    trace_start_s: float = 0.0
-    trace_duration_s: float = 0.0
-    dt_control_s: float | None = None  # None = the configuration's
-    sumo_step_s: float = 0.01
-    # SUMO's sublane model (--lateral-resolution) [m]; 0 = off. On, traffic sees the ego's lateral position
-    # (a partial intrusion into the next lane, lateral collisions); off, SUMO steps 2.5-6x faster
-    # (lateral-study bench, 50-500 vehicles) but neighbours ignore the ego until its centre changes lane.
-    sumo_lateral_resolution_m: float = 0.8
-    e_y0_m: float = 0.0  # initial lateral offset
-    max_e_y_m: float | None = None  # "left the road" bound; None = half the lane width
-    beta_max_rad: float = 0.5  # "spin" bound on |side-slip|
-    a_acc_mps2: float = 3.0  # speed-profile limits
-    a_dec_mps2: float = 3.0
-    path_tol_m: float | None = None  # smoothing tolerance to SUMO's lane centre; None = the network's
-    use_bracket: bool = True  # include the known term of (C1) in the nominal model
-    gains: tuple = ()  # ((name, value), ...) overrides of the controller's gains
-    on_sumo_fault: str = "continue"  # collision: stop | continue (ego removed/teleported always stops)
-    vehicle: tuple = ()  # ((name, value), ...) overrides of VehicleParams (plant and nominal model alike)
-    # ((name, factor), ...) the plant only: VehicleParams fields scaled by these factors after
-    # ``uncertainty`` (the controller keeps the nominal model; Monte Carlo draws live here)
-    plant: tuple = ()
-    actuator_tau_s: float | None = None  # steering lag tau of the rate-limited actuator; None = the configuration's
-    # your own SUMO scenario: a .sumocfg (its net, demand and options; or the name of a catalogue network
-    # that ships one) and/or comma-separated route and additional (vType, calibrator, ...) files beside
-    # ``network``, which replace the configuration's lists. The demand runs as written; ``traffic`` adds
-    # synthetic vehicles on top (0 when a demand is given and traffic is not, see scenario_from_mapping).
-    # Relative paths are relative to the current folder; inside the .sumocfg, to its folder (as in SUMO).
-    sumocfg: str = ""
-    routes: str = ""
-    additional: str = ""
-    # SUMO time at which the ego is inserted on its route [s] (the run's t_s = 0 from then on; the demand
-    # runs from SUMO's begin, so the road has filled by then); None: at SUMO's begin
-    ego_depart_s: float | None = None
+    Each field is declared once, with its meaning, unit, range or choices and command-line option
+    (:mod:`sumo_bridge.sim.fields`; ``docs/scenario.md`` is the table generated from it). The field order
+    is part of the run ids' and the committed JSON's shape: append new fields, do not reorder.
+    """
+
+    network: str = declare("paper_track", "catalogue name or path to a .net.xml, .net.xml.gz or .osm",
+                           flag="--network")
+    route: str = declare("", "route name from the catalogue, 'auto' (sharpest drivable curves), 'FROM..TO' or "
+                             "'FROM..VIA..TO' (edges; routed by SUMO's duarouter for a passenger car) or an edge "
+                             "list 'e1,e2,...' (a closing list is a circuit; '@N' = N laps; ids may start with '-', "
+                             "as OSM ids do)", default_text="the network's default route", flag="--route")
+    controller: str = declare("st-smc", "the control law", choices=_controller_names, noun="controller",
+                              allowed="a law of `lateral-study controllers`", flag="--controller", metavar="NAME")
+    config: str = declare("realistic", "the configuration: control period, actuator, tyre and gains (docs/model.md 3.6)",
+                          choices=tuple(CONFIGS), noun="configuration", flag="--config", metavar="NAME")
+    duration_s: float = declare(90.0, "simulated time", unit="s", gt=0.0, flag="--duration", metavar="S")
+    traffic: int = declare(20, "synthetic background vehicles on the route's roads", ge=0,
+                           default_text="20; 0 with sumocfg or routes, whose demand is the traffic",
+                           flag="--traffic", metavar="N")
+    # an open route keeps its traffic; False: it thins out as vehicles leave
+    traffic_refill: bool = declare(True, "replace a background vehicle that reaches the route's end by one "
+                                         "entering at its start; false: the traffic thins out",
+                                   flag="--no-traffic-refill")
+    traffic_speed_factor: float = declare(
+        1.0, "mean desired speed of the traffic over the lane limit (SUMO's speed factor, spread 0.1); below 1 "
+             "the ego catches up, follows and brakes", gt=0.0, le=2.0, flag="--traffic-speed-factor", metavar="F")
+    seed: int = declare(0, "random seed of the traffic, SUMO and the sensor noise", ge=0, le=SEED_MAX,
+                        flag="--seed")
+    speed_profile: str = declare("feasible", "feasible: lane limits capped by sqrt(friction_margin mu g/|kappa|) "
+                                             "and the steering limits; as-stated: lane limits only",
+                                 choices=SPEED_PROFILES, flag="--speed-profile", metavar="NAME")
+    friction_margin: float = declare(0.8, "feasible profile: curves driven at most at sqrt(margin mu g/|kappa|)",
+                                     gt=0.0, le=1.0, flag="--friction-margin", metavar="F")
+    # the rest of the steering limits is the controller's
+    steering_margin: float = declare(0.8, "feasible profile: the path's steady-state steering at most this "
+                                          "fraction of the configuration's steering angle and rate limits",
+                                     gt=0.0, le=1.0, flag="--steering-margin", metavar="F")
+    mu: float | None = declare(None, "constant tyre-road friction on every route lane", gt=0.0, le=2.0,
+                               default_text="the lanes' friction", flag="--mu")
+    # SUMO's lanes and the plant get the same values
+    mu_profile: str = declare("none", "'none', or a friction profile the network ships (one value per lane; "
+                                      "paper_track's 'paper-cos' is test 1's mu in [0.8, 1])",
+                              allowed="none or a profile of the network")
+    uncertainty: float = declare(0.0, "plant m, C_f, C_r scaled by (1 + uncertainty), e.g. 0.15", ge=-0.9, le=5.0,
+                                 flag="--uncertainty", metavar="X")
+    tyre: str | None = declare(None, "plant tyre model", choices=TYRE_MODELS,
+                               default_text="the configuration's", flag="--tyre", metavar="NAME")
+    disturbance: str = declare("none", "mismatched disturbance on e_y_dot", choices=DIST_KINDS,
+                               flag="--disturbance", metavar="NAME")
+    d_amp_mps: float = declare(1.0, "disturbance amplitude", unit="m/s")
+    d_t0_s: float = declare(10.0, "disturbance start", unit="s")
+    d_period_s: float = declare(20.0, "disturbance period", unit="s", gt=0.0)
+    lookahead_m: float = declare(5.0, "look-ahead distance L_s of y_L (docs/model.md 1.2)", unit="m", gt=0.0,
+                                 flag="--lookahead", metavar="M")
+    noise_e_y_m: float = _noise("e_y")
+    noise_e_psi_rad: float = _noise("e_psi")
+    noise_r_radps: float = _noise("r")
+    noise_v_y_mps: float = _noise("v_y")
+    noise_v_x_mps: float = _noise("v_x")
+    delay_periods: int = declare(0, "measurement delay: the law sees the state of this many periods ago",
+                                 unit="control periods", ge=0, le=MAX_DELAY_PERIODS, flag="--delay", metavar="N")
+    # the time series is per SUMO step, so it aliases chattering; the trace shows it at its true frequency
+    trace_start_s: float = declare(0.0, "start of the control-rate trace of the steering command (trace.csv)",
+                                   unit="s", ge=0.0, flag="--trace START,DURATION")
+    trace_duration_s: float = declare(0.0, "length of the trace; 0 = none", unit="s", ge=0.0, le=10.0,
+                                      flag="--trace START,DURATION")
+    dt_control_s: float | None = declare(None, "control period", unit="s", ge=MIN_DT_CONTROL_S,
+                                         default_text="the configuration's", flag="--dt-control",
+                                         metavar="S")
+    sumo_step_s: float = declare(0.01, "SUMO step length (a whole number of milliseconds)", unit="s", gt=0.0,
+                                 flag="--sumo-step", metavar="S")
+    # on, traffic sees the ego's lateral position (a partial intrusion into the next lane, lateral collisions);
+    # off, SUMO steps 2.5-6x faster (lateral-study bench, 50-500 vehicles)
+    sumo_lateral_resolution_m: float = declare(
+        0.8, "SUMO's sublane resolution (--lateral-resolution); 0 = sublane model off: SUMO steps 2.5-6x faster, "
+             "but neighbours no longer see a partial lane intrusion", unit="m", ge=0.0,
+        flag="--sumo-lateral-resolution", metavar="M")
+    e_y0_m: float = declare(0.0, "initial lateral offset", unit="m", flag="--e-y0", metavar="M")
+    max_e_y_m: float | None = declare(None, "'left the road' bound on |e_y|", unit="m", gt=0.0,
+                                      default_text="half the lane width")
+    beta_max_rad: float = declare(0.5, "'spin' bound on |side-slip|", unit="rad", gt=0.0, le=1.5)
+    a_acc_mps2: float = declare(3.0, "speed profile's acceleration limit", unit="m/s^2", gt=0.0)
+    a_dec_mps2: float = declare(3.0, "speed profile's braking limit", unit="m/s^2", gt=0.0)
+    path_tol_m: float | None = declare(None, "smoothing tolerance to SUMO's lane centre", unit="m", gt=0.0,
+                                       default_text="the network's")
+    use_bracket: bool = declare(True, "include the known term of (C1) in the nominal model")
+    gains: tuple = declare((), "overrides of the controller's gains (name = value; `lateral-study controllers` "
+                               "lists them)", flag="--gain NAME=VALUE")
+    on_sumo_fault: str = declare("continue", "at a SUMO fault (a collision, the ego off its route): stop the "
+                                             "run, or count it and continue (a fatal one, the ego removed or "
+                                             "teleported, always stops it)", choices=("stop", "continue"))
+    vehicle: tuple = declare((), "overrides of VehicleParams fields (name = value; plant and nominal model alike)")
+    # Monte Carlo draws live here
+    plant: tuple = declare((), "the plant only: VehicleParams fields scaled by these factors after uncertainty "
+                               "(name = factor; the controller keeps the nominal model)")
+    actuator_tau_s: float | None = declare(None, "steering lag of the rate-limited actuator", unit="s", gt=0.0,
+                                           le=1.0, default_text="the configuration's")
+    # your own SUMO scenario. The demand runs as written; ``traffic`` adds synthetic vehicles on top (0 when a
+    # demand is given and traffic is not, see scenario_from_mapping). Relative paths are relative to the
+    # current folder; inside the .sumocfg, to its folder (as in SUMO).
+    sumocfg: str = declare("", "your own SUMO scenario: a .sumocfg (its net, demand and options), or a catalogue "
+                               "network that ships one (a10kw_exit); its demand is the traffic",
+                           default_text="none", flag="--sumocfg")
+    routes: str = declare("", "SUMO route files (vehicles, flows, trips; comma-separated), beside network or "
+                              "replacing the .sumocfg's", default_text="none", flag="--routes",
+                          metavar="FILE[,FILE]")
+    additional: str = declare("", "SUMO additional files (vTypes, calibrators, ...; comma-separated), beside "
+                                  "network or replacing the .sumocfg's", default_text="none", flag="--additional",
+                              metavar="FILE[,FILE]")
+    # the run's t_s = 0 from then on; the demand runs from SUMO's begin, so the road has filled by then
+    ego_depart_s: float | None = declare(None, "SUMO time at which the ego enters its route", unit="s", ge=0.0,
+                                         default_text="SUMO's begin", flag="--ego-depart", metavar="S")
 
     def __post_init__(self) -> None:
+        for name, spec in SCENARIO_SPECS.items():  # values, not spellings: mu = 1 is mu = 1.0
+            v = getattr(self, name)
+            c = coerce(spec, v)
+            if c is not v:
+                object.__setattr__(self, name, c)
         validate(self)
 
     @property
@@ -191,112 +253,57 @@ class Scenario:
         return dataclasses.replace(act, tau_s=self.actuator_tau_s)
 
 
-def _finite(name, v, *, positive=False, nonneg=False, lo=None, hi=None):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise UserError(f"{name} must be a number, got {v!r}")
-    if not math.isfinite(v):
-        raise UserError(f"{name} must be finite, got {v!r}")
-    if positive and v <= 0:
-        raise UserError(f"{name} must be > 0, got {v!r}")
-    if nonneg and v < 0:
-        raise UserError(f"{name} must be >= 0, got {v!r}")
-    if lo is not None and v < lo:
-        raise UserError(f"{name} must be >= {lo}, got {v!r}")
-    if hi is not None and v > hi:
-        raise UserError(f"{name} must be <= {hi}, got {v!r}")
+SCENARIO_SPECS: dict[str, FieldSpec] = resolve(Scenario)
+"""The declaration of every Scenario field (:mod:`sumo_bridge.sim.fields`), in field order."""
+
+SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
 
 
 def validate(sc: Scenario) -> None:
-    """Raise UserError naming the field and the allowed values."""
-    from controllers.registry import CONTROLLERS
+    """Raise UserError naming the field and the allowed values: each field against its declaration, then
+    the rules that tie fields together."""
+    for name, spec in SCENARIO_SPECS.items():
+        check(spec, getattr(sc, name))
+    cross_field_rules(sc)
 
-    if sc.controller not in CONTROLLERS:
-        raise UserError(f"unknown controller {sc.controller!r}; known: {', '.join(CONTROLLERS)}")
-    if sc.config not in CONFIGS:
-        raise UserError(f"unknown configuration {sc.config!r}; known: {', '.join(CONFIGS)}")
-    if sc.speed_profile not in SPEED_PROFILES:
-        raise UserError(f"speed_profile must be one of {', '.join(SPEED_PROFILES)}, got {sc.speed_profile!r}")
-    if sc.tyre is not None and sc.tyre not in TYRE_MODELS:
-        raise UserError(f"tyre must be one of {', '.join(TYRE_MODELS)}, got {sc.tyre!r}")
-    if sc.disturbance not in DIST_KINDS:
-        raise UserError(f"disturbance must be one of {', '.join(DIST_KINDS)}, got {sc.disturbance!r}")
-    if sc.on_sumo_fault not in ("stop", "continue"):
-        raise UserError(f"on_sumo_fault must be 'stop' or 'continue', got {sc.on_sumo_fault!r}")
-    if isinstance(sc.traffic, bool) or not isinstance(sc.traffic, int) or sc.traffic < 0:
-        raise UserError(f"traffic must be an integer >= 0, got {sc.traffic!r}")
-    if not isinstance(sc.traffic_refill, bool):
-        raise UserError(f"traffic_refill must be true or false, got {sc.traffic_refill!r}")
-    if isinstance(sc.seed, bool) or not isinstance(sc.seed, int) or not 0 <= sc.seed <= SEED_MAX:
-        raise UserError(f"seed must be an integer in 0..{SEED_MAX}, got {sc.seed!r}")
-    _finite("duration_s", sc.duration_s, positive=True)
-    _finite("sumo_step_s", sc.sumo_step_s, positive=True)
+
+def cross_field_rules(sc: Scenario) -> None:
+    """The checks no single field's declaration can make (each field is valid on its own by now)."""
     ms = sc.sumo_step_s / SUMO_TIME_RES_S
     if sc.sumo_step_s < SUMO_TIME_RES_S or abs(ms - round(ms)) > 1e-6 * ms:
         raise UserError(f"sumo_step_s must be a positive multiple of SUMO's time resolution "
                         f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
-    _finite("sumo_lateral_resolution_m", sc.sumo_lateral_resolution_m, nonneg=True)
-    _finite("traffic_speed_factor", sc.traffic_speed_factor, positive=True, hi=2.0)
-    _finite("friction_margin", sc.friction_margin, positive=True, hi=1.0)
-    _finite("steering_margin", sc.steering_margin, positive=True, hi=1.0)
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:
         raise UserError(f"duration_s / sumo_step_s = {sc.duration_s / sc.sumo_step_s:.3g} SUMO steps; at most "
                         f"{MAX_SUMO_STEPS:,} are allowed in one run (one time-series row each)")
-    if sc.mu is not None:
-        _finite("mu", sc.mu, positive=True, hi=2.0)
-    if not isinstance(sc.mu_profile, str) or not sc.mu_profile.strip():
+    if not sc.mu_profile.strip():
         raise UserError(f"mu_profile must be 'none' or the name of a network's friction profile, "
                         f"got {sc.mu_profile!r}")
     if sc.mu_profile != "none" and sc.mu is not None:
         raise UserError("give either mu (constant friction) or mu_profile, not both")
-    _finite("uncertainty", sc.uncertainty, lo=-0.9, hi=5.0)
-    for name in ("d_amp_mps", "d_t0_s", "e_y0_m", "a_acc_mps2", "a_dec_mps2"):
-        _finite(name, getattr(sc, name))
-    if sc.path_tol_m is not None:
-        _finite("path_tol_m", sc.path_tol_m, positive=True)
-    _finite("beta_max_rad", sc.beta_max_rad, positive=True, hi=1.5)
-    for name in ("d_period_s", "lookahead_m", "a_acc_mps2", "a_dec_mps2"):
-        _finite(name, getattr(sc, name), positive=True)
-    for name in NOISE_FIELDS:
-        _finite(name, getattr(sc, name), nonneg=True)
-    _finite("trace_start_s", sc.trace_start_s, nonneg=True)
-    _finite("trace_duration_s", sc.trace_duration_s, nonneg=True, hi=10.0)
-    if isinstance(sc.delay_periods, bool) or not isinstance(sc.delay_periods, int) or not 0 <= sc.delay_periods <= 10_000:
-        raise UserError(f"delay_periods must be an integer in 0..10000 (control periods), got {sc.delay_periods!r}")
-    if sc.max_e_y_m is not None:
-        _finite("max_e_y_m", sc.max_e_y_m, positive=True)
-    if sc.dt_control_s is not None:
-        _finite("dt_control_s", sc.dt_control_s, lo=MIN_DT_CONTROL_S)
     dt = sc.resolved_dt_control_s
     ratio = sc.sumo_step_s / dt
     if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
         raise UserError(f"the control step {dt:g} s must divide the SUMO step {sc.sumo_step_s:g} s")
+    if sc.actuator_tau_s is not None and sc.run_config.actuator.mode != "rate":
+        raise UserError(f"actuator_tau_s needs a rate-limited actuator; configuration {sc.config!r} "
+                        "applies the command directly")
+    _check_tables(sc)
+
+
+def _check_tables(sc: Scenario) -> None:
+    """The entries of the name = number tables: finite gains (their names are checked against the law when
+    the run is set up), known and positive vehicle parameters, plant factors in (0, 10]."""
     for k, v in sc.gains:
-        _finite(f"gain {k}", v)
+        check_number(f"gain {k}", v)
     known = [f.name for f in dataclasses.fields(VehicleParams)]
-    for k, v in sc.vehicle:
-        if k not in known:
-            raise UserError(f"unknown vehicle parameter {k!r}; known: {', '.join(known)}")
-        _finite(f"vehicle {k}", v, positive=True)
-    for k, v in sc.plant:
-        if k not in known:
-            raise UserError(f"unknown plant parameter {k!r}; known: {', '.join(known)}")
-        _finite(f"plant {k} (a factor)", v, positive=True, hi=10.0)
-    for name in ("sumocfg", "routes", "additional"):
-        if not isinstance(getattr(sc, name), str):
-            raise UserError(f"{name} must be a string (a file path; routes and additional: comma-separated), "
-                            f"got {getattr(sc, name)!r}")
-    if sc.ego_depart_s is not None:
-        _finite("ego_depart_s", sc.ego_depart_s, nonneg=True)
-    if sc.actuator_tau_s is not None:
-        _finite("actuator_tau_s", sc.actuator_tau_s, positive=True, hi=1.0)
-        if sc.run_config.actuator.mode != "rate":
-            raise UserError(f"actuator_tau_s needs a rate-limited actuator; configuration {sc.config!r} "
-                            "applies the command directly")
-
-
-SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
+    for table, words, le in (("vehicle", "vehicle {k}", None), ("plant", "plant {k} (a factor)", 10.0)):
+        for k, v in getattr(sc, table):
+            if k not in known:
+                raise UserError(f"unknown {table} parameter {k!r}; known: {', '.join(known)}")
+            check_number(words.format(k=k), v, gt=0.0, le=le)
 
 
 def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
@@ -309,15 +316,6 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
     kw = dict(d)
     if has_demand(kw) and "traffic" not in kw:  # the user's demand is the traffic; synthetic only if asked
         kw["traffic"] = 0
-    for table in SCENARIO_TABLES:
-        if table in kw:
-            kw[table] = _number_table(kw[table], table, where)
-    for name in ("duration_s", "sumo_step_s", "uncertainty", "d_amp_mps", "d_t0_s", "d_period_s",
-                 "lookahead_m", "e_y0_m", "beta_max_rad", "a_acc_mps2", "a_dec_mps2", "path_tol_m",
-                 "mu", "dt_control_s", "max_e_y_m", "friction_margin", "steering_margin", "actuator_tau_s",
-                 "trace_start_s", "trace_duration_s", "ego_depart_s", *NOISE_FIELDS):
-        if name in kw and isinstance(kw[name], int) and not isinstance(kw[name], bool):
-            kw[name] = float(kw[name])
     try:
         return Scenario(**kw)
     except UserError as exc:
@@ -331,19 +329,6 @@ def has_demand(mapping) -> bool:
     ``routes``); its ``traffic`` then defaults to 0 (the synthetic vehicles are added on top only if asked)."""
     get = mapping.get if isinstance(mapping, dict) else (lambda k, d=None: getattr(mapping, k, d))
     return bool(get("sumocfg", "") or get("routes", ""))
-
-
-def _number_table(g, table: str, where: str) -> tuple:
-    """A ``name = number`` table (or the ``((name, value), ...)`` tuple of a Scenario) as a sorted tuple."""
-    items = g.items() if isinstance(g, dict) else g
-    try:
-        items = [(k, v) for k, v in items]
-    except (TypeError, ValueError):
-        raise UserError(f"{where}: {table} must be a table of name = number, got {g!r}") from None
-    for k, v in items:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise UserError(f"{where}: {table}.{k} must be a number, got {v!r}")
-    return tuple(sorted((str(k), float(v)) for k, v in items))
 
 
 def read_toml(path: Path, what: str) -> tuple[dict, str]:

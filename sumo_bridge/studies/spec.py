@@ -42,7 +42,8 @@ from typing import Callable
 
 from ..errors import UserError
 from ..sim.flat import TABLES, check_flat, flat_scenario, flatten_tables, is_flat, set_flat
-from ..sim.scenario import SCENARIO_FIELDS, Scenario, read_toml, scenario_from_mapping
+from ..sim.fields import toml_type_ok, type_word
+from ..sim.scenario import SCENARIO_FIELDS, SCENARIO_SPECS, Scenario, read_toml, scenario_from_mapping
 
 TOP_LEVEL_KEYS = ("study", "scenario", "sweep", "runs", "monte_carlo")
 STUDY_KEYS = ("name", "description")
@@ -134,31 +135,16 @@ def run_id_of(sc: Scenario) -> str:
     return hashlib.sha1(blob.encode()).hexdigest()[:12]
 
 
-_TYPE_WORDS = {
-    "str": ("a string", (str,)),
-    "str | None": ("a string", (str,)),
-    "int": ("an integer", (int,)),
-    "float": ("a number", (int, float)),
-    "float | None": ("a number", (int, float)),
-    "bool": ("true or false", (bool,)),
-    "tuple": ("a table of name = number", (dict,)),
-}
-
-
 def _check_type(where: str, key: str, value) -> None:
+    """The value's type against the field's declaration (``sumo_bridge.sim.fields``); a flat name is a number."""
     if is_flat(key):  # vehicle.<field>, gains.<name>: numbers
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise UserError(f"{where}: {key} must be a number, got {value!r} ({type(value).__name__})")
         return
-    ann = str(SCENARIO_FIELDS[key].type)
-    word, types = _TYPE_WORDS.get(ann, (None, None))
-    if types is None:  # pragma: no cover - a new field type: let Scenario validate it
-        return
-    ok = isinstance(value, types) and (bool in types or not isinstance(value, bool))
-    if not ok:
-        default = SCENARIO_FIELDS[key].default
-        hint = f"; default {default!r}" if default not in ((), None) else ""
-        raise UserError(f"{where}: {key} must be {word}, got {value!r} ({type(value).__name__}){hint}")
+    spec = SCENARIO_SPECS[key]
+    if not toml_type_ok(spec, value):
+        hint = f"; default {spec.default!r}" if spec.default not in ((), None) else ""
+        raise UserError(f"{where}: {key} must be {type_word(spec)}, got {value!r} ({type(value).__name__}){hint}")
 
 
 def _check_keys(where: str, table: dict, flat_ok: bool = False) -> None:

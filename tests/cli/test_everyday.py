@@ -22,7 +22,9 @@ import pandas as pd
 import pytest
 
 from netgen import straight_net
-from sumo_bridge.cli import RUN_EXAMPLES, _scenario_from_args, build_parser, main
+from sumo_bridge.cli import build_parser, main
+from sumo_bridge.cli.run import RUN_EXAMPLES
+from sumo_bridge.cli.scenario_options import scenario_from_args
 from sumo_bridge.package_data import scenarios_dir
 from sumo_bridge.runner import check_network, run_to_dir
 from sumo_bridge.sim.flat import TABLES, flat_scenario
@@ -352,7 +354,7 @@ def test_run_help_examples_work_with_their_controllers():
     assert len(examples) >= 5 and any("--gain" in e for e in examples)
     for argv in examples:
         a = parser.parse_args(argv)
-        sc = _scenario_from_args(a)
+        sc = scenario_from_args(a)
         controller_gains(sc)  # raises on a gain the example's controller does not have
         check_network(sc)
     assert "k1=15" not in parser.format_help() and "lateral-study controllers" in RUN_EXAMPLES

@@ -1,10 +1,10 @@
-"""The output-folder check of the CLI (sumo_bridge.cli._check_out_dir)."""
+"""The output-folder check every command uses (sumo_bridge.package_data.check_out_dir)."""
 
 from __future__ import annotations
 
 import threading
 
-from sumo_bridge.cli import _check_out_dir
+from sumo_bridge.package_data import check_out_dir
 
 
 def test_concurrent_checks_of_one_folder_do_not_fail(tmp_path):
@@ -15,7 +15,7 @@ def test_concurrent_checks_of_one_folder_do_not_fail(tmp_path):
     def work():
         for _ in range(300):
             try:
-                _check_out_dir(tmp_path)
+                check_out_dir(tmp_path)
             except Exception as exc:  # noqa: BLE001 - the test collects whatever is raised
                 errors.append(exc)
 

@@ -1,0 +1,103 @@
+"""``lateral-study``: the command line, one module per command.
+
+Every user error is one line on stderr (``error: ...``) and exit code 2; a diverging run is a result
+(``completed = false``), not an error. Every command writes under the current folder unless ``--out``
+says otherwise (``./lateral-study-out/<command>/...``, :func:`sumo_bridge.package_data.default_out`), and
+refuses an output folder that already holds something unless ``--overwrite`` (or, for ``batch``,
+``--resume``) is given.
+
+Each command's module has ``add_parser(sub)`` (its options, the shared groups of :mod:`.common`, the
+scenario options of :mod:`.scenario_options`) and ``command(args) -> exit code``. The cli sits at the top
+of ``sumo_bridge``: it may import every room, and nothing imports it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+from . import (batch, bench, compare, controllers, examples, fair, networks, reproduce, run, table, tune,
+               warmup)
+from .common import Parser, check_common
+
+COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, controllers, examples)
+"""The command modules, in the order ``--help`` lists them."""
+
+DASH_VALUE_OPTIONS = ("--route",)
+"""Options whose value may start with '-' (OpenStreetMap edge ids such as -26842749 do)."""
+
+
+class _Version(argparse.Action):
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import platform
+        from importlib import metadata
+
+        def ver(name):
+            try:
+                return metadata.version(name)
+            except metadata.PackageNotFoundError:
+                return "not installed"
+
+        import sumo_bridge
+
+        print(f"lateral-study {sumo_bridge.__version__} (SUMO {ver('eclipse-sumo')}, Python "
+              f"{platform.python_version()}; {Path(sumo_bridge.__file__).parent})")
+        parser.exit(0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = Parser(prog="lateral-study",
+               description="Lateral path-following control studies (SMC family, AFSMC-DOB) on SUMO networks "
+                           "with real traffic.",
+               formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action=_Version, help="print the version (and SUMO's, Python's) and exit")
+    sub = p.add_subparsers(dest="cmd")
+    for mod in COMMANDS:
+        mod.add_parser(sub)
+    return p
+
+
+def attach_dash_values(argv: list[str]) -> list[str]:
+    """``--route -a,b`` -> ``--route=-a,b``: argparse would take a value that starts with '-' for an
+    option of its own."""
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in DASH_VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") \
+                and not argv[i + 1].startswith("--") and argv[i + 1] != "-h":
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = attach_dash_values(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser()
+    if not argv:
+        argv = ["run"]
+    try:
+        a = parser.parse_args(argv)
+        if not getattr(a, "func", None):
+            parser.print_help()
+            return 2
+        check_common(a)
+        return a.func(a)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `lateral-study controllers | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

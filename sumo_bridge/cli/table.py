@@ -1,0 +1,52 @@
+"""``lateral-study table``: grouped statistics of a batch folder (CSV, markdown, box plot, paired test)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import UserError
+from .common import add_no_plot
+
+
+def add_parser(sub) -> None:
+    t = sub.add_parser("table", help="grouped statistics of a batch folder (CSV, markdown, box-plot figure)",
+                       description="Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval "
+                                   "of the mean, p95 and max of the lateral-error, effort and chattering metrics; "
+                                   "optionally a paired comparison of two groups over matched runs.")
+    t.add_argument("dir", type=Path, help="batch folder holding runs.csv")
+    t.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
+    t.add_argument("--metric", default="max_abs_e_y_m",
+                   help="the metric of the box plot and of --paired (default max_abs_e_y_m)")
+    t.add_argument("--columns", help="metrics shown in the markdown table (default rms_y_l_m,max_abs_e_y_m,"
+                                     "rms_delta_fb_rate_radps); the CSV has them all")
+    t.add_argument("--paired", metavar="A,B", help="compare two values of the first --by column over matched "
+                                                   "runs: median ratio A/B with its CI, Wilcoxon signed-rank p")
+    t.add_argument("--pair-on", dest="pair_on", metavar="COLS",
+                   help="columns that match a run of A to one of B (default: every column whose values are "
+                        "the same set in both groups, e.g. scenario, draw, seed)")
+    t.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
+    add_no_plot(t, "skip the figure")
+    t.set_defaults(func=command)
+
+
+def _names(text: str | None) -> list[str] | None:
+    return [c.strip() for c in text.split(",") if c.strip()] if text else None
+
+
+def command(a) -> int:
+    from ..studies.table import make_table
+
+    paired = None
+    if a.paired:
+        parts = [x.strip() for x in a.paired.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise UserError(f"--paired expects A,B (two values of the first --by column), got {a.paired!r}")
+        paired = (parts[0], parts[1])
+    res = make_table(a.dir, a.by.split(","), plot=not a.no_plot, metric=a.metric, columns=_names(a.columns),
+                     paired_with=paired, pair_on=_names(a.pair_on), seed=a.seed)
+    print(res["markdown"], end="")
+    if paired:
+        print(res["paired_md"], end="")
+    print(f"wrote {res['csv']}, {res['md']}" + (f", {res['png']}" if "png" in res else "")
+          + (f", {res['paired_csv']}" if paired else ""))
+    return 0

@@ -1,0 +1,45 @@
+"""``lateral-study tune``: tune controllers to one effort budget on a training set."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..package_data import check_out_dir, resolve_toml
+from .common import add_out, add_pool, out_path
+
+
+def add_parser(sub) -> None:
+    tu = sub.add_parser("tune", help="tune controllers to one effort budget on a training set (differential "
+                                     "evolution): gains TOML per controller, evaluations.csv, convergence plot",
+                        description="Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of "
+                                    "the spec's [tune] table, minimise the training cost subject to the budget of "
+                                    "one effort measure ([[tune.measure]]) and the law's discrete-time bound.")
+    tu.add_argument("spec", type=Path, help="spec TOML with [scenario] and [tune], e.g. "
+                                            "networks/studies/fair_comparison.toml")
+    add_out(tu, "tune/<study>", note="the measure's results go to OUT/<measure>/", overwrite=None)
+    tu.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
+    tu.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
+    add_pool(tu, resume="continue OUT/<measure>/ from its journal")
+    tu.set_defaults(func=command)
+
+
+def command(a) -> int:
+    from ..studies.tune import load_tune_spec, run_tune
+
+    spec = load_tune_spec(resolve_toml(a.spec, "studies"))
+    ctrls = [c.strip() for c in a.controllers.split(",") if c.strip()] if a.controllers else None
+    # run_tune refuses a measure's folder that holds a tune unless --resume (several measures share OUT)
+    out = check_out_dir(out_path(a, "tune", spec.name))
+    res = run_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
+                   progress=not a.quiet)
+    m = res["measure"]
+    offline = all(int({**spec.base, **o}.get("traffic", 20)) == 0 for _n, o in spec.train)
+    print(f"tuned {len(res['results'])} controller(s) on {len(spec.train)} training scenario(s), measure "
+          f"{m.name}: mean {m.metric} <= {m.budget:g}" + (" (runs offline: no traffic, no SUMO)" if offline else ""))
+    for c, r in res["results"].items():
+        b = r["best"]
+        print(f"  {c:<13} J = {b['cost']:.4g} m (default {r['default_cost']:.4g} m), effort {b['effort']:.4g} "
+              f"({b['effort'] / m.budget:.0%} of budget), {r['n_evals']} candidates; gains "
+              + ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items()))
+    print(f"wrote {res['dir']}/gains/*.toml, evaluations.csv, tuned.csv, convergence.png")
+    return 0
