@@ -6,8 +6,10 @@ says otherwise (``./lateral-study-out/<command>/...``, :func:`sumo_bridge.packag
 refuses an output folder that already holds something unless ``--overwrite`` (or, for ``batch``,
 ``--resume``) is given.
 
-Each command's module has ``add_parser(sub)`` (its options, the shared groups of :mod:`.common`, the
-scenario options of :mod:`.scenario_options`) and ``command(args) -> exit code``. The cli sits at the top
+Each command is a module named like it, with ``add_arguments(parser)`` (its options, the shared groups of
+:mod:`.common`, the scenario options of :mod:`.scenario_options`) and ``command(args) -> exit code``; its
+docstring's first paragraph (after ``lateral-study NAME``:) is its one-line help, the rest its
+description. The cli sits at the top
 of ``sumo_bridge``: it may import every room, and nothing imports it.
 """
 
@@ -58,8 +60,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action=_Version, help="print the version (and SUMO's, Python's) and exit")
     sub = p.add_subparsers(dest="cmd")
     for mod in COMMANDS:
-        mod.add_parser(sub)
+        name = mod.__name__.rsplit(".", 1)[1]
+        help_text, description = _help_of(mod)
+        c = sub.add_parser(name, help=help_text, description=description)
+        mod.add_arguments(c)
+        c.set_defaults(func=mod.command)
     return p
+
+
+def _help_of(mod) -> tuple[str, str | None]:
+    """(one-line help, description or None) of a command, from its module's docstring."""
+    first, _, rest = mod.__doc__.strip().partition("\n\n")
+    first = " ".join(first.split()).split(": ", 1)[1].rstrip(".")
+    return first, " ".join(rest.split()) or None
 
 
 def attach_dash_values(argv: list[str]) -> list[str]:

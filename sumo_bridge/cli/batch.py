@@ -1,4 +1,8 @@
-"""``lateral-study batch``: every run of a study spec (base scenario x sweep) into one folder."""
+"""``lateral-study batch``: run a study spec (base scenario x sweep) into DIR: runs.csv, runs/, manifest.json.
+
+Run every run of a TOML study spec ([scenario] base, [sweep] Cartesian product, optional [[runs]]), one SUMO
+per worker process.
+"""
 
 from __future__ import annotations
 
@@ -9,20 +13,16 @@ from ..package_data import resolve_toml
 from .common import add_out, add_pool, out_path
 
 
-def add_parser(sub) -> None:
-    b = sub.add_parser("batch", help="run a study spec (base scenario x sweep) into DIR: runs.csv, runs/, manifest.json",
-                       description="Run every run of a TOML study spec ([scenario] base, [sweep] Cartesian "
-                                   "product, optional [[runs]]), one SUMO per worker process.")
-    b.add_argument("spec", help="study spec TOML, or the name of a shipped one (traffic_density; "
+def add_arguments(p) -> None:
+    p.add_argument("spec", help="study spec TOML, or the name of a shipped one (traffic_density; "
                                 "`lateral-study examples` lists them)")
-    add_out(b, "batch/<spec name>", what="batch folder", overwrite="remove DIR's earlier batch and start afresh")
-    add_pool(b, resume="continue DIR: skip the runs already complete and valid (the same spec only)")
-    b.add_argument("--dry-run", action="store_true", help="print the run list and exit; runs nothing")
-    b.add_argument("--backend", choices=["process", "dask"], default="process",
+    add_out(p, "batch/<spec name>", what="batch folder", overwrite="remove DIR's earlier batch and start afresh")
+    add_pool(p, resume="continue DIR: skip the runs already complete and valid (the same spec only)")
+    p.add_argument("--dry-run", action="store_true", help="print the run list and exit; runs nothing")
+    p.add_argument("--backend", choices=["process", "dask"], default="process",
                    help="process (default): local worker processes; dask: a Dask distributed cluster")
-    b.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786), or 'local' for a loopback "
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786), or 'local' for a loopback "
                                        "LocalCluster of --workers processes")
-    b.set_defaults(func=command)
 
 
 def command(a) -> int:

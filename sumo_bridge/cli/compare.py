@@ -1,4 +1,9 @@
-"""``lateral-study compare``: summaries side by side and overlay figures of runs you already have."""
+"""``lateral-study compare``: summaries side by side and overlay figures (e_y, y_L, steering, speed) of run
+folders and batch runs.
+
+Compare runs you already have: run folders (lateral-study run), batch folders (every run with results) and
+batch runs (BATCH/runs/<run_id or name>). Writes compare.csv, compare.md and figures/<q>_vs_<x>.png.
+"""
 
 from __future__ import annotations
 
@@ -7,21 +12,15 @@ from ..package_data import check_out_dir
 from .common import add_no_plot, add_out, out_path
 
 
-def add_parser(sub) -> None:
-    c = sub.add_parser("compare", help="summaries side by side and overlay figures (e_y, y_L, steering, speed) "
-                                       "of run folders and batch runs",
-                       description="Compare runs you already have: run folders (lateral-study run), batch "
-                                   "folders (every run with results) and batch runs (BATCH/runs/<run_id or "
-                                   "name>). Writes compare.csv, compare.md and figures/<q>_vs_<x>.png.")
-    c.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folder, batch folder or BATCH/runs/<run_id or name>")
-    c.add_argument("--by", help="comma-separated column(s) that label and colour the runs (a scenario field such "
+def add_arguments(p) -> None:
+    p.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folder, batch folder or BATCH/runs/<run_id or name>")
+    p.add_argument("--by", help="comma-separated column(s) that label and colour the runs (a scenario field such "
                                 "as controller or vehicle.mass_kg, or a summary metric); default: the fields in "
                                 "which the runs differ")
-    c.add_argument("--x", choices=["t", "s"], default="t", help="x axis of the overlays: t (time, default) or s "
+    p.add_argument("--x", choices=["t", "s"], default="t", help="x axis of the overlays: t (time, default) or s "
                                                                 "(arc length)")
-    add_out(c, "compare")
-    add_no_plot(c, "table only")
-    c.set_defaults(func=command)
+    add_out(p, "compare")
+    add_no_plot(p, "table only")
 
 
 def command(a) -> int:

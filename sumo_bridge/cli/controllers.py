@@ -1,15 +1,12 @@
-"""``lateral-study controllers``: every control law with its gains (unit, default per configuration, meaning)."""
+"""``lateral-study controllers``: every control law with its gains: unit, default per configuration, meaning."""
 
 from __future__ import annotations
 
 from ..errors import UserError
 
 
-def add_parser(sub) -> None:
-    k = sub.add_parser("controllers", help="every control law with its gains: unit, default per configuration, "
-                                           "meaning")
-    k.add_argument("name", nargs="?", help="one law only")
-    k.set_defaults(func=command)
+def add_arguments(p) -> None:
+    p.add_argument("name", nargs="?", help="one law only")
 
 
 def command(a) -> int:

@@ -1,14 +1,12 @@
-"""``lateral-study examples``: the shipped example scenarios and study specs; with a name, print one."""
+"""``lateral-study examples``: the shipped example scenario(s) and study specs; with NAME, print one."""
 
 from __future__ import annotations
 
 from ..errors import UserError
 
 
-def add_parser(sub) -> None:
-    e = sub.add_parser("examples", help="the shipped example scenario(s) and study specs; with NAME, print one")
-    e.add_argument("name", nargs="?", help="print this file (e.g. `lateral-study examples example > my.toml`)")
-    e.set_defaults(func=command)
+def add_arguments(p) -> None:
+    p.add_argument("name", nargs="?", help="print this file (e.g. `lateral-study examples example > my.toml`)")
 
 
 def command(a) -> int:

@@ -1,4 +1,9 @@
-"""``lateral-study fair``: a fair comparison in one command (tune, test, Monte Carlo, ablations, report)."""
+"""``lateral-study fair``: a fair comparison in one command: tune every law to one effort budget, evaluate on
+held-back scenarios, Monte Carlo, ablations, report.md.
+
+Fair controller comparison (sumo_bridge/studies/fair.py): the stages tune, test, monte_carlo, ablations and
+report of a spec such as networks/studies/fair_comparison.toml; each stage resumable.
+"""
 
 from __future__ import annotations
 
@@ -10,18 +15,12 @@ from ..package_data import check_out_dir, resolve_toml
 from .common import add_out, add_pool, out_path
 
 
-def add_parser(sub) -> None:
-    fa = sub.add_parser("fair", help="a fair comparison in one command: tune every law to one effort budget, "
-                                     "evaluate on held-back scenarios, Monte Carlo, ablations, report.md",
-                        description="Fair controller comparison (sumo_bridge/studies/fair.py): the stages tune, "
-                                    "test, monte_carlo, ablations and report of a spec such as "
-                                    "networks/studies/fair_comparison.toml; each stage resumable.")
-    fa.add_argument("spec", type=Path, help="fair-comparison spec TOML")
-    add_out(fa, "fair/<study name>", overwrite=None)
-    fa.add_argument("--stages", help="comma-separated stages to run (default all: tune,test,monte_carlo,"
+def add_arguments(p) -> None:
+    p.add_argument("spec", type=Path, help="fair-comparison spec TOML")
+    add_out(p, "fair/<study name>", overwrite=None)
+    p.add_argument("--stages", help="comma-separated stages to run (default all: tune,test,monte_carlo,"
                                      "ablations,report)")
-    add_pool(fa, resume="continue OUT: finished runs and candidates are kept", quiet="no progress bars")
-    fa.set_defaults(func=command)
+    add_pool(p, resume="continue OUT: finished runs and candidates are kept", quiet="no progress bars")
 
 
 def command(a) -> int:

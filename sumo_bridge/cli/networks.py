@@ -1,4 +1,5 @@
-"""``lateral-study networks list|show|build``: the catalogue, a route's geometry, the paper track's rebuild."""
+"""``lateral-study networks``: list the network catalogue, show a route's geometry, or rebuild the paper
+track."""
 
 from __future__ import annotations
 
@@ -10,10 +11,9 @@ from .common import add_no_plot, add_out, out_path
 from .run import print_import_warnings
 
 
-def add_parser(sub) -> None:
-    n = sub.add_parser("networks", help="list the network catalogue, show a route's geometry, or rebuild the paper track")
-    n.set_defaults(func=command, net_cmd=None)
-    nsub = n.add_subparsers(dest="net_cmd", metavar="{list,show,build}")
+def add_arguments(p) -> None:
+    p.set_defaults(net_cmd=None)
+    nsub = p.add_subparsers(dest="net_cmd", metavar="{list,show,build}")
     nsub.add_parser("list", help="the catalogue: routes, path tolerance, licence and source of each network")
     ns = nsub.add_parser("show", help="a route's curvature, speed profile and smoothing deviation (printed and plotted)")
     ns.add_argument("name", nargs="?", default="paper_track",

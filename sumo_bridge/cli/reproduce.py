@@ -1,4 +1,9 @@
-"""``lateral-study reproduce``: the paper's three tests in both configurations, with figures and a report."""
+"""``lateral-study reproduce``: run the paper's three tests (both configurations) into DIR: table.csv, runs/,
+figures/, report.md.
+
+Reproduce the paper's Section 4 tests (docs/model.md 5.2): feasibility check, as-stated and feasible variants,
+paper and realistic configurations, one SUMO per worker process; traffic 0, seed 0.
+"""
 
 from __future__ import annotations
 
@@ -9,23 +14,17 @@ from ..package_data import check_out_dir
 from .common import add_out, add_pool, out_path
 
 
-def add_parser(sub) -> None:
-    rp = sub.add_parser("reproduce", help="run the paper's three tests (both configurations) into DIR: "
-                                          "table.csv, runs/, figures/, report.md",
-                        description="Reproduce the paper's Section 4 tests (docs/model.md 5.2): feasibility check, "
-                                    "as-stated and feasible variants, paper and realistic configurations, "
-                                    "one SUMO per worker process; traffic 0, seed 0.")
-    add_out(rp, "reproduce", note="the committed reference is results/paper_reproduction")
-    rp.add_argument("--quick", action="store_true", help="shortened runs (3 s) of every test, for CI")
-    rp.add_argument("--runs-every", type=int, default=10, dest="runs_every",
+def add_arguments(p) -> None:
+    add_out(p, "reproduce", note="the committed reference is results/paper_reproduction")
+    p.add_argument("--quick", action="store_true", help="shortened runs (3 s) of every test, for CI")
+    p.add_argument("--runs-every", type=int, default=10, dest="runs_every",
                     help="keep every N-th SUMO step in runs/<name>.csv (default 10: 0.1 s; the steering "
                          "envelope keeps every step's min and max)")
-    rp.add_argument("--fair", type=Path, help="the fair comparison's folder, for the ranking at equal effort "
+    p.add_argument("--fair", type=Path, help="the fair comparison's folder, for the ranking at equal effort "
                                               "(default: a sibling folder fair_comparison of --out, if present)")
-    rp.add_argument("--report-only", action="store_true", dest="report_only",
+    p.add_argument("--report-only", action="store_true", dest="report_only",
                     help="redraw figures and report.md from DIR's CSVs; runs nothing")
-    add_pool(rp)
-    rp.set_defaults(func=command)
+    add_pool(p)
 
 
 def command(a) -> int:

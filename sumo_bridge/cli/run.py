@@ -1,4 +1,4 @@
-"""``lateral-study run``: one scenario into a folder (timeseries.csv, summary.json, scenario.json, a plot)."""
+"""``lateral-study run``: run one scenario and write timeseries.csv, summary.json and a plot."""
 
 from __future__ import annotations
 
@@ -39,27 +39,25 @@ def _config_help() -> str:
     return "configurations:\n" + "\n".join(f"  {n:<12} {c.summary}" for n, c in CONFIGS.items())
 
 
-def add_parser(sub) -> None:
-    r = sub.add_parser("run", help="run one scenario and write timeseries.csv, summary.json and a plot",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog=RUN_EXAMPLES + "\n" + _controller_help() + "\n\n" + _config_help()
-                       + "\n\nevery scenario field, with its range and unit: docs/scenario.md")
-    add_scenario_args(r)
-    add_out(r, "run", overwrite="write into a non-empty output folder, replacing its run")
-    r.add_argument("--backend", choices=["libsumo", "traci", "none", "auto"], default=None,
+def add_arguments(p) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (RUN_EXAMPLES + "\n" + _controller_help() + "\n\n" + _config_help()
+                + "\n\nevery scenario field, with its range and unit: docs/scenario.md")
+    add_scenario_args(p)
+    add_out(p, "run", overwrite="write into a non-empty output folder, replacing its run")
+    p.add_argument("--backend", choices=["libsumo", "traci", "none", "auto"], default=None,
                    help="libsumo (default), traci (socket; the default with --gui), none (offline, no traffic) "
                         "or auto (offline when the scenario has no traffic, else libsumo)")
-    r.add_argument("--gui", action="store_true",
+    p.add_argument("--gui", action="store_true",
                    help="watch in sumo-gui (runs through TraCI): the view follows the ego, near real time; the "
                         "window stays open at the end")
-    r.add_argument("--gui-delay", type=float, dest="gui_delay_ms", metavar="MS",
+    p.add_argument("--gui-delay", type=float, dest="gui_delay_ms", metavar="MS",
                    help="sumo-gui's delay between SUMO steps [ms] (default: the step length, near real time; 0 = "
                         "as fast as it goes)")
-    r.add_argument("--gui-close", action="store_true", help="close sumo-gui when the run ends")
-    add_no_plot(r, "skip the PNG")
-    add_quiet(r)
-    r.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
-    r.set_defaults(func=command)
+    p.add_argument("--gui-close", action="store_true", help="close sumo-gui when the run ends")
+    add_no_plot(p, "skip the PNG")
+    add_quiet(p)
+    p.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
 
 
 def resolve_gui(a) -> None:

@@ -1,4 +1,8 @@
-"""``lateral-study table``: grouped statistics of a batch folder (CSV, markdown, box plot, paired test)."""
+"""``lateral-study table``: grouped statistics of a batch folder (CSV, markdown, box-plot figure).
+
+Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval of the mean, p95 and max of the
+lateral-error, effort and chattering metrics; optionally a paired comparison of two groups over matched runs.
+"""
 
 from __future__ import annotations
 
@@ -8,25 +12,20 @@ from ..errors import UserError
 from .common import add_no_plot
 
 
-def add_parser(sub) -> None:
-    t = sub.add_parser("table", help="grouped statistics of a batch folder (CSV, markdown, box-plot figure)",
-                       description="Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval "
-                                   "of the mean, p95 and max of the lateral-error, effort and chattering metrics; "
-                                   "optionally a paired comparison of two groups over matched runs.")
-    t.add_argument("dir", type=Path, help="batch folder holding runs.csv")
-    t.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
-    t.add_argument("--metric", default="max_abs_e_y_m",
+def add_arguments(p) -> None:
+    p.add_argument("dir", type=Path, help="batch folder holding runs.csv")
+    p.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
+    p.add_argument("--metric", default="max_abs_e_y_m",
                    help="the metric of the box plot and of --paired (default max_abs_e_y_m)")
-    t.add_argument("--columns", help="metrics shown in the markdown table (default rms_y_l_m,max_abs_e_y_m,"
+    p.add_argument("--columns", help="metrics shown in the markdown table (default rms_y_l_m,max_abs_e_y_m,"
                                      "rms_delta_fb_rate_radps); the CSV has them all")
-    t.add_argument("--paired", metavar="A,B", help="compare two values of the first --by column over matched "
+    p.add_argument("--paired", metavar="A,B", help="compare two values of the first --by column over matched "
                                                    "runs: median ratio A/B with its CI, Wilcoxon signed-rank p")
-    t.add_argument("--pair-on", dest="pair_on", metavar="COLS",
+    p.add_argument("--pair-on", dest="pair_on", metavar="COLS",
                    help="columns that match a run of A to one of B (default: every column whose values are "
                         "the same set in both groups, e.g. scenario, draw, seed)")
-    t.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
-    add_no_plot(t, "skip the figure")
-    t.set_defaults(func=command)
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
+    add_no_plot(p, "skip the figure")
 
 
 def _names(text: str | None) -> list[str] | None:

@@ -1,4 +1,10 @@
-"""``lateral-study tune``: tune controllers to one effort budget on a training set."""
+"""``lateral-study tune``: tune controllers to one effort budget on a training set (differential evolution):
+gains TOML per controller, evaluations.csv, convergence plot.
+
+Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of the spec's [tune] table, minimise
+the training cost subject to the budget of one effort measure ([[tune.measure]]) and the law's discrete-time
+bound.
+"""
 
 from __future__ import annotations
 
@@ -8,19 +14,13 @@ from ..package_data import check_out_dir, resolve_toml
 from .common import add_out, add_pool, out_path
 
 
-def add_parser(sub) -> None:
-    tu = sub.add_parser("tune", help="tune controllers to one effort budget on a training set (differential "
-                                     "evolution): gains TOML per controller, evaluations.csv, convergence plot",
-                        description="Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of "
-                                    "the spec's [tune] table, minimise the training cost subject to the budget of "
-                                    "one effort measure ([[tune.measure]]) and the law's discrete-time bound.")
-    tu.add_argument("spec", type=Path, help="spec TOML with [scenario] and [tune], e.g. "
+def add_arguments(p) -> None:
+    p.add_argument("spec", type=Path, help="spec TOML with [scenario] and [tune], e.g. "
                                             "networks/studies/fair_comparison.toml")
-    add_out(tu, "tune/<study>", note="the measure's results go to OUT/<measure>/", overwrite=None)
-    tu.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
-    tu.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
-    add_pool(tu, resume="continue OUT/<measure>/ from its journal")
-    tu.set_defaults(func=command)
+    add_out(p, "tune/<study>", note="the measure's results go to OUT/<measure>/", overwrite=None)
+    p.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
+    p.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
+    add_pool(p, resume="continue OUT/<measure>/ from its journal")
 
 
 def command(a) -> int:
