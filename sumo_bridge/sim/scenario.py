@@ -86,7 +86,8 @@ class Scenario:
 
     Each field is declared once, with its meaning, unit, range or choices and command-line option
     (:mod:`sumo_bridge.sim.fields`; ``docs/scenario.md`` is the table generated from it). The field order
-    is part of the run ids' and the committed JSON's shape: append new fields, do not reorder.
+    is that of ``scenario.json`` and of the ``runs.csv`` columns, which committed results hold: append new
+    fields, do not reorder.
     """
 
     network: str = declare("paper_track", "catalogue name or path to a .net.xml, .net.xml.gz or .osm",

@@ -26,9 +26,12 @@ the configuration's) divides `sumo_step_s`; `mu` and a `mu_profile` other than "
 is finite (its name is checked against the controller's gains when the run is set up), every `vehicle`
 entry a positive `VehicleParams` field and every `plant` entry a factor in (0, 10].
 
-This page is generated from the declarations in `sumo_bridge/sim/scenario.py`; after changing one,
-regenerate it with `python -m sumo_bridge.sim.scenario_doc > docs/scenario.md` (`tests/sim/test_fields.py`
-fails while it is stale).
+This page is generated from the declarations in `sumo_bridge/sim/scenario.py` (each field's
+`declare(default, help, unit=..., gt=/ge=/le= or choices=..., flag=...)`, from which its validation and its
+`lateral-study run` option come as well; a new field is appended: the order is that of scenario.json
+and of the runs.csv columns);
+after changing one, regenerate it with `python -m sumo_bridge.sim.scenario_doc > docs/scenario.md`
+(`tests/sim/test_fields.py` fails while it is stale).
 
 """
 
