@@ -385,6 +385,20 @@ def test_examples_command_prints_the_shipped_files(capsys):
     assert capsys.readouterr().out == (scenarios_dir() / "example.toml").read_text()
 
 
+@pytest.mark.slow
+def test_networks_show_plots_without_switching_the_backend(net, tmp_path):
+    """The route figure is drawn through matplotlib's object API: the process's backend (here svg, chosen
+    before) stays, and pyplot is never imported."""
+    code = ("import sys, matplotlib; matplotlib.use('svg'); from sumo_bridge.cli import main; "
+            f"rc = main(['networks', 'show', {str(net)!r}, '--route', {ROUTE!r}, '--out', {str(tmp_path / 'r.png')!r}]); "
+            "print(rc, matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=300,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "0 svg False"
+    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_networks_actions_have_their_own_help(capsys):
     helps = {}
     for action in ("list", "show", "build"):
