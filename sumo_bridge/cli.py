@@ -320,12 +320,12 @@ def _networks_show(a, netmod) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from vehiclemodel.path import hausdorff_local, arc_length_of_points
+    from vehiclemodel.polyline import hausdorff_local, arc_length_of_points
 
     raw = geom.xy
     if path.closed:
         raw = np.vstack([raw, raw[:1]])
-    from vehiclemodel.path import dedupe_polyline
+    from vehiclemodel.polyline import dedupe_polyline
 
     raw = dedupe_polyline(raw, 0.1)
     u_raw = arc_length_of_points(raw)

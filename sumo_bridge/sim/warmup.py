@@ -17,7 +17,8 @@ from typing import Callable
 import numpy as np
 
 from controllers.registry import CONTROLLERS
-from vehiclemodel.path import PathCol, build_path, circle_path
+from vehiclemodel.path import PathCol, circle_path
+from vehiclemodel.smoother import build_path
 
 from .kernel_cache import registry_kernel
 from .loop import NullBackend, run_episode

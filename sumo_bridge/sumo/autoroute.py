@@ -6,7 +6,7 @@ city and motorway networks of 500-1943 edges):
 
 1. **Seeds.** Every drivable edge (a lane a passenger car or vip may use) is scored by the sharpest
    curve of its own lane centre and of the junction turns out of it, both measured over 16 m chords
-   (:func:`vehiclemodel.path.polyline_curvature_estimate`, 8 m either side) after removing back-tracking
+   (:func:`vehiclemodel.polyline.polyline_curvature_estimate`, 8 m either side) after removing back-tracking
    spikes: OpenStreetMap's mapping glitches (0.1-0.5 m "corners", zig-zags of a few decimetres) have no
    curvature at that scale, real corners keep theirs. The seeds: the AUTO_SEEDS / 2 sharpest edges, and
    the AUTO_SEEDS / 2 sharpest whose score is still drivable (radius >= the network's minimum).
@@ -40,7 +40,8 @@ import time
 import numpy as np
 
 from vehiclemodel.params import VehicleParams
-from vehiclemodel.path import PathCol, dedupe_polyline, despike_polyline, polyline_curvature_estimate
+from vehiclemodel.path import PathCol
+from vehiclemodel.polyline import dedupe_polyline, despike_polyline, polyline_curvature_estimate
 
 from ..errors import UserError
 from .network import DRIVABLE_VCLASSES, FILE_NET_MIN_RADIUS_M, NetworkEntry, RouteSpec, route_geometry, route_path

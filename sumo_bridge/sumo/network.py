@@ -22,7 +22,7 @@ with ``mu_profile = "NAME"``::
 
 The reference path of a route is the concatenation of the chosen lane of every route edge and the
 internal junction ("via") lanes between them (sumolib ``withInternal=True``), smoothed by
-:func:`vehiclemodel.path.build_path`.
+:func:`vehiclemodel.smoother.build_path`.
 """
 
 from __future__ import annotations
@@ -37,7 +37,9 @@ from pathlib import Path
 import numpy as np
 import sumolib
 
-from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, build_path, polyline_curvature_estimate
+from vehiclemodel.path import PathCol, ReferencePath
+from vehiclemodel.polyline import arc_length_of_points, polyline_curvature_estimate
+from vehiclemodel.smoother import build_path
 
 from ..errors import UserError
 from ..package_data import networks_dir
@@ -580,7 +582,7 @@ def reference_path_from_route(geom: RouteGeometry, tol_m: float = 0.05, ds_m: fl
     Returns the path and, per grid point, the index of the SUMO lane it lies on
     (into ``geom.lanes_in_order``). ``closed=None``: as the route (``geom.closed``). ``info`` gains
     ``laps``, ``vclass`` and ``real_min_radius_m`` (the tightest corner of the raw lane centre, measured
-    over 10 m chords, see :func:`vehiclemodel.path.polyline_curvature_estimate`).
+    over 10 m chords, see :func:`vehiclemodel.polyline.polyline_curvature_estimate`).
     """
     closed = geom.closed if closed is None else bool(closed)
     if len(geom.xy) < 2:

@@ -1,7 +1,7 @@
 """Reference paths cached by content, on disk and in the process.
 
 Building a route's reference path (:func:`.network.route_path`: the lane shapes joined and smoothed by
-:func:`vehiclemodel.path.build_path`) costs 0.5-1.6 s, more than a short run. The result depends only on
+:func:`vehiclemodel.smoother.build_path`) costs 0.5-1.6 s, more than a short run. The result depends only on
 
 - the network file's bytes (sha256),
 - the route (edges, laps, closed), the tolerance asked for, the catalogue entry's tolerance policy

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from vehiclemodel.path import PathCol, build_path, circle_path
+from vehiclemodel.path import PathCol, circle_path
+from vehiclemodel.smoother import build_path
 from vehiclemodel.profile import speed_profile
 
 

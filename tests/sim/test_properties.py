@@ -19,7 +19,8 @@ from sumo_bridge.sim.loop import NullBackend, run_episode
 from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.dynamics import N_X, X, plant_array, rk4_step
 from vehiclemodel.params import ActuatorParams, VehicleParams
-from vehiclemodel.path import PathCol, build_path, circle_path, project_point, straight_path
+from vehiclemodel.path import PathCol, circle_path, project_point, straight_path
+from vehiclemodel.smoother import build_path
 from vehiclemodel.tires import DUGOFF, LINEAR, LINEAR_MU, dugoff_force_n, tyre_force_n
 
 SLOW = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -17,7 +17,8 @@ from sumo_bridge.sumo.osm import cached_net_path
 from sumo_bridge.runner import run_to_dir
 from sumo_bridge.errors import UserError
 from sumo_bridge.sim.scenario import Scenario
-from vehiclemodel.path import PathCol, dedupe_polyline, polyline_distance
+from vehiclemodel.path import PathCol
+from vehiclemodel.polyline import dedupe_polyline, polyline_distance
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
