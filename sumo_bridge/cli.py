@@ -264,12 +264,14 @@ def cmd_networks(a) -> int:
     if a.net_cmd == "build":
         if a.name != "paper_track":
             raise UserError(f"only 'paper_track' is generated in code; got {a.name!r}")
-        from .paper import track as paper_track
+        from .paper.track.build import build as build_paper_track
+        from .paper.track.measure import report_lines
 
         target = _check_out_dir(Path(a.out) if a.out else default_out("networks", "paper_track"),
                                 refuse_nonempty=not a.overwrite)
-        out = paper_track.build(target)
+        out = build_paper_track(target)
         print(f"wrote {out}")
+        print("\n".join(report_lines(out)))
         return 0
     raise UserError("networks: expected 'list', 'show' or 'build'")
 
@@ -282,13 +284,14 @@ def _networks_show(a, netmod) -> int:
 
     from .sim.scenario import Scenario
     from .sim.setup import finish_path, profile_report
+    from .sumo.geometry import route_path
     from .sumo.road import resolve_route
 
     sc = Scenario(network=a.name, route=a.route or "", config=a.config or "realistic")
     entry = netmod.resolve_network(a.name)
     net = netmod.read_net(entry.net_file)
     rspec = resolve_route(entry, a.route, net)
-    geom, path, _ = netmod.route_path(entry, net, rspec)
+    geom, path, _ = route_path(entry, net, rspec)
     k = path.col(PathCol.KAPPA_1PM)
     v_lim = path.col(PathCol.VREF_MPS)
     v = finish_path(path, sc).col(PathCol.VREF_MPS)

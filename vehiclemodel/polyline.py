@@ -22,6 +22,29 @@ def arc_length_of_points(xy: np.ndarray) -> np.ndarray:
 
 
 
+def resample_polyline(xy: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The polyline with points added so no gap exceeds ``step_m`` (its own vertices kept).
+
+    Parameters
+    ----------
+    xy : numpy.ndarray, shape (n, 2)
+        Polyline [m].
+    step_m : float
+        Largest spacing of the added points along the chords [m].
+
+    Returns
+    -------
+    points : numpy.ndarray, shape (k, 2)
+        The vertices and the evenly spaced points between them, in order [m].
+    u : numpy.ndarray, shape (k,)
+        Their chord parameter, the same as the input's at its vertices [m].
+    """
+    s = arc_length_of_points(xy)
+    n = max(2, int(math.ceil(s[-1] / step_m)) + 1)
+    sq = np.unique(np.concatenate((np.linspace(0.0, s[-1], n), s)))
+    return np.column_stack((np.interp(sq, s, xy[:, 0]), np.interp(sq, s, xy[:, 1]))), sq
+
+
 def dedupe_polyline(xy: np.ndarray, min_dist_m: float = 0.1) -> np.ndarray:
     """Drop points closer than ``min_dist_m`` to the last kept point (keeps the last input point)."""
     xy = np.asarray(xy, dtype=float)
@@ -102,6 +125,30 @@ def hausdorff_local(raw: np.ndarray, smooth: np.ndarray, u_raw: np.ndarray, u_sm
     qv = raw[:-1] if closed else raw
     d_vert = _local_distance(smt[:, 0], smt[:, 1], ust, qv[:, 0], qv[:, 1], u_raw[: len(qv)], window_m)
     return d_path, d_vert
+
+
+def polyline_deviation_m(xy: np.ndarray, ref_xy: np.ndarray, window_m: float = 10.0) -> np.ndarray:
+    """Distance of each point of an ordered polyline ``xy`` to an ordered reference polyline.
+
+    Each point is compared only with the reference segments whose chord parameter lies within
+    ``window_m`` of the point's own (:func:`local_foot`), so a track that crosses itself is not matched
+    to the wrong branch.
+
+    Parameters
+    ----------
+    xy, ref_xy : numpy.ndarray, shapes (n, 2) and (m, 2)
+        Polylines that start at the same place and run the same way [m].
+    window_m : float
+        Chord-parameter search window [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Distance of every point of ``xy`` to ``ref_xy`` [m].
+    """
+    xy, ref_xy = np.asarray(xy, float), np.asarray(ref_xy, float)
+    return _local_distance(ref_xy[:, 0], ref_xy[:, 1], arc_length_of_points(ref_xy), xy[:, 0], xy[:, 1],
+                           arc_length_of_points(xy), window_m)
 
 
 def polyline_curvature_estimate(xy: np.ndarray, half_window_m: float = 5.0, closed: bool = False) -> np.ndarray:

@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .specs import TRACED, WINDOWS  # noqa: E402
-from .track import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s  # noqa: E402
+from .track.profiles import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s  # noqa: E402
 
 STYLE = {"smc": ("tab:gray", "-"), "smc-sat": ("tab:brown", "--"), "st-smc": ("tab:blue", "-"),
          "asmc-dob": ("tab:orange", "--"), "afsmc-dob": ("tab:green", ":"), "stanley": ("tab:red", "-."),

@@ -44,7 +44,7 @@ from .specs import (
     CONFIG_ORDER, FEAS_COLUMNS, KAPPA_CHECK, QUICK_DURATION_S, RUN_COLUMNS, SENS_COLUMNS, SENSITIVITY_TAU_S,
     SENSITIVITY_TS_S, TABLE_COLUMNS, TESTS, TRACE_WINDOW, TRACED, WINDOWS, Entry, TestSpec,
 )
-from .track import DEFAULT_SPEC, s_ref_m
+from .track.profiles import DEFAULT_SPEC, s_ref_m
 
 
 def _safe(name: str) -> str:

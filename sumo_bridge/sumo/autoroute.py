@@ -15,7 +15,7 @@ city and motorway networks of 500-1943 edges):
    (up to AUTO_LAP_MAX_EDGES edges) the longest circuit through its longest edge is found too (bounded
    depth-first search): when it holds at least AUTO_LAP_SHARE of the drivable road length the network
    is a circuit and that is its **lap**.
-3. **Ranking.** Every candidate's lane sequence is joined (:func:`network.route_geometry`) and its
+3. **Ranking.** Every candidate's lane sequence is joined (:func:`.geometry.route_geometry`) and its
    tightest curve estimated over the same chords, a cheap proxy of the smoothed path's tightest radius
    (on the wheel's networks within about 10 % of it from 6 m up). The candidates are smoothed exactly
    like the run's reference path: the lap first, then those whose proxy radius reaches the minimum
@@ -44,7 +44,8 @@ from vehiclemodel.path import PathCol
 from vehiclemodel.polyline import dedupe_polyline, despike_polyline, polyline_curvature_estimate
 
 from ..errors import UserError
-from .network import DRIVABLE_VCLASSES, FILE_NET_MIN_RADIUS_M, NetworkEntry, RouteSpec, route_geometry, route_path
+from .geometry import DRIVABLE_VCLASSES, route_geometry, route_path
+from .network import FILE_NET_MIN_RADIUS_M, NetworkEntry, RouteSpec
 
 AUTO_MIN_LENGTH_M = 300.0
 AUTO_SEEDS = 48

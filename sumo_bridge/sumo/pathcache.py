@@ -1,6 +1,6 @@
 """Reference paths cached by content, on disk and in the process.
 
-Building a route's reference path (:func:`.network.route_path`: the lane shapes joined and smoothed by
+Building a route's reference path (:func:`.geometry.route_path`: the lane shapes joined and smoothed by
 :func:`vehiclemodel.smoother.build_path`) costs 0.5-1.6 s, more than a short run. The result depends only on
 
 - the network file's bytes (sha256),
@@ -103,7 +103,7 @@ def _pack(key: str, geom, path: ReferencePath, lane_idx: np.ndarray) -> dict:
 
 
 def _unpack(key: str, data) -> tuple:
-    from .network import RouteGeometry
+    from .geometry import RouteGeometry
 
     meta_text = str(data["meta"][()])
     arrays = {k: data[k] for k in data.files if k not in ("meta", "digest")}
@@ -141,10 +141,10 @@ def _save(file: Path, payload: dict) -> None:
 
 
 def cached_route_path(entry, net_of, rspec, tol_m=None, ds_m: float = 0.25) -> tuple:
-    """(geometry, reference path, lane index per grid point) of ``rspec``, as :func:`.network.route_path`
+    """(geometry, reference path, lane index per grid point) of ``rspec``, as :func:`.geometry.route_path`
     returns them, from the memo, the disk cache or built (then stored). ``net_of()`` returns the sumolib
     network (called only when the path is built)."""
-    from .network import route_path
+    from .geometry import route_path
 
     key = path_key(entry, rspec, tol_m, ds_m)
     if key in _MEMO:

@@ -12,7 +12,8 @@ from ..sim.scenario import Scenario
 from ..sim.setup import Road
 from .autoroute import auto_route
 from .demand import network_of, scenario_files
-from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network, sumo_route_edges
+from .geometry import sumo_route_edges
+from .network import NetworkEntry, RouteSpec, lane_frictions, read_net, resolve_network
 from .pathcache import cached_route_path
 
 

@@ -17,21 +17,24 @@ import numpy as np
 import pytest
 import sumolib
 
-from sumo_bridge.paper import track as pt
+from sumo_bridge.paper.track import build as ptb
+from sumo_bridge.paper.track import design as ptd
+from sumo_bridge.paper.track import measure as ptm
+from sumo_bridge.paper.track import profiles as pp
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-NET_DIR = pt.default_outdir()
+NET_DIR = ptb.default_outdir()
 NET_PATH = NET_DIR / "paper_track.net.xml"
 KMH = 1.0 / 3.6
 
 
 @pytest.fixture(scope="module")
-def des() -> pt.TrackDesign:
-    return pt.design()
+def des() -> ptd.TrackDesign:
+    return ptd.design()
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +44,7 @@ def committed_net():
 
 @pytest.fixture(scope="module")
 def measured(des):
-    return pt.measure_net(NET_PATH, des)
+    return ptm.measure_net(NET_PATH, des)
 
 
 # --- profiles -------------------------------------------------------------------------------
@@ -49,49 +52,49 @@ def measured(des):
 
 def test_speed_profile_knots():
     t = np.array([0.0, 14.5, 25.0, 40.0, 50.0, 60.0, 75.0, 90.0, 19.75, 67.5])
-    v_kmh = pt.profile_v_mps(t) / KMH
+    v_kmh = pp.profile_v_mps(t) / KMH
     np.testing.assert_allclose(v_kmh, [50, 50, 155, 155, 50, 50, 120, 120, 102.5, 85], atol=1e-9)
 
 
 def test_s_ref_is_integral_of_v_and_inverts():
     t = np.linspace(-5.0, 100.0, 2001)
-    s = pt.s_ref_m(t)
+    s = pp.s_ref_m(t)
     # trapezoid of the piecewise-linear v on a grid that holds the knots is exact
     tf = np.unique(np.concatenate((np.linspace(0.0, 90.0, 9001), [14.5])))
-    vf = pt.profile_v_mps(tf)
+    vf = pp.profile_v_mps(tf)
     s_trap = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(tf) * (vf[1:] + vf[:-1]))))
-    np.testing.assert_allclose(pt.s_ref_m(tf), s_trap, atol=1e-9)
-    np.testing.assert_allclose(pt.t_of_s_ref_s(s), t, atol=1e-9)
-    assert pt.s_ref_m(np.array([0.0]))[0] == 0.0
+    np.testing.assert_allclose(pp.s_ref_m(tf), s_trap, atol=1e-9)
+    np.testing.assert_allclose(pp.t_of_s_ref_s(s), t, atol=1e-9)
+    assert pp.s_ref_m(np.array([0.0]))[0] == 0.0
 
 
 def test_curvature_range_and_c1(des):
     assert des.kappa_1pm.min() == pytest.approx(-0.03, abs=1e-12)
     assert des.kappa_1pm.max() == pytest.approx(0.05, abs=1e-12)
     # C1 in s: the analytic derivative matches finite differences and is continuous at every knot
-    sk, _ = pt.curvature_knots_s_m()
+    sk, _ = pp.curvature_knots_s_m()
     for s0 in sk[1:-1]:
-        lo, hi = pt.track_dkappa_ds_1pm2(np.array([s0 - 1e-7, s0 + 1e-7]))
+        lo, hi = pp.track_dkappa_ds_1pm2(np.array([s0 - 1e-7, s0 + 1e-7]))
         assert abs(hi - lo) < 1e-8
     s = np.linspace(0.0, des.length_m, 200_001)
-    fd = np.gradient(pt.track_kappa_1pm(s), s)
+    fd = np.gradient(pp.track_kappa_1pm(s), s)
     # central differences straddling a knot see the jump in kappa'' (<= 3.2e-4 1/m^3): h * 3.2e-4 / 2
-    np.testing.assert_allclose(fd, pt.track_dkappa_ds_1pm2(s), atol=5e-6)
-    assert np.max(np.abs(pt.track_dkappa_ds_1pm2(s))) > 2e-3
+    np.testing.assert_allclose(fd, pp.track_dkappa_ds_1pm2(s), atol=5e-6)
+    assert np.max(np.abs(pp.track_dkappa_ds_1pm2(s))) > 2e-3
 
 
 def test_heading_is_integral_of_curvature(des):
     s = np.linspace(0.0, des.length_m, 400_001)
-    k = pt.track_kappa_1pm(s)
+    k = pp.track_kappa_1pm(s)
     psi_num = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(s) * (k[1:] + k[:-1]))))
-    np.testing.assert_allclose(pt.track_heading_rad(s), psi_num, atol=1e-8)
-    np.testing.assert_allclose(des.psi_rad, pt.track_heading_rad(des.s_m), atol=0)
+    np.testing.assert_allclose(pp.track_heading_rad(s), psi_num, atol=1e-8)
+    np.testing.assert_allclose(des.psi_rad, pp.track_heading_rad(des.s_m), atol=0)
 
 
 def test_centreline_integration_converged(des):
     # halving every sample interval must not move any sample by more than 1e-7 m
     s2 = np.sort(np.concatenate((des.s_m, 0.5 * (des.s_m[1:] + des.s_m[:-1]))))
-    x2, y2 = pt._integrate_xy(s2, des.spec, 0.0)
+    x2, y2 = ptd._integrate_xy(s2, des.spec, 0.0)
     assert np.max(np.hypot(x2[::2] - des.x_m, y2[::2] - des.y_m)) < 1e-7
     # and the samples are unit-speed: chord length <= arc length, within the sagitta budget
     chord = np.hypot(np.diff(des.x_m), np.diff(des.y_m))
@@ -104,14 +107,14 @@ def test_sharpest_turn_window(des):
     assert t_sharp.min() == pytest.approx(52.0, abs=1e-9)
     assert t_sharp.max() == pytest.approx(58.0, abs=1e-9)
     # and it is driven at 50 km/h
-    np.testing.assert_allclose(pt.profile_v_mps(t_sharp), 50 * KMH)
+    np.testing.assert_allclose(pp.profile_v_mps(t_sharp), 50 * KMH)
 
 
 def test_first_turn_at_50kmh(des):
     t_turn = des.t_ref_s[np.abs(des.kappa_1pm) > 1e-12]
     first = t_turn[t_turn < 20.0]
     assert first.min() >= 5.0 and first.max() <= 14.5
-    np.testing.assert_allclose(pt.profile_v_mps(first), 50 * KMH)  # errata E1
+    np.testing.assert_allclose(pp.profile_v_mps(first), 50 * KMH)  # errata E1
 
 
 def test_edge_speeds_and_staircase(des):
@@ -124,9 +127,9 @@ def test_edge_speeds_and_staircase(des):
     for a, b in zip(des.edges[:-1], des.edges[1:]):
         assert a.s_end_m == b.s_start_m
     # following the limits at 3 m/s^2 reproduces v(t) from above within 1.5 km/h
-    s = np.arange(des.start_s_m, des.start_s_m + float(pt.s_ref_m(np.array([90.0]))[0]), 0.1)
-    v = pt.limit_speed_profile_mps(s, des.edges, 3.0, 3.0)
-    err = v - pt.profile_v_mps(pt.t_of_s_ref_s(s - des.start_s_m))
+    s = np.arange(des.start_s_m, des.start_s_m + float(pp.s_ref_m(np.array([90.0]))[0]), 0.1)
+    v = pp.limit_speed_profile_mps(s, des.edges, 3.0, 3.0)
+    err = v - pp.profile_v_mps(pp.t_of_s_ref_s(s - des.start_s_m))
     assert err.min() > -1e-9 and err.max() < 1.5 * KMH
 
 
@@ -202,7 +205,7 @@ def _lane_shapes(net) -> dict[str, tuple[float, np.ndarray]]:
 
 
 def test_rebuild_matches_committed(tmp_path, committed_net):
-    net_path = pt.build(tmp_path)
+    net_path = ptb.build(tmp_path)
     assert (tmp_path / "network.toml").read_text() == (NET_DIR / "network.toml").read_text()
     rebuilt = _lane_shapes(sumolib.net.readNet(str(net_path), withInternal=True))
     committed = _lane_shapes(committed_net)

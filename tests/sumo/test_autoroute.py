@@ -12,6 +12,7 @@ import pytest
 from netgen import circuit_net, stadium_points
 from sumo_bridge.errors import UserError
 from sumo_bridge.sumo import autoroute as A
+from sumo_bridge.sumo import geometry as G
 from sumo_bridge.sumo import network as N
 from sumo_bridge.sumo.osm import sumo_home
 from sumo_bridge.sumo.road import resolve_route
@@ -40,7 +41,7 @@ def test_auto_finds_a_drivable_route_on_a_city_network_in_bounded_work():
     e, net, rs = _auto(DRT)
     assert len(net.getEdges(withInternal=False)) >= 1000
     _check_connected(net, rs)
-    _, path, _ = N.route_path(e, net, rs)
+    _, path, _ = G.route_path(e, net, rs)
     k = np.abs(path.col(PathCol.KAPPA_1PM))
     if not rs.closed:
         k = k[(path.s_m > 20.0) & (path.s_m < path.length_m - 20.0)]
@@ -61,7 +62,7 @@ def test_circuit_lap_is_preferred_over_a_sharper_short_loop(tmp_path):
     e, net, rs = _auto(osm)
     assert rs.closed and "the circuit's whole lap" in rs.note
     _check_connected(net, rs)
-    _, path, _ = N.route_path(e, net, rs)
+    _, path, _ = G.route_path(e, net, rs)
     assert 2400.0 < path.length_m < 2700.0
 
 

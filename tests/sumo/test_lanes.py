@@ -11,6 +11,7 @@ from netgen import forced_lane_change_net, lane_addition_net, restricted_lanes_n
 from sumo_bridge.errors import UserError
 from sumo_bridge.runner import prepare, run_to_dir
 from sumo_bridge.sim.scenario import Scenario
+from sumo_bridge.sumo import geometry as G
 from sumo_bridge.sumo import network as N
 from sumo_bridge.sumo.backend import EGO, SumoBackend
 from sumo_bridge.sumo.road import resolve_route
@@ -20,7 +21,7 @@ from vehiclemodel.path import PathCol
 def _geometry(net_file, route):
     e = N.resolve_network(str(net_file))
     net = N.read_net(e.net_file)
-    return N.route_geometry(net, resolve_route(e, route, net))
+    return G.route_geometry(net, resolve_route(e, route, net))
 
 
 def _piece_steps(geom) -> np.ndarray:
@@ -52,7 +53,7 @@ def test_lane_addition_and_drop_keep_one_lane_sequence(nets):
     assert normal == ["A_0", "B_1", "C_0", "D_0"]
     assert len(g.lanes_in_order) == 7  # and the three via lanes between them
     assert _piece_steps(g).max() < 0.03
-    path, _ = N.reference_path_from_route(g, tol_m=0.05)
+    path, _ = G.reference_path_from_route(g, tol_m=0.05)
     assert np.abs(path.col(PathCol.KAPPA_1PM)).max() < 0.01  # a straight road stays straight
 
 
@@ -62,7 +63,7 @@ def test_unavoidable_lane_change_is_blended_along_the_edge(nets):
     g = _geometry(nets["lc"], "Z,A,B")
     assert [lid for lid in g.lanes_in_order if not lid.startswith(":")] == ["Z_0", "A_0", "A_1", "B_0"]
     assert _piece_steps(g).max() < 0.2  # the blend: 3.2 m over 100 m, sampled every 2 m
-    path, _ = N.reference_path_from_route(g, tol_m=0.05)
+    path, _ = G.reference_path_from_route(g, tol_m=0.05)
     k = np.abs(path.col(PathCol.KAPPA_1PM))
     assert k.max() < 6 * 3.2 / 100.0**2 * 1.2  # smoothstep of 3.2 m over 100 m: 6 h / L^2
     y = path.col(PathCol.Y_M)
@@ -119,6 +120,6 @@ def test_a_connection_into_a_wider_lane_is_joined_without_a_step(tmp_path):
     d = d[np.hypot(*d.T) > 1e-9]
     turn = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))))
     assert turn.max() < 8.0  # 2.5 m across over 20 m along: 7.1 degrees (a step: 90)
-    path, _ = N.reference_path_from_route(g, tol_m=0.2)
+    path, _ = G.reference_path_from_route(g, tol_m=0.2)
     assert 1.0 / np.abs(path.col(PathCol.KAPPA_1PM)).max() > 50.0
     assert path.col(PathCol.Y_M)[-1] == pytest.approx(-5.0, abs=0.05)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sumo_bridge.sumo import autoroute
+from sumo_bridge.sumo import geometry as G
 from sumo_bridge.sumo import network as N
 from sumo_bridge.sumo.road import resolve_route
 from sumo_bridge.sumo.osm import cached_net_path
@@ -76,7 +77,7 @@ def test_spreewaldring_is_referenced_from_the_wheel_with_licence(ring):
 def test_spreewaldring_path_within_tolerance_and_no_curvature_spikes(ring):
     e, net = ring
     rs = resolve_route(e, "circuit", net)
-    geom, path, _ = N.route_path(e, net, rs)
+    geom, path, _ = G.route_path(e, net, rs)
     assert path.closed and path.info["smoothing_max_dev_m"] <= e.path_tol_m + 1e-9
     # independent check: every path point within the tolerance of SUMO's lane-centre polyline
     raw = dedupe_polyline(np.vstack([geom.xy, geom.xy[:1]]), 0.05)
@@ -96,7 +97,7 @@ def test_spreewaldring_curvature_has_no_vertex_scale_oscillation(ring):
     """The smoothed curvature varies on the scale of the corners, not of the OSM vertices (~8-10 m apart on
     the corners): no staircase with a step per vertex, no d kappa/ds spikes (issue 6, kappa staircase)."""
     e, net = ring
-    _, path, _ = N.route_path(e, net, resolve_route(e, "auto", net))
+    _, path, _ = G.route_path(e, net, resolve_route(e, "auto", net))
     assert path.info["smoother"] == "corridor"
     assert path.info["smoothing_max_dev_m"] <= e.path_tol_m + 1e-9
     k = path.col(PathCol.KAPPA_1PM)
@@ -125,7 +126,7 @@ def test_auto_route_is_connected_and_drivable_in_sumo(ring, tmp_path):
     assert len(rs.edges) >= 2 and rs.closed
     for a, b in zip(rs.edges, rs.edges[1:] + rs.edges[:1]):
         assert net.getEdge(b) in net.getEdge(a).getOutgoing(), (a, b)
-    _, path, _ = N.route_path(e, net, rs)
+    _, path, _ = G.route_path(e, net, rs)
     assert path.length_m >= autoroute.AUTO_MIN_LENGTH_M and path.info["min_radius_m"] >= 6.0
     # start 60 m before the tightest corner so the short run drives through it
     s_k = float(path.s_m[np.argmax(np.abs(path.col(PathCol.KAPPA_1PM)))])
@@ -198,6 +199,6 @@ def test_bad_network_is_one_error_line(case, tmp_path):
 def test_route_errors_name_the_edge(ring):
     e, net = ring
     with pytest.raises(UserError, match="nope"):
-        N.route_geometry(net, resolve_route(e, "172927073#3,nope", net))
+        G.route_geometry(net, resolve_route(e, "172927073#3,nope", net))
     with pytest.raises(UserError, match="172927499#0"):
-        N.route_geometry(net, resolve_route(e, "172927073#3,172927499#0", net))
+        G.route_geometry(net, resolve_route(e, "172927073#3,172927499#0", net))

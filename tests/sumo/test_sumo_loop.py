@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from netgen import circle_arc_net, straight_net
+from sumo_bridge.sumo import geometry as G
 from sumo_bridge.sumo import network as N
 from sumo_bridge.sumo.road import resolve_route
 from sumo_bridge.sumo.ego import from_sumo_angle_deg, to_sumo_angle_deg
@@ -30,9 +31,9 @@ def straight(tmp_path_factory):
 
 def test_arc_network_path_curvature_matches_radius(arc_net):
     e = N.resolve_network(str(arc_net))
-    geom = N.route_geometry(N.read_net(e.net_file), resolve_route(e, "e0,e1,e2,e3"))
+    geom = G.route_geometry(N.read_net(e.net_file), resolve_route(e, "e0,e1,e2,e3"))
     assert any(lid.startswith(":") for lid in geom.lanes_in_order), "internal junction lanes are joined"
-    path, _ = N.reference_path_from_route(geom, tol_m=0.05)
+    path, _ = G.reference_path_from_route(geom, tol_m=0.05)
     s, k = path.s_m, path.col(PathCol.KAPPA_1PM)
     arc = (s > 100.0) & (s < path.length_m - 40.0)  # 40 m clear of the straight-to-arc step and the end
     assert np.all(np.abs(k[arc] * 100.0 - 1.0) < 0.02)
