@@ -12,7 +12,8 @@
    It is a convex quadratic programme in the lateral offset to the current curve (interior point,
    banded: :func:`vehiclemodel.interval_qp.interval_qp`), re-linearised a few times. Unlike a
    least-squares fit it does not follow the polyline's vertices: an OSM corner made of 8 m chords
-   becomes one smooth curve (deviating from the chords by their sagitta, which the tolerance allows) instead of a curvature staircase with a step per vertex;
+   becomes one smooth curve (deviating from the chords by their sagitta, which the tolerance allows)
+   instead of a curvature staircase with a step per vertex;
 4. an interpolating cubic spline through that curve, re-sampled on a uniform arc-length grid of spacing
    ``ds_m``, giving x(s), y(s), heading psi(s) and curvature
    kappa(s) = (x'y'' - y'x'') / (x'^2 + y'^2)^(3/2)  [1/m, left turn positive].
@@ -30,7 +31,14 @@ import numpy as np
 
 from .interval_qp import interval_qp
 from .path import N_PATH_COLS, PathCol, ReferencePath
-from .polyline import arc_length_of_points, dedupe_polyline, despike_polyline, hausdorff_local, local_foot, tile_period
+from .polyline import (
+    arc_length_of_points,
+    dedupe_polyline,
+    despike_polyline,
+    hausdorff_local,
+    local_foot,
+    tile_period,
+)
 
 
 def _difference_penalty(n: int, order: int, closed: bool):

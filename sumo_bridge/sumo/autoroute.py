@@ -278,6 +278,31 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
             continue
         ranked.append((order, ids, rs, kind))
     ranked.sort(key=lambda c: (c[0], c[1]))
+    smoothed, drivable, last_err = _smooth_ranked(entry, net, ranked, min_r, lap_min_r, last_err)
+    wall = time.perf_counter() - t0
+    search = (f"{len(cands)} candidates from {len(seeds)} seeds, {smoothed} smoothed, {len(drivable)} drivable, "
+              f"{wall:.1f} s")
+    if not drivable:
+        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m ({search}"
+                        + (f"; last: {last_err}" if last_err else "") + ")")
+    return _choose(net, drivable, total, min_r, search)
+
+
+def _smooth_ranked(entry: NetworkEntry, net, ranked: list, min_r: float, lap_min_r: float,
+                   last_err: str) -> tuple[int, list, str]:
+    """Smooth the ranked candidates in order, at most AUTO_MAX_SMOOTHED and until AUTO_ENOUGH_DRIVABLE are
+    drivable (tightest smoothed radius at least ``min_r``, ``lap_min_r`` for a lap) [m].
+
+    Returns
+    -------
+    smoothed : int
+        Candidates smoothed.
+    drivable : list of (RouteSpec, str, float, float, float)
+        The drivable ones: route (with its start), kind, tightest radius [m], total turning [rad],
+        length [m].
+    last_err : str
+        Why the last rejected one was rejected (``last_err`` as given if none was).
+    """
     smoothed, drivable = 0, []
     for _order, _ids, rs, kind in ranked:
         if smoothed >= AUTO_MAX_SMOOTHED or len(drivable) >= AUTO_ENOUGH_DRIVABLE:
@@ -302,17 +327,18 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
             last_err = f"the lap's tightest smoothed radius is {r_min:.1f} m, under {lap_min_r:.2f} m"
         else:
             last_err = last_err or f"its tightest smoothed radius is {r_min:.1f} m, under the {min_r:g} m minimum"
-    wall = time.perf_counter() - t0
-    search = (f"{len(cands)} candidates from {len(seeds)} seeds, {smoothed} smoothed, {len(drivable)} drivable, "
-              f"{wall:.1f} s")
-    if not drivable:
-        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m ({search}"
-                        + (f"; last: {last_err}" if last_err else "") + ")")
+    return smoothed, drivable, last_err
+
+
+def _choose(net, drivable: list, total_m: float, min_r: float, search: str) -> RouteSpec:
+    """The route ``auto`` picks among the drivable candidates (:func:`_smooth_ranked`), with its note: the
+    circuit's whole lap if there is one, else the sharpest (within 5 % of the smallest radius), circuits
+    before open routes, the most turning first. ``total_m``: the network's drivable road length [m]."""
     laps = [d for d in drivable if d[1] == "lap"]
     if laps:
         rs, kind, r_min, _turning, length = laps[0]
-        why = (f"the circuit's whole lap ({100.0 * sum(net.getEdge(e).getLength() for e in rs.edges) / total:.0f} % "
-               f"of the network's roads; laps are preferred)")
+        share = 100.0 * sum(net.getEdge(e).getLength() for e in rs.edges) / total_m
+        why = f"the circuit's whole lap ({share:.0f} % of the network's roads; laps are preferred)"
     else:
         r_best = min(d[2] for d in drivable)
         near = [d for d in drivable if d[2] <= 1.05 * r_best]
