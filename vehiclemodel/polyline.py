@@ -16,7 +16,18 @@ from numba import njit
 
 
 def arc_length_of_points(xy: np.ndarray) -> np.ndarray:
-    """Cumulative chord length of a polyline [m]."""
+    """Cumulative chord length of a polyline: its chord parameter.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Polyline [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        0 at the first vertex, then the running sum of the chord lengths [m].
+    """
     xy = np.asarray(xy, float)
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
@@ -46,7 +57,20 @@ def resample_polyline(xy: np.ndarray, step_m: float) -> tuple[np.ndarray, np.nda
 
 
 def dedupe_polyline(xy: np.ndarray, min_dist_m: float = 0.1) -> np.ndarray:
-    """Drop points closer than ``min_dist_m`` to the last kept point (keeps the last input point)."""
+    """Drop points closer than ``min_dist_m`` to the last kept point (keeps the last input point).
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Polyline [m].
+    min_dist_m : float
+        Smallest distance between kept points [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, 2)
+        The kept points, in order [m].
+    """
     xy = np.asarray(xy, dtype=float)
     keep = [0]
     for i in range(1, len(xy)):
@@ -58,7 +82,20 @@ def dedupe_polyline(xy: np.ndarray, min_dist_m: float = 0.1) -> np.ndarray:
 
 
 def polyline_distance(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
-    """Distance of each point q to the polyline p (brute force over segments near q), [m]."""
+    """Distance of each point q to the polyline p (brute force over all segments, in chunks).
+
+    Parameters
+    ----------
+    px, py : numpy.ndarray, shape (n,)
+        Polyline vertices [m].
+    qx, qy : numpy.ndarray, shape (k,)
+        Query points [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (k,)
+        Distance of every query point to the nearest segment [m].
+    """
     ax, ay, bx, by = px[:-1], py[:-1], px[1:], py[1:]
     dx, dy = bx - ax, by - ay
     l2 = np.maximum(dx * dx + dy * dy, 1e-18)
@@ -77,7 +114,21 @@ def despike_polyline(xy: np.ndarray, max_turn_deg: float = 150.0) -> tuple[np.nd
     """Drop back-tracking vertices (the polyline turns by more than ``max_turn_deg`` there).
 
     SUMO shapes carry such spikes where a lane shape is cut at a junction or where OSM nodes were placed
-    out of order; a smooth path cannot follow them. Returns the cleaned polyline and the number dropped.
+    out of order; a smooth path cannot follow them.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Polyline [m].
+    max_turn_deg : float
+        A vertex where the direction turns by more than this is dropped [deg].
+
+    Returns
+    -------
+    points : numpy.ndarray, shape (k, 2)
+        The cleaned polyline [m].
+    dropped : int
+        Vertices dropped.
     """
     pts = np.asarray(xy, float)
     cos_lim = math.cos(math.radians(max_turn_deg))
@@ -109,8 +160,29 @@ def _local_distance(px, py, pu, qx, qy, qu, window):
 
 def hausdorff_local(raw: np.ndarray, smooth: np.ndarray, u_raw: np.ndarray, u_smooth: np.ndarray,
                     closed: bool, window_m: float = 25.0) -> tuple[np.ndarray, np.ndarray]:
-    """(distance of every smooth point to the raw polyline, distance of every raw vertex to the smooth
-    polyline), both compared locally by chord parameter; ``raw`` includes the closing vertex if closed."""
+    """Distances both ways between a polyline and a curve that follows it, compared locally by chord
+    parameter (:func:`local_foot`).
+
+    Parameters
+    ----------
+    raw : numpy.ndarray, shape (n, 2)
+        The polyline, with the closing vertex (equal to the first) if ``closed`` [m].
+    smooth : numpy.ndarray, shape (k, 2)
+        The curve's points (without a closing point) [m].
+    u_raw, u_smooth : numpy.ndarray
+        Their parameters on a common scale (the polyline's chord parameter) [m].
+    closed : bool
+        Both are closed loops (the search wraps around the seam).
+    window_m : float
+        Parameter search window [m].
+
+    Returns
+    -------
+    d_path : numpy.ndarray, shape (k,)
+        Distance of every curve point to the polyline [m].
+    d_vert : numpy.ndarray
+        Distance of every polyline vertex to the curve [m].
+    """
     sm = np.vstack([smooth, smooth[:1]]) if closed else smooth
     us = np.concatenate([u_smooth, [u_raw[-1]]]) if closed else u_smooth
     if closed:  # tile one period either side so the window wraps around the seam
@@ -154,7 +226,22 @@ def polyline_deviation_m(xy: np.ndarray, ref_xy: np.ndarray, window_m: float = 1
 def polyline_curvature_estimate(xy: np.ndarray, half_window_m: float = 5.0, closed: bool = False) -> np.ndarray:
     """Curvature of a polyline as the real road has it: the circle through the points ``half_window_m``
     before and after each resampled point (1 m spacing). Unlike a 3-vertex (Menger) estimate it does not
-    blow up at short or kinked segments. Returns kappa [1/m] per resampled point."""
+    blow up at short or kinked segments.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Polyline [m].
+    half_window_m : float
+        Distance along the polyline to the circle's outer points [m].
+    closed : bool
+        The polyline is a loop (the window wraps).
+
+    Returns
+    -------
+    numpy.ndarray
+        kappa per resampled point, left turn positive [1/m] (open: only where the whole window fits).
+    """
     pts = dedupe_polyline(xy, 0.05)
     if closed and np.hypot(*(pts[0] - pts[-1])) > 1e-6:
         pts = np.vstack([pts, pts[:1]])
@@ -178,8 +265,26 @@ def polyline_curvature_estimate(xy: np.ndarray, half_window_m: float = 5.0, clos
 @njit(cache=True)
 def local_foot(px, py, pu, qx, qy, qu, window):
     """Nearest point of the polyline p to each query point q, among the segments whose parameter range
-    lies within ``window`` of qu (as :func:`_local_distance`). Returns (segment index, fraction along
-    it in [0, 1], signed distance: > 0 when q is left of p's direction)."""
+    lies within ``window`` of qu.
+
+    Parameters
+    ----------
+    px, py, pu : numpy.ndarray, shape (n,)
+        Polyline vertices [m] and their parameter (increasing) [m].
+    qx, qy, qu : numpy.ndarray, shape (k,)
+        Query points [m] and their parameter (increasing: the search window only moves forward) [m].
+    window : float
+        Parameter search window [m].
+
+    Returns
+    -------
+    seg : numpy.ndarray of int, shape (k,)
+        Segment index of the nearest point.
+    frac : numpy.ndarray, shape (k,)
+        Its fraction along the segment, in [0, 1].
+    sdist : numpy.ndarray, shape (k,)
+        Signed distance [m], > 0 when q is left of p's direction.
+    """
     n = len(qx)
     m = len(px) - 1
     seg = np.empty(n, np.int64)
@@ -217,8 +322,25 @@ def local_foot(px, py, pu, qx, qy, qu, window):
 
 
 def tile_period(pts: np.ndarray, u: np.ndarray, L: float, closed: bool):
-    """A closed polyline (``pts`` ends with its first point) tiled one period either side, so a local
-    search by parameter wraps around the seam; open polylines are returned as they are."""
+    """A closed polyline tiled one period either side, so a local search by parameter wraps around the
+    seam; open polylines are returned as they are.
+
+    Parameters
+    ----------
+    pts : numpy.ndarray, shape (n, 2)
+        Polyline [m]; closed: it ends with its first point.
+    u : numpy.ndarray, shape (n,)
+        Its parameter [m].
+    L : float
+        Period (the closed polyline's length) [m].
+    closed : bool
+        Tile it or not.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Points [m] and parameters [m], from u - L to u + L when closed.
+    """
     if not closed:
         return pts, u
     return np.vstack([pts[:-1], pts[:-1], pts]), np.concatenate([u[:-1] - L, u[:-1], u + L])

@@ -117,9 +117,32 @@ def corridor_smooth(ring: np.ndarray, u_raw: np.ndarray, S0: np.ndarray, u_S0: n
         |e_i + q_i| <= tol                 (e_i: signed distance of R_i to the polyline)
         |q(s_j) - o_j| <= tol              (o_j: offset of polyline vertex j at its foot s_j, q interpolated)
 
-    ``ring``/``u_raw``: polyline (closing vertex included when closed) and its chord parameter; u_S0: the
-    parameter of each point of S0 (for the local, branch-safe distance search). Returns (S, u_S) on ~h_m
-    spacing, or None if an iteration's QP did not converge.
+    Parameters
+    ----------
+    ring : numpy.ndarray, shape (n, 2)
+        The polyline, closing vertex included when closed [m].
+    u_raw : numpy.ndarray, shape (n,)
+        Its chord parameter [m].
+    S0 : numpy.ndarray, shape (k, 2)
+        The first curve [m].
+    u_S0 : numpy.ndarray, shape (k,)
+        The polyline parameter of each point of S0 (for the local, branch-safe distance search) [m].
+    closed : bool
+        A loop.
+    tol_m : float
+        Corridor half-width [m].
+    h_m : float
+        Re-sampling step [m].
+    iterations : int
+        Re-linearisations at most (stops early once the offsets are below 1 % of ``tol_m``).
+    window_m : float
+        Parameter search window of the distance computations [m].
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray) or None
+        The curve's points S [m] on ~h_m spacing and their polyline parameter u_S [m], or None if an
+        iteration's QP (:func:`vehiclemodel.interval_qp.interval_qp`) did not converge.
     """
     from scipy import sparse
 
@@ -200,11 +223,42 @@ def build_path(
     tightest radius is smaller, the tolerance is relaxed (x1.5 per try, up to ``max_tol_m``) and ``info``
     says so.
 
-    ``info``: smoothing_max_dev_m (largest deviation to the lane centre, both ways), tol_m (used),
-    tol_requested_m, tol_relaxed, smoother ("corridor", or "least-squares" if the corridor smoother was
-    not used), max_abs_kappa_1pm, min_radius_m (tightest radius of the smoothed path),
-    max_abs_dkappa_ds_1pm2, kappa_tv_per_km (total variation of kappa per km of path: the roughness),
-    n_input_points, n_despiked, smoothing_lambda (log10, of the first curve).
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        The polyline (lane centres) [m].
+    ds_m : float
+        Spacing of the output grid [m] (adjusted to fit the length exactly).
+    tol_m : float
+        Largest deviation from the polyline, both ways [m].
+    min_dist_m : float
+        Points closer than this to their predecessor are dropped [m].
+    closed : bool
+        A circuit (the last point connects to the first; periodic spline).
+    resample_m : float
+        Resampling step of the polyline for the first curve and the corridor [m].
+    despike_deg : float
+        Vertices where the polyline turns by more than this are dropped [deg].
+    min_radius_m : float, optional
+        Relax the tolerance while the tightest radius is below this [m].
+    max_tol_m : float, optional
+        The most the tolerance may be relaxed to [m] (default ``tol_m``: not relaxed).
+
+    Returns
+    -------
+    ReferencePath
+        Friction 1 and half width 1.75 m until the caller fills the lanes' values. ``info``:
+        smoothing_max_dev_m (largest deviation to the lane centre, both ways) [m], tol_m (used) [m],
+        tol_requested_m [m], tol_relaxed, smoother ("corridor", or "least-squares" if the corridor
+        smoother was not used), max_abs_kappa_1pm [1/m], min_radius_m (tightest radius of the smoothed
+        path) [m], max_abs_dkappa_ds_1pm2 [1/m²], kappa_tv_per_km (total variation of kappa per km of
+        path: the roughness) [1/m per km], n_input_points, n_despiked, smoothing_lambda (log10, of the
+        first curve).
+
+    Raises
+    ------
+    ValueError
+        Fewer than 2 (closed: 3) distinct points or a length under 4 ``ds_m``.
     """
     pts = dedupe_polyline(xy, min_dist_m)
     pts, n_spikes = despike_polyline(pts, despike_deg)

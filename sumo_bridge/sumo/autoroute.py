@@ -199,7 +199,27 @@ def _canonical_cycle(ids: list[str]) -> tuple[str, ...]:
 
 def auto_route(net, entry: NetworkEntry, min_length_m: float = AUTO_MIN_LENGTH_M) -> RouteSpec:
     """A connected, drivable route through the network's sharpest curves, or a circuit's lap (module
-    docstring). The result is cached per network file and settings within the process."""
+    docstring). The result is cached per network file and settings within the process.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        The network, read with internal lanes.
+    entry : NetworkEntry
+        Its catalogue entry (the minimum radius and tolerance policy).
+    min_length_m : float
+        Shortest route accepted [m].
+
+    Returns
+    -------
+    RouteSpec
+        The route, named ``auto``, with a one-line note on what was chosen and why.
+
+    Raises
+    ------
+    UserError
+        If the network has no drivable road or no drivable route that long.
+    """
     key = (str(entry.net_file), entry.net_file.stat().st_mtime_ns if entry.net_file.exists() else 0,
            entry.path_tol_m, entry.min_radius_m, entry.max_tol_m, float(min_length_m))
     if key not in _CACHE:

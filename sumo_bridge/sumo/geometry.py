@@ -116,7 +116,26 @@ def lane_sequence(net, edges, closed: bool, vclass: str, prefer_lane: int = 0) -
     shift of each connection (:func:`_shift_m`, so it stays in its lane through a lane addition or
     drop), LANE_CHANGE_COST_M per lane change inside an edge (only where no chain of connections exists),
     START_LANE_COST_M per index between the first lane and ``prefer_lane``. A closed route's sequence
-    also connects its last edge back to the lane it started on."""
+    also connects its last edge back to the lane it started on.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        Read with internal lanes.
+    edges : sequence of str
+        Route edge ids in driving order.
+    closed : bool
+        A circuit.
+    vclass : str
+        SUMO vehicle class.
+    prefer_lane : int
+        Lane index the sequence should start on if it costs nothing else.
+
+    Returns
+    -------
+    list of LaneStep or None
+        One step per edge, or None if no sequence exists.
+    """
     E = [net.getEdge(e) for e in edges]
     lanes = [[ln for ln in e.getLanes() if ln.allows(vclass)] for e in E]
     if any(not ls for ls in lanes):
@@ -208,7 +227,26 @@ def route_geometry(net, route: RouteSpec) -> RouteGeometry:
     the first of DRIVABLE_VCLASSES that has one); errors name the offending edge.
 
     For a closed route the junction lanes from the last edge back to the first are appended, so the
-    polyline closes on itself."""
+    polyline closes on itself.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        Read with internal lanes.
+    route : RouteSpec
+        The route.
+
+    Returns
+    -------
+    RouteGeometry
+        The joined lane-centre polyline [m] with, per vertex, its lane, lane speed [m/s] and width [m].
+
+    Raises
+    ------
+    UserError
+        An edge that does not exist or is internal, a route that does not connect (or close), or no
+        lane sequence a car may drive.
+    """
     for i, eid in enumerate(route.edges):
         if not net.hasEdge(eid):
             raise UserError(f"route edge {eid!r} does not exist in the network")
@@ -310,8 +348,23 @@ def _undrivable(net, route: RouteSpec) -> str:
 
 
 def route_vclass(lanes) -> str:
-    """The SUMO vehicle class the ego drives as on ``lanes`` (the normal ones are checked): the first of
-    DRIVABLE_VCLASSES every lane allows (UserError if none)."""
+    """The SUMO vehicle class the ego drives as on ``lanes``.
+
+    Parameters
+    ----------
+    lanes : sequence of sumolib lanes
+        The route's lanes (internal ones are not checked).
+
+    Returns
+    -------
+    str
+        The first of DRIVABLE_VCLASSES every lane allows.
+
+    Raises
+    ------
+    UserError
+        If none is allowed everywhere.
+    """
     allowed = [ln.getPermissions() for ln in lanes if not ln.getID().startswith(":")]
     for vc in DRIVABLE_VCLASSES:
         if all(vc in a for a in allowed):
@@ -323,7 +376,25 @@ def route_vclass(lanes) -> str:
 
 
 def lane_lookup(path: ReferencePath, geom: RouteGeometry, laps: int = 1):
-    """Per grid point of ``path``: index into ``geom.lanes_in_order`` (nearest raw vertex by arc length)."""
+    """The SUMO lane of every grid point of ``path`` (the raw vertex at or before it by arc length, the
+    path's arc length scaled to the polyline's).
+
+    Parameters
+    ----------
+    path : ReferencePath
+        The route's reference path.
+    geom : RouteGeometry
+        Its raw geometry.
+    laps : int
+        Laps the path holds (its arc length is taken modulo one lap).
+
+    Returns
+    -------
+    lane_idx : numpy.ndarray of int, shape (n,)
+        Index into ``geom.lanes_in_order`` per grid point.
+    vertex_idx : numpy.ndarray of int, shape (n,)
+        Index of the raw vertex per grid point.
+    """
     u = arc_length_of_points(geom.xy)
     scale = u[-1] / (path.length_m / laps) if path.length_m > 0 else 1.0
     s = (path.s_m % (path.length_m / laps)) * scale
@@ -340,7 +411,33 @@ def reference_path_from_route(geom: RouteGeometry, tol_m: float = 0.05, ds_m: fl
     Returns the path and, per grid point, the index of the SUMO lane it lies on
     (into ``geom.lanes_in_order``). ``closed=None``: as the route (``geom.closed``). ``info`` gains
     ``laps``, ``vclass`` and ``real_min_radius_m`` (the tightest corner of the raw lane centre, measured
-    over 10 m chords, see :func:`vehiclemodel.polyline.polyline_curvature_estimate`).
+    over 10 m chords, see :func:`vehiclemodel.polyline.polyline_curvature_estimate`) [m].
+
+    Parameters
+    ----------
+    geom : RouteGeometry
+        The route's raw geometry.
+    tol_m : float
+        Smoothing tolerance to the lane centre [m].
+    ds_m : float
+        Grid spacing [m].
+    closed : bool, optional
+        A circuit; None: as the route.
+    min_radius_m, max_tol_m : float, optional
+        Relax the tolerance up to ``max_tol_m`` while the tightest radius is under ``min_radius_m`` [m]
+        (:func:`vehiclemodel.smoother.build_path`).
+
+    Returns
+    -------
+    path : ReferencePath
+        With the lane speed limits (``VREF_MPS``) [m/s] and half widths [m].
+    lane_idx : numpy.ndarray of int
+        Index into ``geom.lanes_in_order`` per grid point.
+
+    Raises
+    ------
+    UserError
+        Fewer than two shape points, or a path that cannot be built.
     """
     closed = geom.closed if closed is None else bool(closed)
     if len(geom.xy) < 2:
@@ -364,8 +461,26 @@ def reference_path_from_route(geom: RouteGeometry, tol_m: float = 0.05, ds_m: fl
 
 def route_path(entry: NetworkEntry, net, rspec: RouteSpec, tol_m: float | None = None,
                ds_m: float = 0.25) -> tuple[RouteGeometry, ReferencePath, np.ndarray]:
-    """Geometry and reference path of a route with the network's tolerance policy
-    (``tol_m`` given: that tolerance is binding; None: the entry's, relaxed as the entry allows)."""
+    """Geometry and reference path of a route with the network's tolerance policy.
+
+    Parameters
+    ----------
+    entry : NetworkEntry
+        The network (its ``path_tol_m``, ``min_radius_m``, ``max_tol_m``).
+    net : sumolib.net.Net
+        Its net, read with internal lanes.
+    rspec : RouteSpec
+        The route.
+    tol_m : float, optional
+        A binding smoothing tolerance [m]; None: the entry's, relaxed as the entry allows.
+    ds_m : float
+        Grid spacing [m].
+
+    Returns
+    -------
+    (RouteGeometry, ReferencePath, numpy.ndarray)
+        The raw geometry, the reference path and the lane index of every grid point.
+    """
     geom = route_geometry(net, rspec)
     if tol_m is None:
         path, idx = reference_path_from_route(geom, entry.path_tol_m, ds_m, min_radius_m=entry.min_radius_m,
@@ -377,7 +492,24 @@ def route_path(entry: NetworkEntry, net, rspec: RouteSpec, tol_m: float | None =
 
 def sumo_route_edges(rspec: RouteSpec, path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[str, ...]:
     """The edge list SUMO gets: a closed route repeated for its laps, and at least for as many laps
-    as the run can cover at the profile's top speed (plus one), so SUMO never reaches the route's end."""
+    as the run can cover at the profile's top speed (plus one), so SUMO never reaches the route's end.
+
+    Parameters
+    ----------
+    rspec : RouteSpec
+        The route.
+    path : ReferencePath
+        Its reference path (one lap; the speed profile ``VREF_MPS`` [m/s]).
+    start_s_m : float
+        Where the ego starts [m].
+    duration_s : float
+        Run duration [s].
+
+    Returns
+    -------
+    tuple of str
+        Edge ids.
+    """
     if not rspec.closed:
         return tuple(rspec.edges)
     vmax = float(np.max(path.col(PathCol.VREF_MPS))) if path.n else 0.0

@@ -46,6 +46,9 @@ NETWORKS_DIR = networks_dir()  # the checkout's networks/, or the installed pack
 
 @dataclass(frozen=True)
 class RouteSpec:
+    """A named ego route of a network: its edges, where the ego starts (``start_s_m`` [m] along the
+    reference path), the preferred lane index, and for a circuit (``closed``) the laps driven."""
+
     name: str
     edges: tuple[str, ...]
     start_s_m: float = 10.0
@@ -57,6 +60,9 @@ class RouteSpec:
 
 @dataclass(frozen=True)
 class NetworkEntry:
+    """A network: its net file, licence and source, named routes, the smoothing tolerance policy of its
+    reference paths (``path_tol_m``, ``min_radius_m``, ``max_tol_m`` [m]) and friction profiles."""
+
     name: str
     net_file: Path
     description: str = ""
@@ -100,7 +106,23 @@ def _entry_file(toml_path: Path, doc: dict, key: str) -> Path | None:
 
 
 def load_entry(toml_path: Path) -> NetworkEntry:
-    """A catalogue entry from its ``network.toml`` (UserError if it cannot be read)."""
+    """A catalogue entry from its ``network.toml``.
+
+    Parameters
+    ----------
+    toml_path : Path
+        The entry's ``network.toml``.
+
+    Returns
+    -------
+    NetworkEntry
+        Paths in it resolved against its folder (or the eclipse-sumo wheel).
+
+    Raises
+    ------
+    UserError
+        If it cannot be read or lacks a field it needs.
+    """
     try:
         doc = tomllib.loads(toml_path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -143,7 +165,13 @@ FILE_NET_MIN_RADIUS_M = 8.0
 
 
 def catalogue() -> dict[str, NetworkEntry]:
-    """All catalogue networks shipped in ``networks/``."""
+    """All catalogue networks shipped in ``networks/``.
+
+    Returns
+    -------
+    dict of str to NetworkEntry
+        By name, in folder order.
+    """
     out = {}
     if NETWORKS_DIR.is_dir():
         for t in sorted(NETWORKS_DIR.glob("*/network.toml")):
@@ -153,7 +181,24 @@ def catalogue() -> dict[str, NetworkEntry]:
 
 
 def resolve_network(name_or_path: str) -> NetworkEntry:
-    """A catalogue name, or a path to a ``.net.xml``/``.net.xml.gz`` or ``.osm`` file."""
+    """The network of ``--network``: a catalogue name, or a path to a ``.net.xml``/``.net.xml.gz`` or
+    ``.osm`` file (imported with netconvert; a path gets the FILE_NET_* tolerance policy).
+
+    Parameters
+    ----------
+    name_or_path : str
+        Catalogue name or file path.
+
+    Returns
+    -------
+    NetworkEntry
+        The entry.
+
+    Raises
+    ------
+    UserError
+        An unknown name, a missing or empty file, or a configuration or demand file.
+    """
     cat = catalogue()
     if name_or_path in cat:
         e = cat[name_or_path]
@@ -189,7 +234,18 @@ DEMAND_ROOTS = ("routes", "additional")
 
 
 def xml_root_tag(path: Path) -> str:
-    """The root element's tag of an XML file ("" if it is not XML or cannot be read)."""
+    """The root element's tag of an XML file.
+
+    Parameters
+    ----------
+    path : Path
+        The file (``.gz`` is read compressed).
+
+    Returns
+    -------
+    str
+        The tag, or "" if it is not XML or cannot be read.
+    """
     try:
         opener = gzip.open if str(path).endswith(".gz") else open
         with opener(path, "rb") as fh:
@@ -202,7 +258,18 @@ def xml_root_tag(path: Path) -> str:
 
 def refuse_non_network(path: Path) -> None:
     """A UserError naming the right option if ``path`` is a SUMO configuration or a demand file rather than
-    a network (called before a file given to ``--network`` is read as one)."""
+    a network (called before a file given to ``--network`` is read as one).
+
+    Parameters
+    ----------
+    path : Path
+        The file given to ``--network``.
+
+    Raises
+    ------
+    UserError
+        If it is a ``.sumocfg``, a route file or an additional file (by name or root element).
+    """
     name = path.name.lower()
     tag = xml_root_tag(path) if path.is_file() else ""
     if name.endswith(".sumocfg") or tag in CONFIG_ROOTS or tag.endswith("Configuration"):
@@ -220,7 +287,23 @@ _NET_CACHE: dict = {}
 
 
 def read_net(net_file: Path):
-    """sumolib network with internal lanes; a malformed file is a UserError."""
+    """The sumolib network with internal lanes (the last one read is kept in memory).
+
+    Parameters
+    ----------
+    net_file : Path
+        A ``.net.xml`` or ``.net.xml.gz``.
+
+    Returns
+    -------
+    sumolib.net.Net
+        The network.
+
+    Raises
+    ------
+    UserError
+        A missing, malformed or empty file.
+    """
     key = (str(net_file), Path(net_file).stat().st_mtime_ns if Path(net_file).exists() else 0)
     if key in _NET_CACHE:
         return _NET_CACHE[key]
@@ -239,7 +322,18 @@ def read_net(net_file: Path):
 
 
 def lane_frictions(net_file: Path) -> dict[str, float]:
-    """Lane ``friction`` attributes of a .net.xml (sumolib does not read them); default 1."""
+    """Lane ``friction`` attributes of a .net.xml (sumolib does not read them).
+
+    Parameters
+    ----------
+    net_file : Path
+        The net.
+
+    Returns
+    -------
+    dict of str to float
+        Friction coefficient [-] by lane id, only for the lanes that state one (the default is 1).
+    """
     out: dict[str, float] = {}
     try:
         opener = gzip.open if str(net_file).endswith(".gz") else open

@@ -58,7 +58,24 @@ def _code_key() -> str:
 
 
 def path_key(entry, rspec, tol_m, ds_m) -> str:
-    """The content key of a route's reference path (hex sha256)."""
+    """The content key of a route's reference path.
+
+    Parameters
+    ----------
+    entry : NetworkEntry
+        The network (its net file's bytes and tolerance policy are hashed).
+    rspec : RouteSpec
+        The route.
+    tol_m : float or None
+        The binding tolerance asked for [m], or None (the entry's policy).
+    ds_m : float
+        Grid spacing [m].
+
+    Returns
+    -------
+    str
+        Hex sha256 over those and the code that builds the path (:data:`CODE_ROOTS`).
+    """
     parts = {
         "format": FORMAT,
         "net_sha256": _file_digest(Path(entry.net_file)),
@@ -73,6 +90,8 @@ def path_key(entry, rspec, tol_m, ds_m) -> str:
 
 
 def cache_dir() -> Path | None:
+    """The folder of the on-disk path cache, ``<user cache dir>/paths`` (None if no cache folder is
+    writable)."""
     d = lateral_cache.user_cache_dir()
     return None if d is None else d / "paths"
 
@@ -141,9 +160,26 @@ def _save(file: Path, payload: dict) -> None:
 
 
 def cached_route_path(entry, net_of, rspec, tol_m=None, ds_m: float = 0.25) -> tuple:
-    """(geometry, reference path, lane index per grid point) of ``rspec``, as :func:`.geometry.route_path`
-    returns them, from the memo, the disk cache or built (then stored). ``net_of()`` returns the sumolib
-    network (called only when the path is built)."""
+    """A route's geometry and reference path, from the memo, the disk cache or built (then stored).
+
+    Parameters
+    ----------
+    entry : NetworkEntry
+        The network.
+    net_of : callable
+        ``net_of()`` returns the sumolib network (called only when the path is built).
+    rspec : RouteSpec
+        The route.
+    tol_m : float, optional
+        A binding smoothing tolerance [m] (None: the entry's policy).
+    ds_m : float
+        Grid spacing [m].
+
+    Returns
+    -------
+    (RouteGeometry, ReferencePath, numpy.ndarray)
+        As :func:`.geometry.route_path` returns them (copies the caller may change).
+    """
     from .geometry import route_path
 
     key = path_key(entry, rspec, tol_m, ds_m)

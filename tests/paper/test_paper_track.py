@@ -251,3 +251,20 @@ def test_libsumo_loads_and_drives_the_route():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().endswith("ok")
+
+
+@pytest.mark.slow
+def test_networks_build_prints_the_measured_figures(tmp_path):
+    """``lateral-study networks build paper_track`` writes the catalogue's files, byte for byte, and prints
+    the measured figures networks/paper_track/README.md quotes (the one way to rebuild the track)."""
+    out = tmp_path / "pt"
+    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "networks", "build", "paper_track", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    assert lines[0] == f"wrote {out / 'paper_track.net.xml'}"
+    des = ptd.design()
+    assert lines[1:] == ptm.summary_lines(des, ptm.measure_net(NET_PATH, des))
+    assert any(line.startswith("max |lane0 route - design| ") and line.endswith(" mm") for line in lines)
+    for name in ("network.toml", "paper_track.nod.xml", "paper_track.edg.xml", "paper_track.net.xml"):
+        assert (out / name).read_bytes() == (NET_DIR / name).read_bytes(), name

@@ -92,8 +92,21 @@ MU_PROFILE_PAPER_COS = (0.9, 0.1, 30.0)
 
 
 def network_toml_text(des: TrackDesign, mu_lanes: dict[str, float] | None = None) -> str:
-    """The ``network.toml`` that names the net, its ego route and (``mu_lanes``) the friction profile
-    ``paper-cos`` (read by the network catalogue)."""
+    """The ``network.toml`` that names the net, its ego route and the friction profile ``paper-cos``
+    (read by the network catalogue).
+
+    Parameters
+    ----------
+    des : TrackDesign
+        The design (its edge ids and start point).
+    mu_lanes : dict of str to float, optional
+        Friction coefficient [-] by lane id; without it no ``[mu_profiles]`` table is written.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     edges = ",\n".join(f'    "{e}"' for e in des.edge_ids)
     return (
         f'name = "{NET_NAME}"\n'
@@ -124,8 +137,19 @@ def _mu_profile_toml(mu_lanes: dict[str, float]) -> str:
 
 
 def paper_cos_lane_frictions(net_dir: Path) -> dict[str, float]:
-    """Per-lane friction of the ``paper-cos`` profile on the main route of the net in ``net_dir``
-    (see the module docstring): the reference path is the one every run builds."""
+    """Per-lane friction of the ``paper-cos`` profile on the main route of the net in ``net_dir`` (see the
+    module docstring): the reference path is the one every run builds.
+
+    Parameters
+    ----------
+    net_dir : Path
+        Folder with the net and a ``network.toml`` naming it.
+
+    Returns
+    -------
+    dict of str to float
+        mu [-] by lane id, in driving order, rounded to 4 decimals.
+    """
     from ...sumo.geometry import route_path
     from ...sumo.network import load_entry, read_net
 
@@ -145,7 +169,18 @@ def paper_cos_lane_frictions(net_dir: Path) -> dict[str, float]:
 
 
 def netconvert_args(nod: str, edg: str, net: str) -> list[str]:
-    """netconvert's arguments (file names as given, typically relative to the output folder)."""
+    """netconvert's arguments: the input and output files and :data:`NETCONVERT_OPTIONS`.
+
+    Parameters
+    ----------
+    nod, edg, net : str
+        Node, edge and output file names as given (typically relative to the output folder).
+
+    Returns
+    -------
+    list of str
+        The arguments.
+    """
     return ["--node-files", nod, "--edge-files", edg, "--output-file", net, *NETCONVERT_OPTIONS]
 
 

@@ -86,7 +86,18 @@ class TrackDesign:
         return 0.5 * (self.spec.n_lanes - 1) * self.spec.lane_width_m
 
     def edge_shape_xy(self, k: int) -> np.ndarray:
-        """Edge shape of edge ``k``: its lane-0 samples moved left by :meth:`edge_offset_m` [m]."""
+        """Edge shape of edge ``k``: its lane-0 samples moved left by :meth:`edge_offset_m`.
+
+        Parameters
+        ----------
+        k : int
+            Edge index in driving order.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 2)
+            The shape's points [m].
+        """
         i0, i1 = self.edge_sample_index[k]
         d = self.edge_offset_m()
         psi = self.psi_rad[i0 : i1 + 1]

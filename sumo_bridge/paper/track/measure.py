@@ -66,9 +66,19 @@ def measure_net(net_path, des: TrackDesign | None = None) -> dict:
 
 
 def report_lines(net_path) -> list[str]:
-    """The measured figures of the built net at ``net_path`` against the default design
-    (:func:`summary_lines` of :func:`measure_net`): what ``lateral-study networks build paper_track``
-    prints after the build."""
+    """The measured figures of a built net against the default design (:func:`summary_lines` of
+    :func:`measure_net`): what ``lateral-study networks build paper_track`` prints after the build.
+
+    Parameters
+    ----------
+    net_path : path-like
+        The built ``paper_track.net.xml``.
+
+    Returns
+    -------
+    list of str
+        One line per figure.
+    """
     des = design()
     return summary_lines(des, measure_net(net_path, des))
 

@@ -224,6 +224,11 @@ def curvature_knots_s_m(spec: TrackSpec = DEFAULT_SPEC) -> tuple[np.ndarray, np.
     Adds a knot at the lead-in start (``s_m = 0``) and at the tail end, both with the neighbouring
     (zero) curvature.
 
+    Parameters
+    ----------
+    spec : TrackSpec
+        Profile definition.
+
     Returns
     -------
     s_knots_m : numpy.ndarray
@@ -353,6 +358,11 @@ def speed_pieces(spec: TrackSpec = DEFAULT_SPEC) -> list[tuple[float, float, flo
     Constant-speed stretches are one piece each; a ramp from ``v_a`` to ``v_b`` is cut where the
     profile crosses each multiple of its step, and every piece gets the largest profile speed on it
     (so a limit-following vehicle never lags the profile). Adjacent pieces with equal limits merge.
+
+    Parameters
+    ----------
+    spec : TrackSpec
+        Profile definition.
 
     Returns
     -------
