@@ -227,7 +227,7 @@ def curvature_knots_s_m(spec: TrackSpec = DEFAULT_SPEC) -> tuple[np.ndarray, np.
     Parameters
     ----------
     spec : TrackSpec
-        Profile definition.
+        Profile definition (its curvature knots in paper time, lead-in and tail).
 
     Returns
     -------
@@ -279,10 +279,8 @@ def track_dkappa_ds_1pm2(s_m, spec: TrackSpec = DEFAULT_SPEC) -> np.ndarray:
 
     Parameters
     ----------
-    s_m : array_like
-        Track arc length [m].
-    spec : TrackSpec
-        Profile definition.
+    s_m, spec
+        As for :func:`track_kappa_1pm`: track arc length [m] and the profile definition.
 
     Returns
     -------
@@ -362,7 +360,7 @@ def speed_pieces(spec: TrackSpec = DEFAULT_SPEC) -> list[tuple[float, float, flo
     Parameters
     ----------
     spec : TrackSpec
-        Profile definition.
+        Profile definition (its speed knots and staircase steps).
 
     Returns
     -------
