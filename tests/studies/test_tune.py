@@ -68,9 +68,10 @@ def _grid_cost(spec, k, phi):
 
 def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
     """smc-sat (k, phi) on 12 s of the paper track (the first turn) under a binding effort budget: the
-    tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 93 % of
-    it; effort grows with k/phi, the error falls with it)."""
-    spec = load_tune_spec(_spec(tmp_path))
+    tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 87 % of
+    it; effort grows with k/phi, the error falls with it). The budget, 0.006 rad/s, is below the effort of
+    the unconstrained grid optimum (0.0074 rad/s at k = 100, phi = 0.056), so it binds."""
+    spec = load_tune_spec(_spec(tmp_path, budget=0.006))
     grid = [(k, phi, _grid_cost(spec, k, phi)) for k in np.geomspace(0.3, 100.0, 12)
             for phi in np.geomspace(0.005, 1.0, 12)]
     best_grid = min(c for _k, _p, c in grid)
