@@ -13,17 +13,6 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("controllers", "vehiclemodel")
 API_MODULES = ("sumo_bridge/api.py",)
 
-# Public names of vehiclemodel/path.py still without a docstring on this branch: the module is being split
-# into the hot-path grid, the polyline toolkit and the smoother on another branch, which documents them.
-# Remove this allow-list when the two branches meet (the lead, at merge).
-PENDING_PATH_SPLIT = frozenset({
-    "vehiclemodel/path.py::" + name for name in (
-        "ReferencePath.n", "ReferencePath.length_m", "ReferencePath.s_m", "ReferencePath.col", "ReferencePath.at",
-        "ReferencePath.with_column",
-    )
-})
-
-
 def _public_defs(path: Path):
     """(qualified name, node) of every public module-level function and class and every public method of
     a public class in the file."""
@@ -50,19 +39,9 @@ def test_every_public_function_and_class_has_a_docstring():
         rel = f.relative_to(REPO).as_posix()
         for name, node in _public_defs(f):
             key = f"{rel}::{name}"
-            if not ast.get_docstring(node) and key not in PENDING_PATH_SPLIT:
+            if not ast.get_docstring(node):
                 missing.append(key)
     assert not missing, f"{len(missing)} public definitions without a docstring:\n" + "\n".join(missing)
-
-
-def test_the_allow_list_names_only_what_is_still_missing():
-    """An entry of the allow-list that has a docstring (or no longer exists) is stale: remove it."""
-    found = {}
-    path = REPO / "vehiclemodel" / "path.py"
-    if path.exists():
-        found = {f"vehiclemodel/path.py::{n}": bool(ast.get_docstring(node)) for n, node in _public_defs(path)}
-    stale = sorted(k for k in PENDING_PATH_SPLIT if found.get(k, True))
-    assert not stale, stale
 
 
 def test_the_python_api_exports_are_documented():

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..errors import UserError
+from .results import markdown_table
 
 KINDS = (str, int, float, bool, tuple)
 """The field types a Scenario may have (``tuple``: a ``((name, number), ...)`` table)."""
@@ -223,14 +224,9 @@ def allowed_words(spec: FieldSpec) -> str:
 
 def field_table(specs: dict[str, FieldSpec]) -> str:
     """The markdown table of every field: name, type, default, allowed values, unit, flag, meaning."""
-    def cell(text: str) -> str:
-        return text.replace("|", "\\|")
-
-    rows = [("field", "type", "default", "allowed", "unit", "command line", "meaning")]
+    rows = []
     for s in specs.values():
         kind = {str: "string", int: "integer", float: "number", bool: "boolean", tuple: "table"}[s.kind]
         rows.append((f"`{s.name}`", kind + (" or unset" if s.optional else ""), default_words(s),
                      allowed_words(s), s.unit or "-", f"`{s.flag}`" if s.flag else "-", s.help))
-    lines = ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows]
-    lines.insert(1, "|" + "---|" * len(rows[0]))
-    return "\n".join(lines) + "\n"
+    return markdown_table(("field", "type", "default", "allowed", "unit", "command line", "meaning"), rows) + "\n"
