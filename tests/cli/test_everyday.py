@@ -22,7 +22,9 @@ import pandas as pd
 import pytest
 
 from netgen import straight_net
-from sumo_bridge.cli import RUN_EXAMPLES, _scenario_from_args, build_parser, main
+from sumo_bridge.cli import build_parser, main
+from sumo_bridge.cli.run import RUN_EXAMPLES
+from sumo_bridge.cli.scenario_options import scenario_from_args
 from sumo_bridge.package_data import scenarios_dir
 from sumo_bridge.runner import check_network, run_to_dir
 from sumo_bridge.sim.flat import TABLES, flat_scenario
@@ -325,7 +327,8 @@ def test_controllers_lists_every_law_with_its_gains(capsys):
 
     assert main(["controllers"]) == 0
     text = capsys.readouterr().out
-    assert len(CONTROLLERS) == 8
+    listed = [block.split(":", 1)[0] for block in text.strip().split("\n\n") if "\n  gain " in block]
+    assert listed == list(CONTROLLERS)  # every registered law, in registry order, and nothing else
     for name, spec in CONTROLLERS.items():
         block = text.split(f"{name}: ", 1)[1].split("\n\n", 1)[0]
         docs = gain_docs(spec)
@@ -352,7 +355,7 @@ def test_run_help_examples_work_with_their_controllers():
     assert len(examples) >= 5 and any("--gain" in e for e in examples)
     for argv in examples:
         a = parser.parse_args(argv)
-        sc = _scenario_from_args(a)
+        sc = scenario_from_args(a)
         controller_gains(sc)  # raises on a gain the example's controller does not have
         check_network(sc)
     assert "k1=15" not in parser.format_help() and "lateral-study controllers" in RUN_EXAMPLES
@@ -381,6 +384,20 @@ def test_examples_command_prints_the_shipped_files(capsys):
     assert "example" in listing and "traffic_density" in listing
     assert main(["examples", "example"]) == 0
     assert capsys.readouterr().out == (scenarios_dir() / "example.toml").read_text()
+
+
+@pytest.mark.slow
+def test_networks_show_plots_without_switching_the_backend(net, tmp_path):
+    """The route figure is drawn through matplotlib's object API: the process's backend (here svg, chosen
+    before) stays, and pyplot is never imported."""
+    code = ("import sys, matplotlib; matplotlib.use('svg'); from sumo_bridge.cli import main; "
+            f"rc = main(['networks', 'show', {str(net)!r}, '--route', {ROUTE!r}, '--out', {str(tmp_path / 'r.png')!r}]); "
+            "print(rc, matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=300,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "0 svg False"
+    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_networks_actions_have_their_own_help(capsys):
