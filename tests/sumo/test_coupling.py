@@ -66,38 +66,71 @@ def test_ego_stays_on_its_route_past_a_long_edge_and_sees_its_leader(long_edges,
 
 
 def test_a_lost_ego_is_counted_reported_and_not_healthy(long_edges, monkeypatch, tmp_path):
-    """With the old horizon (e0 alone) the ego's SUMO route ends at e0's end: the check reports it once the
-    route ahead is shorter than the leader range (the leader on e1 is then missed), and SUMO loses the ego
-    at e0's end (lane position -2^30, x/y still exact). Every such step is counted, the first is named,
-    and the run is not reported as coupled."""
+    """With the old horizon (a long edge alone) the ego's SUMO route ends at that edge's end: the check
+    reports every step on which the route ahead is shorter than the leader range (the leader beyond is then
+    missed), names the first, and the run is not reported as coupled. Past e0's end the write-back still
+    maps the ego onto e1 (keepRoute 2 does not need the route) and the horizon is set again from there, so
+    it is lost again only over e1's last 200 m (e2 ends the route: no range is missing there)."""
     summ, df = _run(long_edges, OldHorizon, monkeypatch, tmp_path)
     d_bumper = 2.1  # CG to front bumper
-    t_short = float(df.t_s[df.s_m + d_bumper >= EDGE_M - 200.0].iloc[0])
+    b = df.s_m + d_bumper
+    short = ((b >= EDGE_M - 200.0) & (b < EDGE_M)) | ((b >= 2 * EDGE_M - 200.0) & (b < 2 * EDGE_M))
+    t_short = float(df.t_s[short].iloc[0])
     assert summ["completed"]  # a fault like drift: counted, the run goes on
     assert summ["sumo_coupled"] is False
     assert summ["first_off_route_time_s"] == pytest.approx(t_short, abs=0.05)
-    assert summ["n_off_route_steps"] == pytest.approx((df.t_s >= t_short).sum(), abs=2)  # every step from then
+    assert summ["n_off_route_steps"] == pytest.approx(int(short.sum()), abs=3)  # each such step, only those
     assert "SUMO lost the ego" in summ["sumo_faults"] and "short of the 200 m leader range" in summ["sumo_faults"]
     assert summ["max_sumo_drift_m"] < 1e-6  # the x/y is kept: drift alone would not have seen it
-    assert df[df.s_m > EDGE_M + 10.0].gap_front_m.isna().all()  # and the leader is lost
+    inner = (b >= EDGE_M - 195.0) & (b < EDGE_M - 5.0)
+    assert df[inner].gap_front_m.isna().all()  # and no leader is read on them
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved["n_off_route_steps"] == summ["n_off_route_steps"]
 
 
-class LostAtEdgeEnd(OldHorizon):
-    """The old horizon without the leader-range part of the check: SUMO's own loss of the ego."""
+class ShortRouteUnchecked(OldHorizon):
+    """The old horizon without the leader-range part of the check: with the code before issue 24, SUMO
+    lost the ego at e0's end (moveToXY keepRoute 3 found no route lane past it: lane position -2^30)."""
 
     def _coupling(self, road, lane_pos_m):
         out = super()._coupling(road, lane_pos_m)
         return "" if "leader range" in out else out
 
 
-def test_sumo_losing_the_ego_at_the_edge_end_is_detected(long_edges, monkeypatch, tmp_path):
-    summ, df = _run(long_edges, LostAtEdgeEnd, monkeypatch, tmp_path)
-    t_end = float(df.t_s[df.s_m + 2.1 >= EDGE_M].iloc[0])
-    assert summ["first_off_route_time_s"] == pytest.approx(t_end, abs=0.3)  # within 6 m (junction geometry)
-    assert "lane position invalid (-1.07374e+09 m on edge e0)" in summ["sumo_faults"]
+def test_the_write_back_keeps_the_ego_past_the_end_of_its_sumo_route(long_edges, monkeypatch, tmp_path):
+    seen = []
+
+    class Probe(ShortRouteUnchecked):
+        def step(self, *a):
+            ctx = super().step(*a)
+            seen.append(self.api.vehicle.getRoadID(EGO))
+            return ctx
+
+    summ, df = _run(long_edges, Probe, monkeypatch, tmp_path)
+    assert summ["n_off_route_steps"] == 0 and summ["sumo_coupled"] is True
+    assert seen[-1] == "e1" and "" not in seen  # onto e1, never off the network
+
+
+class OffTheRoad(SumoBackend):
+    """From t = 10 s the pose goes into SUMO 40 m to the side of the road, where no lane is: SUMO holds the
+    ego on no lane (off the network), as when a write-back finds no lane for it."""
+
+    def _write(self, x, y, psi, vx_mps, s_m):
+        return super()._write(x, y + (40.0 if self._t >= 10.0 else 0.0), psi, vx_mps, s_m)
+
+    def step(self, t_s, pose, vx_mps, s_m):
+        self._t = t_s
+        return super().step(t_s, pose, vx_mps, s_m)
+
+    _t = 0.0
+
+
+def test_sumo_losing_the_ego_is_detected_on_every_step(long_edges, monkeypatch, tmp_path):
+    summ, df = _run(long_edges, OffTheRoad, monkeypatch, tmp_path)
+    assert summ["first_off_route_time_s"] == pytest.approx(10.0, abs=0.011)
+    assert "ego on no SUMO lane" in summ["sumo_faults"]
     assert summ["n_off_route_steps"] == (df.t_s >= summ["first_off_route_time_s"] - 1e-9).sum()  # every step on
+    assert summ["sumo_coupled"] is False
 
 
 def test_a_lost_ego_stops_the_run_with_on_sumo_fault_stop(long_edges, monkeypatch, tmp_path):

@@ -54,6 +54,11 @@ class TrackDesign:
         Edges in driving order.
     edge_sample_index : tuple of (int, int)
         For each edge, the first and last sample index (inclusive) of its stretch.
+    edge_mid : tuple of (bool, bool)
+        For each edge, whether it starts / ends in the middle of the chord before its first / after its
+        last sample: where a speed limit's stretch is cut for ``max_edge_points``. Both edges then share
+        that chord's direction at their node, so netconvert's lane-0 ends meet exactly (cut at a sample,
+        each lane end is offset along its own last segment's normal: 2.7 cm apart in the -0.03 turn).
     """
 
     spec: TrackSpec
@@ -65,6 +70,7 @@ class TrackDesign:
     t_ref_s: np.ndarray
     edges: tuple[EdgeSpec, ...]
     edge_sample_index: tuple[tuple[int, int], ...]
+    edge_mid: tuple[tuple[bool, bool], ...] = ()
 
     @property
     def length_m(self) -> float:
@@ -99,11 +105,16 @@ class TrackDesign:
             The shape's points [m].
         """
         i0, i1 = self.edge_sample_index[k]
+        start_mid, end_mid = self.edge_mid[k] if self.edge_mid else (False, False)
+        lo, hi = i0 - (1 if start_mid else 0), i1 + (1 if end_mid else 0)
         d = self.edge_offset_m()
-        psi = self.psi_rad[i0 : i1 + 1]
-        return np.column_stack(
-            (self.x_m[i0 : i1 + 1] - d * np.sin(psi), self.y_m[i0 : i1 + 1] + d * np.cos(psi))
-        )
+        psi = self.psi_rad[lo : hi + 1]
+        xy = np.column_stack((self.x_m[lo : hi + 1] - d * np.sin(psi), self.y_m[lo : hi + 1] + d * np.cos(psi)))
+        if start_mid:  # from the middle of the chord before sample i0
+            xy[0] = 0.5 * (xy[0] + xy[1])
+        if end_mid:  # to the middle of the chord after sample i1
+            xy[-1] = 0.5 * (xy[-2] + xy[-1])
+        return xy
 
 
 def _sample_grid(a: float, b: float, spec: TrackSpec) -> np.ndarray:
@@ -126,6 +137,18 @@ def _integrate_xy(s: np.ndarray, spec: TrackSpec, psi0_rad: float) -> tuple[np.n
     dx = half * (np.cos(psi) @ _GL_W)
     dy = half * (np.sin(psi) @ _GL_W)
     return np.concatenate(([0.0], np.cumsum(dx))), np.concatenate(([0.0], np.cumsum(dy)))
+
+
+_SUFFIX = "abcdefghijklmnopqrstuvwxyz"
+
+
+def _cuts(i0: int, i1: int, max_points: int) -> list[int]:
+    """Sample indices cutting [i0, i1] into the fewest equal pieces of at most ``max_points`` samples each
+    (both ends included)."""
+    n = max(1, math.ceil((i1 - i0) / max(max_points - 1, 1)))
+    if n > len(_SUFFIX):
+        raise ValueError(f"a speed limit's stretch needs {n} edges (at most {len(_SUFFIX)})")
+    return [int(round(i0 + j * (i1 - i0) / n)) for j in range(n + 1)]
 
 
 def design(spec: TrackSpec = DEFAULT_SPEC, x0_m: float = 0.0, y0_m: float = 0.0, psi0_rad: float = 0.0):
@@ -161,15 +184,20 @@ def design(spec: TrackSpec = DEFAULT_SPEC, x0_m: float = 0.0, y0_m: float = 0.0,
     kappa = track_kappa_1pm(s, spec)
     t_ref = t_of_s_ref_s(s - spec.start_s_m, spec)
 
-    edges = []
-    idx = []
+    edges, idx, mid = [], [], []
     for k, (t0, t1, v_kmh) in enumerate(pieces):
         i0 = int(np.argmin(np.abs(s - s_bounds[k])))
         i1 = int(np.argmin(np.abs(s - s_bounds[k + 1])))
-        edges.append(
-            EdgeSpec(f"e{k:03d}", float(s[i0]), float(s[i1]), v_kmh * KMH_TO_MPS, float(t0), float(t1))
-        )
-        idx.append((i0, i1))
+        cuts = _cuts(i0, i1, spec.max_edge_points)
+        # an interior cut c lies in the middle of the chord (c, c + 1)
+        s_cut = [float(s[i0])] + [0.5 * float(s[c] + s[c + 1]) for c in cuts[1:-1]] + [float(s[i1])]
+        t_cut = [float(t0)] + [float(t_of_s_ref_s(np.array([sc - spec.start_s_m]), spec)[0]) for sc in s_cut[1:-1]] \
+            + [float(t1)]
+        for j in range(len(cuts) - 1):
+            eid = f"e{k:03d}" + (_SUFFIX[j] if len(cuts) > 2 else "")
+            edges.append(EdgeSpec(eid, s_cut[j], s_cut[j + 1], v_kmh * KMH_TO_MPS, t_cut[j], t_cut[j + 1]))
+            idx.append((cuts[j] + (1 if j > 0 else 0), cuts[j + 1]))
+            mid.append((j > 0, j < len(cuts) - 2))
     return TrackDesign(
         spec=spec,
         s_m=s,
@@ -180,6 +208,7 @@ def design(spec: TrackSpec = DEFAULT_SPEC, x0_m: float = 0.0, y0_m: float = 0.0,
         t_ref_s=t_ref,
         edges=tuple(edges),
         edge_sample_index=tuple(idx),
+        edge_mid=tuple(mid),
     )
 
 

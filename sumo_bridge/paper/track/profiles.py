@@ -109,6 +109,11 @@ class TrackSpec:
     sagitta_tol_m : float
         Chord-to-arc deviation allowed between samples; sets the spacing
         ``h = sqrt(8 tol / |rho|)`` where the curvature is high [m].
+    max_edge_points : int
+        Largest number of shape points of an edge: a longer stretch of one speed limit (the curved holds)
+        is cut at samples into equal pieces. SUMO's ``moveToXY`` weighs every lane near the ego and its cost
+        follows their shape points, and it must never see a lane that comes near itself (the loop turns
+        5.56 rad: as one edge it crossed itself).
     """
 
     speed_knots_kmh: tuple[tuple[float, float], ...] = SPEED_KNOTS_KMH
@@ -120,6 +125,7 @@ class TrackSpec:
     n_lanes: int = 2
     max_spacing_m: float = 20.0  # sparse on straights: moveToXY's map matching costs ~ shape points
     sagitta_tol_m: float = 1.0e-3
+    max_edge_points: int = 20  # an edge holds at most this many shape points (cut at samples, issue 24)
 
 
 DEFAULT_SPEC = TrackSpec()
@@ -328,7 +334,8 @@ class EdgeSpec:
     Attributes
     ----------
     edge_id : str
-        SUMO edge id (``e000``, ``e001``, ...).
+        SUMO edge id (``e000``, ``e001``, ...: one per speed limit; a limit's stretch cut in pieces for
+        ``max_edge_points`` gives ``e042a``, ``e042b``, ...).
     s_start_m, s_end_m : float
         Track arc length of its ends along the lane-0 centreline [m].
     speed_mps : float
