@@ -27,6 +27,9 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+MAX_JUNCTION_LANE_M = 0.01
+"""A junction lane (netconvert's minimal cross-section shape) is at most this long [m]: inside a curve a lane
+ends a few millimetres past its node (measured at most 7.6 mm)."""
 NET_DIR = ptb.default_outdir()
 NET_PATH = NET_DIR / "paper_track.net.xml"
 KMH = 1.0 / 3.6
@@ -121,7 +124,13 @@ def test_edge_speeds_and_staircase(des):
     v_kmh = np.array([e.speed_kmh for e in des.edges])
     assert v_kmh.min() == pytest.approx(50.0) and v_kmh.max() == pytest.approx(155.0)
     assert np.all(np.abs(np.diff(v_kmh)) <= 5.0 + 1e-9)
-    assert np.all(np.diff(v_kmh) != 0.0)  # edges split only where the limit changes
+    # edges split where the limit changes, and a limit's stretch cut in pieces of <= max_edge_points samples
+    limit = [e.edge_id[:4] for e in des.edges]
+    same = np.array([a == b for a, b in zip(limit[:-1], limit[1:])])
+    assert np.all((np.diff(v_kmh) != 0.0) == ~same)
+    n_pts = np.array([i1 - i0 + 1 + sum(des.edge_mid[k]) for k, (i0, i1) in enumerate(des.edge_sample_index)])
+    assert n_pts.max() <= des.spec.max_edge_points
+    assert len(set(limit)) == 71 and len(des.edges) == 127
     # edges tile the track
     assert des.edges[0].s_start_m == 0.0 and des.edges[-1].s_end_m == pytest.approx(des.length_m)
     for a, b in zip(des.edges[:-1], des.edges[1:]):
@@ -165,11 +174,13 @@ def test_committed_net_edges_and_speeds(committed_net, des):
         # lane 0's SUMO length is its designed arc length (edge `length` attribute)
         length0 = e.s_end_m - e.s_start_m
         assert edge.getLane(0).getLength() == pytest.approx(length0, abs=1e-5)
-        # lane 1 is the exact parallel 3.5 m to the left: shorter by 3.5 m per radian turned left
-        i0, i1 = des.edge_sample_index[k]
-        dpsi = des.psi_rad[i1] - des.psi_rad[i0]
+        # lane 1 is the exact parallel 3.5 m to the left: shorter by 3.5 m per radian turned left (plus, at
+        # a node inside a curve, the few millimetres netconvert lets a lane run past it: at most the
+        # junction lane's length at each end)
+        dpsi = float(pp.track_heading_rad(np.array([e.s_end_m]))[0] - pp.track_heading_rad(np.array([e.s_start_m]))[0])
         shape1 = np.array(edge.getLane(1).getShape())
-        assert np.hypot(*np.diff(shape1, axis=0).T).sum() == pytest.approx(length0 - 3.5 * dpsi, abs=1e-2)
+        assert np.hypot(*np.diff(shape1, axis=0).T).sum() == pytest.approx(length0 - 3.5 * dpsi,
+                                                                           abs=1e-2 + 2 * MAX_JUNCTION_LANE_M)
     speeds = [committed_net.getEdge(e).getSpeed() / KMH for e in des.edge_ids]
     assert min(speeds) == pytest.approx(50.0, abs=1e-4) and max(speeds) == pytest.approx(155.0, abs=1e-4)
 
@@ -178,6 +189,7 @@ def test_route_centreline_matches_design(measured, des):
     assert measured["max_dev_m"] < 5e-3
     assert measured["start_offset_m"] < 1e-3 and measured["end_offset_m"] < 1e-3
     assert measured["route_length_m"] == pytest.approx(des.length_m, abs=1e-2)
+    assert measured["max_junction_lane_m"] < MAX_JUNCTION_LANE_M
     # one straight internal lane per split node, SUMO's minimum length 0.1 m, no turn-speed limit
     internal = measured["internal_lengths_m"]
     assert len(internal) == len(des.edges) - 1
@@ -268,3 +280,29 @@ def test_networks_build_prints_the_measured_figures(tmp_path):
     assert any(line.startswith("max |lane0 route - design| ") and line.endswith(" mm") for line in lines)
     for name in ("network.toml", "paper_track.nod.xml", "paper_track.edg.xml", "paper_track.net.xml"):
         assert (out / name).read_bytes() == (NET_DIR / name).read_bytes(), name
+
+
+@pytest.mark.slow
+def test_cutting_the_edges_leaves_the_reference_path_unchanged(tmp_path):
+    """The committed track cuts each speed limit's stretch into edges of at most max_edge_points shape
+    points (issue 24: the loop was one lane that crossed itself, and moveToXY costs follow the shape
+    points of the lanes near the ego). The reference path every run drives is that of the same track
+    built with one edge per speed limit, within 0.1 mm (measured 0.08 mm: the smoother's optimum moves with
+    the junction lanes' few millimetres)."""
+    import dataclasses
+
+    from sumo_bridge.sumo.geometry import route_path
+    from sumo_bridge.sumo.network import load_entry, read_net
+    from vehiclemodel.polyline import polyline_distance
+
+    whole = dataclasses.replace(pp.DEFAULT_SPEC, max_edge_points=10**6)
+    ptb.build(tmp_path, spec=whole)
+    paths = []
+    for folder in (NET_DIR, tmp_path):
+        entry = load_entry(folder / "network.toml")
+        paths.append(route_path(entry, read_net(entry.net_file), entry.routes["main"])[1])
+    cut, one = paths
+    assert len(load_entry(tmp_path / "network.toml").routes["main"].edges) == 71
+    assert cut.length_m == pytest.approx(one.length_m, abs=1e-4)
+    d = polyline_distance(cut.grid[0], cut.grid[1], one.grid[0], one.grid[1])
+    assert d.max() < 1e-4

@@ -212,30 +212,27 @@ def test_circuit_traffic_is_all_on_the_road_and_clear_of_the_ego_for_every_seed(
 
 
 @pytest.mark.slow
-def test_a_lane_position_jump_on_the_self_crossing_loop_is_reported_and_its_leader_dropped():
-    """moveToXY can map the ego onto the other branch of a lane that crosses itself (the paper track's loop,
-    edge e042, at lane positions 5.9 and 132.9 m) with its x/y still exact: SUMO's lane position then
-    jumps by 127 m for a few steps and getLeader reports a vehicle behind the ego (a gap of -29 m before
-    the check). Every such step counts as off route, with no leader read from it."""
-    sc = Scenario(duration_s=75.0, traffic=30, traffic_speed_factor=0.7, seed=0)
+@pytest.mark.parametrize("traffic, factor", [(0, 1.0), (20, 1.0), (30, 0.7)])
+def test_the_paper_track_loop_is_healthy_with_and_without_traffic(traffic, factor):
+    """The paper track's loop turns 5.56 rad: as one lane (edge e042 before issue 24) it crossed itself and
+    moveToXY put the ego on its other branch for 1-10 steps (127 m off). Cut into edges of at most 20 shape
+    points, with the lane hint of the write-back, every step of the default job through the loop
+    is accepted, alone and among traffic (slower traffic too, which the ego follows through the loop; the
+    first 80 s of the 90 s job: the loop ends at 60 s, 70 s behind the slower cars)."""
+    sc = Scenario(duration_s=80.0, traffic=traffic, traffic_speed_factor=factor, seed=0)
     setup = runner.prepare(sc)
     seen = []
 
     class Probe(SumoBackend):
         def step(self, t_s, pose, vx_mps, s_m):
             ctx = super().step(t_s, pose, vx_mps, s_m)
-            seen.append((self.api.vehicle.getRoadID(EGO), self.api.vehicle.getLanePosition(EGO), s_m, ctx))
+            seen.append((self.api.vehicle.getRoadID(EGO), self.api.vehicle.getLanePosition(EGO), ctx))
             return ctx
 
     rows, summ = run_episode(setup, Probe())
-    jumps = []
-    for (r0, p0, s0, _), (r1, p1, s1, c1) in zip(seen, seen[1:]):
-        if r0 == r1 == "e042" and abs((p1 - p0) - (s1 - s0)) > 50.0:
-            jumps.append(c1)
-    assert jumps, "no lane-position jump on e042 in this run: the check below would test nothing"
-    flagged = [c for *_, c in seen if c.off_route]
-    assert flagged and all("crosses itself" in c.off_route for c in flagged)
-    assert all(c.off_route and c.leader_gap_m != c.leader_gap_m for c in jumps[::2])  # jump away: flagged
-    assert summ.n_off_route_steps == len(flagged) and summ.sumo_coupled is False
-    assert summ.min_leader_gap_m >= 0.0 and summ.collisions == 0
-    assert "e042" in summ.sumo_faults
+    assert summ.completed and summ.n_off_route_steps == 0 and summ.sumo_coupled
+    loop = [r for r, _, _ in seen if r.startswith("e042")]
+    pieces = [e for e in setup.route_edges if e.startswith("e042")]
+    assert len(pieces) > 2 and list(dict.fromkeys(loop)) == pieces  # every piece of the loop, in driving order
+    assert all(p >= 0.0 for r, p, _ in seen if r.startswith("e042"))
+    assert summ.collisions == 0 and not (summ.min_leader_gap_m < 0.0)

@@ -143,9 +143,9 @@ _SUFFIX = "abcdefghijklmnopqrstuvwxyz"
 
 
 def _cuts(i0: int, i1: int, max_points: int) -> list[int]:
-    """Sample indices cutting [i0, i1] into the fewest equal pieces of at most ``max_points`` samples each
-    (both ends included)."""
-    n = max(1, math.ceil((i1 - i0) / max(max_points - 1, 1)))
+    """Sample indices cutting [i0, i1] into the fewest equal pieces of at most ``max_points`` shape points
+    each: a piece's samples and, at an interior cut c, the middle of the chord (c, c + 1)."""
+    n = 1 if i1 - i0 + 1 <= max_points else max(1, math.ceil((i1 - i0) / max(max_points - 2, 1)))
     if n > len(_SUFFIX):
         raise ValueError(f"a speed limit's stretch needs {n} edges (at most {len(_SUFFIX)})")
     return [int(round(i0 + j * (i1 - i0) / n)) for j in range(n + 1)]

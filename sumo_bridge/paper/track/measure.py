@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vehiclemodel.polyline import arc_length_of_points, polyline_deviation_m, resample_polyline
+from vehiclemodel.polyline import (arc_length_of_points, dedupe_polyline, despike_polyline, polyline_deviation_m,
+                                  resample_polyline)
 
 from .design import TrackDesign, design
 from .profiles import limit_speed_profile_mps, profile_v_mps, s_ref_m, t_of_s_ref_s
@@ -30,7 +31,9 @@ def measure_net(net_path, des: TrackDesign | None = None) -> dict:
     Returns
     -------
     dict
-        ``route_length_m`` (geometric length of the lane-0 + via polyline) [m], ``sumo_length_m`` (sum of
+        ``route_length_m`` (geometric length of the lane-0 + via polyline, its back-tracking vertices
+        dropped: inside a curve netconvert ends a lane a few millimetres past its node and the junction lane
+        steps back) [m], ``max_junction_lane_m`` (the longest junction lane of the route) [m], ``sumo_length_m`` (sum of
         SUMO lane lengths) [m], ``design_length_m`` [m], ``max_dev_m`` (largest distance between the route
         polyline and the designed centreline, both ways, both resampled at 0.1 m) [m],
         ``start_offset_m``, ``end_offset_m`` (distance of the route's ends from the design's) [m],
@@ -51,8 +54,12 @@ def measure_net(net_path, des: TrackDesign | None = None) -> dict:
     dev_route = polyline_deviation_m(xy_f, ref)
     dev_design = polyline_deviation_m(ref_f, xy)
     internal = np.array([length for lid, length in pieces if lid.startswith(":")])
+    clean, _ = despike_polyline(dedupe_polyline(xy, 1e-9))
+    junction = [float(arc_length_of_points(np.asarray([p[:2] for p in net.getLane(lid).getShape()]))[-1])
+                for lid, _ in pieces if lid.startswith(":")]
     return {
-        "route_length_m": float(arc_length_of_points(xy)[-1]),
+        "route_length_m": float(arc_length_of_points(clean)[-1]),
+        "max_junction_lane_m": max(junction, default=0.0),
         "sumo_length_m": float(sum(length for _, length in pieces)),
         "design_length_m": des.length_m,
         "max_dev_m": float(max(dev_route.max(), dev_design.max())),
