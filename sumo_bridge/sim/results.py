@@ -95,7 +95,7 @@ class RunSummary:
     max_abs_ay_mps2: float  # max |lateral acceleration| [m/s^2]
     max_abs_beta_rad: float  # max |side-slip angle| [rad]
     max_lateral_demand_mps2: float  # max v_ref^2 |kappa| of the speed profile [m/s^2]
-    feasible: bool  # the profile's demand is within the friction (RunSetup.feasible)
+    feasible: bool  # the profile's demand within the friction, every reachable corner steerable (RunSetup.feasible)
     max_sumo_drift_m: float  # max distance of SUMO's pose from the model's [m] (NaN offline)
     n_drift_over_1cm: int  # SUMO steps with a drift over 1 cm
     n_off_route_steps: int  # SUMO steps with the ego off its SUMO route

@@ -88,7 +88,7 @@ class RunSetup:
     gains: Any  # the law's frozen gains dataclass
     gains_arr: np.ndarray
     max_lateral_demand_mps2: float
-    feasible: bool
+    feasible: bool  # the profile within the friction and every reachable corner steerable (steering_warning)
     warnings: tuple[str, ...] = ()
 
     # the road's SUMO side, for the backend
@@ -231,10 +231,31 @@ def profile_report(path: ReferencePath, sc: Scenario, vehicle: VehicleParams | N
 
 def reachable(path: ReferencePath, start_s_m: float, duration_s: float) -> np.ndarray:
     """Mask of the grid points a run can reach: from the start to duration x the profile's top speed
-    (+ 50 m)."""
+    (+ 50 m); on a closed circuit around the lap (all of it once the reach covers a lap)."""
     s = path.s_m
     reach = start_s_m + duration_s * float(np.max(path.col(PathCol.VREF_MPS))) + 50.0
+    if path.closed and path.length_m > 0:
+        if reach - start_s_m >= path.length_m:
+            return np.ones(len(s), bool)
+        return (s >= start_s_m - 1.0) | (s <= reach - path.length_m)
     return (s >= start_s_m - 1.0) & (s <= reach)
+
+
+def steering_warning(path: ReferencePath, sc: Scenario, vehicle: VehicleParams, start_s_m: float) -> str:
+    """The stretches of the route a run can reach that no speed makes steerable within the steering
+    margin (L |kappa| > margin x delta_max: the curve needs that steering angle even at walking pace), as
+    one warning ("" if there are none)."""
+    lim = steer_limits(sc, vehicle)
+    bad = steering_infeasible(path.col(PathCol.KAPPA_1PM), lim) & reachable(path, start_s_m, sc.duration_s)
+    if not bad.any():
+        return ""
+    st = _stretches(bad, path.s_m, path.closed)
+    r = 1.0 / float(np.max(np.abs(path.col(PathCol.KAPPA_1PM)[bad])))
+    r_min = lim.wheelbase_m / (lim.margin * lim.delta_max_rad)
+    where = ", ".join(f"{a:.0f}-{b:.0f} m" for a, b in st) + (", ..." if len(st) == 3 else "")
+    return (f"not steerable at any speed: s = {where} (radius down to {r:.1f} m, under the {r_min:.2f} m that "
+            f"{lim.margin:g} x {lim.delta_max_rad:g} rad of steering reaches): the run is not feasible and the ego "
+            f"may leave the road there (`lateral-study networks show` says more)")
 
 
 def feasibility(path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[float, bool]:
@@ -307,6 +328,7 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
         raise UserError(f"vehicle: {exc}") from None
     path = finish_path(road.path, sc, vehicle)
     demand, feasible = feasibility(path, road.start_s_m, sc.duration_s)
+    steer = steering_warning(path, sc, vehicle, road.start_s_m)
     plant_vehicle = scaled(vehicle.perturbed(sc.uncertainty), sc.plant_dict())
     plant = plant_array(plant_vehicle, sc.actuator, tyre=sc.resolved_tyre,
                         a_acc_mps2=max(sc.a_acc_mps2, 0.1), a_dec_mps2=max(sc.a_dec_mps2, 0.1) * 2.0,
@@ -316,10 +338,11 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
     if spec.preview is not None:
         nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
     return RunSetup(sc, road, path, vehicle, plant_vehicle, plant, nom, spec, gains, gains_to_array(gains),
-                    demand, feasible,
-                    tuple(road.warnings) + tuple(stability_warnings(sc, spec, gains, vehicle, plant_vehicle)))
+                    demand, feasible and not steer,
+                    tuple(road.warnings) + ((steer,) if steer else ())
+                    + tuple(stability_warnings(sc, spec, gains, vehicle, plant_vehicle)))
 
 
 __all__ = ["Road", "RunSetup", "prepare", "controller_gains", "finish_path", "feasibility", "reachable",
-           "profile_report", "steer_limits",
+           "profile_report", "steer_limits", "steering_warning",
            "b1_of", "loop_gain_e4", "stability_warnings"]

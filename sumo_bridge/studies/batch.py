@@ -369,6 +369,7 @@ class _Batch:
                     self.records[r.run_id] = rec
         self.n_skipped = len(self.records)
         self.ran: list[str] = []
+        self.warned: set[str] = set()
         self.bar = None
         self.manifest_path = out / "manifest.json"
         self.sessions = []
@@ -407,11 +408,20 @@ class _Batch:
         rec = make_record(run, result, attempts)
         write_json(self.out / "runs" / f"{run.run_id}.json", rec)
         self.records[run.run_id] = rec
+        self._warn(run, rec)
         self.ran.append(run.run_id)
         self.write_tables()
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(failed=self.n_failed(), refresh=False)
+
+    def _warn(self, run: Run, rec: dict) -> None:
+        """A run's set-up warnings (a route no speed can steer, a stability bound) as ``warning:`` lines,
+        each text once per batch (its row in runs.csv has them all)."""
+        for w in filter(None, str((rec.get("summary") or {}).get("warnings") or "").split("; ")):
+            if w not in self.warned:
+                self.warned.add(w)
+                _note(self.bar, f"warning: run {run.name or run.run_id}: {w}")
 
     def on_result(self, task: RunTask, result: TaskResult) -> bool:
         if result.status == "error" and task.attempt < MAX_ATTEMPTS:

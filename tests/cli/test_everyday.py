@@ -437,3 +437,17 @@ def test_overwrite_removes_only_the_earlier_batch(tmp_path):
         (tmp_path / rel).write_text("x")
     clear_batch(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.slow
+def test_run_warns_of_a_route_no_speed_can_steer_and_says_feasible_false(tmp_path):
+    """issue 24: a 5 m radius arc (under the 6.75 m that 0.8 x 0.5 rad of steering reaches) is reported by
+    `run` as a warning and as feasible: false in the summary (it said feasible: true, with no warning)."""
+    from netgen import circle_arc_net
+
+    net = circle_arc_net(tmp_path / "net", radius_m=5.0, n_edges=2, speed_mps=10.0)
+    r = _cli("run", "--network", str(net), "--route", "e0,e1,e2", "--duration", "6", "--traffic", "0",
+             "--no-plot", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("warning: not steerable at any speed")]
+    assert len(lines) == 1 and "radius down to 5.0 m, under the 6.75 m" in lines[0], r.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["feasible"] is False

@@ -307,3 +307,34 @@ def test_bad_spec_is_one_error_line_exit_2_nothing_run(tmp_path, capsys, body, w
 def test_existing_batch_needs_resume(reference, spec, capsys):
     assert main(["batch", str(spec), "--out", str(reference), "--quiet"]) == 2
     assert "--resume" in capsys.readouterr().err
+
+
+def test_a_route_no_speed_can_steer_is_in_the_rows_and_warned_once(tmp_path, capsys):
+    """issue 24: every run of a study on a 5 m radius arc (under the 6.75 m the steering margin reaches)
+    says feasible = false with the warning in its row, and the batch prints the warning once."""
+    import sys as _sys
+
+    _sys.path.insert(0, str(REPO / "tests"))
+    from netgen import circle_arc_net
+
+    net = circle_arc_net(tmp_path / "net", radius_m=5.0, n_edges=2, speed_mps=10.0)
+    spec = tmp_path / "tight.toml"
+    spec.write_text(textwrap.dedent(f"""\
+        [study]
+        name = "tight"
+
+        [scenario]
+        network = "{net}"
+        route = "e0,e1,e2"
+        duration_s = 6.0
+        traffic = 0
+
+        [sweep]
+        controller = ["st-smc", "lqr"]
+        """))
+    res = run_batch(load_study(spec), tmp_path / "out", workers=1, progress=False)
+    assert res.n_ran == 2
+    df = pd.read_csv(tmp_path / "out" / "runs.csv")
+    assert (~df.feasible).all() and df.warnings.str.contains("not steerable at any speed").all()
+    err = capsys.readouterr().err
+    assert err.count("not steerable at any speed") == 1 and "warning: run " in err
