@@ -61,6 +61,9 @@ kernel's channel order."""
 NOISE_FIELDS = tuple(f for f, _unit in NOISE_CHANNELS.values())
 """Scenario fields of the sensor-noise standard deviations, in the kernel's channel order."""
 
+TRAFFIC_SPEEDS = ("lane", "feasible")
+"""``traffic_speed``: the traffic drives the lane limits, or limits capped where the curvature allows less
+(``sumo_bridge.sumo.curvespeed``)."""
 SEED_MAX = 2**31 - 1  # SUMO's --seed is a 32-bit integer
 SUMO_TIME_RES_S = 0.001  # SUMO's default time resolution: step lengths are whole milliseconds
 MAX_SUMO_STEPS = 2_000_000  # one run's time series is held in memory (26 float64 per SUMO step)
@@ -111,6 +114,11 @@ class Scenario:
     traffic_speed_factor: float = declare(
         1.0, "mean desired speed of the traffic over the lane limit (SUMO's speed factor, spread 0.1); below 1 "
              "the ego catches up, follows and brakes", gt=0.0, le=2.0, flag="--traffic-speed-factor", metavar="F")
+    traffic_speed: str = declare(
+        "lane", "lane: the traffic drives SUMO's lane limits (SUMO does not slow for curves inside an edge); "
+                "feasible: every lane of the route's edges is limited to what its curvature allows, "
+                "sqrt(friction_margin mu g/|kappa|) over the traffic's largest speed factor, so it slows in "
+                "the curves as the ego does", choices=TRAFFIC_SPEEDS, flag="--traffic-speed", metavar="NAME")
     seed: int = declare(0, "random seed of the traffic, SUMO and the sensor noise", ge=0, le=SEED_MAX,
                         flag="--seed")
     speed_profile: str = declare("feasible", "feasible: lane limits capped by sqrt(friction_margin mu g/|kappa|) "

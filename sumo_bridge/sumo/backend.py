@@ -89,7 +89,7 @@ class SumoBackend:
         self.vclass = vclass
         self.match_m = self._match_distance(setup)
         self.lanes = LaneMap.build(setup.path, setup.lane_ids, setup.lane_idx, api.lane.getShape, api.lane.getLength)
-        if getattr(sc, "traffic_speed", "lane") == "feasible":  # traffic that respects curves (curvespeed.py)
+        if sc.traffic_speed == "feasible":  # traffic that respects curves (curvespeed.py)
             apply_curve_speeds(api, setup, self.lanes, BG_TYPE)
         self._add_traffic(setup, edges)
         self.refill = TrafficRefill.for_scenario(api, sc, edges, vclass)
