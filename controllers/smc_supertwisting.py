@@ -71,5 +71,11 @@ def st_init(gains_arr, nom, obs0):
     return np.zeros(1)
 
 
-SPEC = ControllerSpec("st-smc", "super-twisting SMC (eq. 32, sign corrected, anti-windup)", st_step, STGains(),
-                      init_memory=st_init)
+REALISTIC = STGains(c_1ps=18.27, alpha1=7.169, alpha2=1.574)
+"""The realistic configuration's gains: those the fair comparison tuned for this law (feedback effort
+budget, results/fair_comparison/tune/feedback/gains/st-smc.toml, rounded to 4 digits). With Table 2's the
+super-twisting law, the default law, leaves the road on a race circuit (a growing oscillation at 26-35 m/s
+after an S-kink, docs/model.md 3.6)."""
+
+SPEC = ControllerSpec("st-smc", "super-twisting SMC (eq. 32, sign corrected, anti-windup)", st_step,
+                      {"paper": STGains(), "realistic": REALISTIC}, init_memory=st_init)

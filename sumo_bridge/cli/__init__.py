@@ -75,15 +75,28 @@ def _help_of(mod) -> tuple[str, str | None]:
     return first, " ".join(rest.split()) or None
 
 
-def attach_dash_values(argv: list[str]) -> list[str]:
+def option_strings(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string of a parser and of its sub-commands (``--duration``, ``-h``, ...)."""
+    out = set()
+    for action in parser._actions:
+        out.update(action.option_strings)
+        for sub in getattr(action, "choices", None) or {}:
+            if isinstance(action.choices, dict) and isinstance(action.choices[sub], argparse.ArgumentParser):
+                out |= option_strings(action.choices[sub])
+    return out
+
+
+def attach_dash_values(argv: list[str], options: set[str] | frozenset = frozenset()) -> list[str]:
     """``--route -a,b`` -> ``--route=-a,b``: argparse would take a value that starts with '-' for an
-    option of its own."""
+    option of its own. A value starting with '--' is attached too unless it is one of ``options``
+    (OpenStreetMap ids of a reversed way start with '--': ``--route --26842749,-8008671``)."""
     out, i = [], 0
     while i < len(argv):
         tok = argv[i]
-        if tok in DASH_VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") \
-                and not argv[i + 1].startswith("--") and argv[i + 1] != "-h":
-            out.append(f"{tok}={argv[i + 1]}")
+        nxt = argv[i + 1] if i + 1 < len(argv) else ""
+        if tok in DASH_VALUE_OPTIONS and nxt.startswith("-") and nxt not in ("-h", "--help") \
+                and nxt.split("=", 1)[0] not in options:
+            out.append(f"{tok}={nxt}")
             i += 2
             continue
         out.append(tok)
@@ -92,8 +105,8 @@ def attach_dash_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = attach_dash_values(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
+    argv = attach_dash_values(list(sys.argv[1:] if argv is None else argv), option_strings(parser))
     if not argv:
         argv = ["run"]
     try:

@@ -451,3 +451,22 @@ def test_run_warns_of_a_route_no_speed_can_steer_and_says_feasible_false(tmp_pat
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("warning: not steerable at any speed")]
     assert len(lines) == 1 and "radius down to 5.0 m, under the 6.75 m" in lines[0], r.stderr
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["feasible"] is False
+
+
+def test_route_ids_may_start_with_two_dashes():
+    """issue 24: OpenStreetMap ids of a reversed way start with '--' (SUMO prefixes '-' to a way id that is
+    negative already); `--route --26842749,-8008671` is the route, not an unknown option, while an option
+    after --route still reads as one."""
+    from sumo_bridge.cli import attach_dash_values, option_strings
+
+    p = build_parser()
+    opts = option_strings(p)
+    argv = attach_dash_values(["run", "--route", "--26842749,-8008671", "--duration", "5"], opts)
+    a = p.parse_args(argv)
+    assert a.route == "--26842749,-8008671" and scenario_from_args(a).duration_s == 5.0
+    assert attach_dash_values(["run", "--route", "-1,2"], opts) == ["run", "--route=-1,2"]
+    assert attach_dash_values(["run", "--route", "--duration", "5"], opts) == ["run", "--route", "--duration", "5"]
+    from sumo_bridge.errors import UserError
+
+    with pytest.raises(UserError, match="--route: expected one argument"):
+        p.parse_args(attach_dash_values(["run", "--route", "--duration", "5"], opts))
