@@ -41,7 +41,7 @@ import numpy as np
 
 from vehiclemodel.params import VehicleParams
 from vehiclemodel.path import PathCol
-from vehiclemodel.polyline import dedupe_polyline, despike_polyline, polyline_curvature_estimate
+from vehiclemodel.polyline import arc_length_of_points, dedupe_polyline, despike_polyline, polyline_curvature_estimate
 
 from ..errors import UserError
 from .geometry import DRIVABLE_VCLASSES, route_geometry, route_path
@@ -342,7 +342,10 @@ def _smooth_ranked(entry: NetworkEntry, net, ranked: list, min_r: float, lap_min
         r_min = 1.0 / max(float(k.max()), 1e-12)
         turning = float(np.sum(k) * path.ds_m)
         if r_min >= (lap_min_r if kind == "lap" else min_r) * 0.999:
-            drivable.append((_with_start(rs, path), kind, r_min, turning, path.length_m))
+            start = _circuit_start(rs, _geom, path) if rs.closed else _with_start(rs, path)
+            drivable.append((start, kind, r_min, turning, path.length_m))
+            if kind == "lap":  # a drivable lap is the choice (_choose): nothing else needs smoothing
+                break
         elif kind == "lap":
             last_err = f"the lap's tightest smoothed radius is {r_min:.1f} m, under {lap_min_r:.2f} m"
         else:
@@ -392,6 +395,45 @@ def _with_start(rs: RouteSpec, path) -> RouteSpec:
     i = int(ok[0]) if ok.size else int(np.argmin(worst))
     start = float(s[i0 + i])
     return RouteSpec(rs.name, rs.edges, round(start, 2), rs.lane, rs.laps, rs.closed, rs.note)
+
+
+def _circuit_start(rs: RouteSpec, geom, path) -> RouteSpec:
+    """A circuit started where its geometry says, not where its edge list happens to be cut: START_IN_M into
+    its longest straight (the longest run of |kappa| <= START_MAX_KAPPA_1PM around the lap), the edge list
+    rotated to begin with the edge that holds that point and the start given from that edge's start. The
+    same circuit cut into other edges starts at the same place."""
+    k = np.abs(path.col(PathCol.KAPPA_1PM)) <= START_MAX_KAPPA_1PM
+    n = len(k)
+    if k.all() or not k.any():
+        i_start = 0
+    else:
+        shift = int(np.argmin(k))
+        r = np.roll(k, -shift)  # begin on a curve: no run is split by the seam
+        idx = np.flatnonzero(np.diff(np.r_[0, r.astype(np.int8), 0]))
+        a, b = (idx[::2] + shift) % n, idx[1::2] - idx[::2]
+        # the longest straight; of equally long ones (within 1 %) the one starting west-most, then south-most
+        # (a place, not an index: the same whatever edge the lap begins on)
+        near = np.flatnonzero(b >= 0.99 * b.max())
+        xy = np.round(path.grid[:2, a[near]], 1)
+        i_start = int(a[near[np.lexsort((xy[1], xy[0]))[0]]])
+    s_star = (path.s_m[i_start] + START_IN_M) % path.length_m
+    # the raw polyline's first vertex of each route edge, on the path's arc length (one scale for the lap)
+    u = arc_length_of_points(geom.xy)
+    scale = path.length_m / max(float(u[-1]), 1e-12)
+    first: dict[int, float] = {}
+    pos = 0
+    for vi, eid in enumerate(geom.edge_ids):
+        if pos < len(rs.edges) and eid == rs.edges[pos]:
+            first[pos] = float(u[vi]) * scale
+            pos += 1
+    starts = [first.get(i, math.nan) for i in range(len(rs.edges))]
+    i_edge = max((i for i, s0 in enumerate(starts) if s0 == s0 and s0 <= s_star), default=0)
+    edges = tuple(rs.edges[i_edge:]) + tuple(rs.edges[:i_edge])
+    return RouteSpec(rs.name, edges, round(s_star - starts[i_edge], 2), rs.lane, rs.laps, rs.closed, rs.note)
+
+
+START_IN_M = 10.0
+"""A circuit starts this far into its longest straight [m]."""
 
 
 def _open_proxy(xy: np.ndarray) -> float:

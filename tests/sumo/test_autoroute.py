@@ -98,3 +98,27 @@ def test_an_auto_route_starts_where_the_path_is_straight():
     assert rs.start_s_m == pytest.approx(60.0, abs=ds)
     g[PathCol.KAPPA_1PM] = 0.0
     assert A._with_start(N.RouteSpec("auto", ("a", "b")), ReferencePath(ds, g, False, {})).start_s_m == 10.0
+
+
+def _start_xy(net_file):
+    e, net, rs = _auto(net_file)
+    _, path, _ = G.route_path(e, net, rs)
+    x, y, _psi = path.pose(rs.start_s_m, 0.0, 0.0)
+    return (x, y), rs
+
+
+def test_a_circuit_starts_at_the_same_place_however_it_is_cut(tmp_path):
+    """issue 24: `--route auto` took a circuit's start from its longest edge, so the same circuit cut into
+    other edges started elsewhere; it now starts 10 m into the circuit's longest straight (of two equal
+    ones, the west-most), and once the lap is found drivable nothing else is smoothed (before: up to 12
+    candidates, 19.5 s of CPU on a 16-edge circuit)."""
+    pts = stadium_points(400.0, 40.0, 2.0)
+    starts = []
+    for n in (4, 11):
+        xy, rs = _start_xy(circuit_net(tmp_path / f"c{n}", n, pts, speed_mps=25.0, name=f"c{n}"))
+        assert rs.closed and len(rs.edges) == n and ", 1 smoothed, 1 drivable" in rs.note
+        starts.append(xy)
+    assert np.hypot(starts[0][0] - starts[1][0], starts[0][1] - starts[1][1]) < 1.0
+    # 10 m into the straight at y = -40 (the stadium's bottom, x from 0, where the smoothed curvature has
+    # fallen under START_MAX_KAPPA_1PM a little after the curve's end), heading +x
+    assert 10.0 <= starts[0][0] < 20.0 and starts[0][1] == pytest.approx(-40.0, abs=0.3)
