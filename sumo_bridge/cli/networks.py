@@ -67,7 +67,7 @@ def _show(a, netmod) -> int:
 
     from ..sim.scenario import Scenario
     from ..sim.setup import finish_path, profile_report
-    from ..sumo.geometry import route_path
+    from ..sumo.geometry import lane_centre_deviation_m, route_path
     from ..sumo.road import resolve_route
 
     sc = Scenario(network=a.name, route=a.route or "", config=a.config or "realistic")
@@ -89,9 +89,11 @@ def _show(a, netmod) -> int:
         if a.verbose:
             print_import_warnings(a.name)
     print(f"  edges: {','.join(rspec.edges)}")
-    print(f"  smoothing: max deviation from SUMO's lane centre {inf['smoothing_max_dev_m']:.3f} m "
+    print(f"  smoothing: max deviation from the route's joined lane centres {inf['smoothing_max_dev_m']:.3f} m "
           f"(tolerance {inf['tol_m']:g} m" + (f", relaxed from {inf['tol_requested_m']:g} m to keep the radius "
-                                                 "drivable" if inf.get("tol_relaxed") else "") + ")")
+                                                 "drivable" if inf.get("tol_relaxed") else "") + "), from "
+          f"SUMO's own lane centres {lane_centre_deviation_m(net, geom, path):.3f} m (more where two lanes do not "
+          "meet: the join blends onto the next)")
     print(f"  curvature: max |kappa| {abs(k[i]):.4f} 1/m (radius {1 / max(abs(k[i]), 1e-12):.1f} m) at "
           f"s = {path.s_m[i]:.1f} m; tightest corner of the raw lane centre (10 m chords) "
           f"{inf.get('real_min_radius_m', float('nan')):.1f} m")

@@ -490,6 +490,23 @@ def route_path(entry: NetworkEntry, net, rspec: RouteSpec, tol_m: float | None =
     return geom, path, idx
 
 
+def lane_centre_deviation_m(net, geom: RouteGeometry, path: ReferencePath) -> float:
+    """The largest distance [m] of the reference path from the nearest of its route's SUMO lane centres.
+
+    The smoothing tolerance holds against the route's joined polyline (:func:`route_geometry`); where two
+    lane centres do not meet (a narrow junction lane into a wide lane) the join is a straight blend onto
+    the next centre (:func:`_join`), so there the path can lie farther from SUMO's own lane centre."""
+    from vehiclemodel.polyline import polyline_distance
+
+    px, py = path.grid[PathCol.X_M], path.grid[PathCol.Y_M]
+    d = np.full(path.n, np.inf)
+    for lid in dict.fromkeys(geom.lanes_in_order):
+        sh = np.asarray([p[:2] for p in net.getLane(lid).getShape()], float)
+        if len(sh) >= 2:
+            d = np.minimum(d, polyline_distance(sh[:, 0], sh[:, 1], px, py))
+    return float(d.max()) if d.size else 0.0
+
+
 def sumo_route_edges(rspec: RouteSpec, path: ReferencePath, start_s_m: float, duration_s: float) -> tuple[str, ...]:
     """The edge list SUMO gets: a closed route repeated for its laps, and at least for as many laps
     as the run can cover at the profile's top speed (plus one), so SUMO never reaches the route's end.
@@ -520,5 +537,5 @@ def sumo_route_edges(rspec: RouteSpec, path: ReferencePath, start_s_m: float, du
 
 __all__ = [
     "RouteGeometry", "route_geometry", "lane_sequence", "reference_path_from_route", "route_path",
-    "sumo_route_edges", "route_vclass", "lane_lookup", "DRIVABLE_VCLASSES",
+    "sumo_route_edges", "route_vclass", "lane_lookup", "lane_centre_deviation_m", "DRIVABLE_VCLASSES",
 ]

@@ -149,9 +149,20 @@ def road_of(sc: Scenario) -> Road:
                 route_edges=sumo_route_edges(rspec, path, rspec.start_s_m, sc.duration_s),  # laps repeated
                 lane_ids=tuple(geom.lanes_in_order), lane_idx=lane_idx, lane_friction=profile,
                 lap_edges=len(rspec.edges) if rspec.closed else 0,
-                warnings=(entry.warnings_summary,) if entry.warnings_summary else (),
+                warnings=((entry.warnings_summary,) if entry.warnings_summary else ()) + _tolerance_warning(path),
                 sumo_config=files.config, route_files=files.routes, additional_files=files.additional,
                 begin_s=files.begin_s)
+
+
+def _tolerance_warning(path) -> tuple[str, ...]:
+    """A warning when the smoothing had to relax its tolerance to SUMO's lane centres (a sparse corner, a
+    lateral step at a junction: the radius would otherwise fall under the network's minimum)."""
+    inf = path.info
+    if not inf.get("tol_relaxed"):
+        return ()
+    return (f"reference path up to {inf['smoothing_max_dev_m']:.2f} m from SUMO's lane centres (smoothing "
+            f"tolerance relaxed from {inf['tol_requested_m']:g} m to {inf['tol_m']:.2f} m to keep the radius "
+            "drivable): e_y is measured from the path",)
 
 
 __all__ = ["resolve_route", "road_of", "check_network", "mu_profile_of"]
