@@ -35,6 +35,7 @@ def _relaxed(setup):
     return [w for w in setup.warnings if w.startswith("reference path up to")]
 
 
+@pytest.mark.slow
 def test_a_relaxed_tolerance_is_a_warning_with_the_distance(tmp_path):
     net = _net(tmp_path / "step", 9.0)  # a 3 m sideways step over 3 m: no 8 m radius within 0.2 m
     setup = runner.prepare(Scenario(network=str(net), route="e0,e1", duration_s=5.0, traffic=0))
