@@ -1,8 +1,11 @@
 """The SUMO side: the only code that imports libsumo, traci or sumolib or runs netconvert.
 
 - ``session``: start and always stop SUMO (libsumo, or TraCI over a socket); ``ego``: ``moveToXY`` at the
-  front bumper and the angle conventions; ``backend``: ``SumoBackend`` (the loop's ``TrafficBackend``),
-  traffic insertion and refill, and SUMO alone for the bench;
+  front bumper with the lane hint, and the angle conventions; ``lanemap``: the route's lanes along the
+  reference path (the write-back's hint, where it maps onto the route only, the coupling check of SUMO's
+  lane and lane position); ``backend``: ``SumoBackend`` (the loop's ``TrafficBackend``: the write-back,
+  the coupling check, the leader it trusts), traffic insertion and refill, and SUMO alone for the bench;
+  ``curvespeed``: lane speed limits capped at the curvature speed (``traffic_speed = "feasible"``);
 - ``network``: the catalogue, reading a net, lane friction; ``geometry``: a route's lane sequence, joined
   lane-centre polyline and reference path; ``pathcache``: reference paths cached by content; ``road``:
   Scenario -> Road (route by name, edge list or auto); ``autoroute``: ``--route auto``; ``osm`` and ``netconvert``: the
