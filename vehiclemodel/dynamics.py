@@ -62,6 +62,7 @@ P = single_track_layout("P", (
     "V_FLOOR_MPS",
     "KV_CAP_1PS",  # gain towards a car-following cap (1 / SUMO step: reach SUMO's next-step speed)
     "A_EMERG_MPS2",  # braking limit while following (SUMO's emergency deceleration of a car)
+    "ACT_EXACT",  # 1: the rate-limited lag integrated exactly over each RK4 step (vehiclemodel.stepping)
 ))
 """Plant parameter-array layout (float64), built by :func:`plant_array`: the vehicle's
 :data:`~vehiclemodel.params.SINGLE_TRACK_LAYOUT` first (``P.MASS_KG`` ... ``P.CR_N_PER_RAD``), then the rest."""
@@ -85,8 +86,12 @@ def plant_array(
     d_period_s: float = 20.0,
     kv_cap_1ps: float = 100.0,
     a_emerg_mps2: float = 9.0,
+    actuator_exact: bool = False,
 ) -> np.ndarray:
-    """Pack the plant's parameters into the float64 array the compiled RHS reads (layout :class:`P`)."""
+    """Pack the plant's parameters into the float64 array the compiled RHS reads (layout :class:`P`).
+
+    ``actuator_exact``: the kernel integrates the rate-limited steering lag exactly over each plant step
+    (:func:`vehiclemodel.stepping.rk4_step_exact_actuator`) instead of by RK4 (``rate`` actuator only)."""
     if tyre not in TYRE_MODELS:
         raise ValueError(f"tyre must be one of {TYRE_MODELS}, got {tyre!r}")
     if disturbance not in DIST_KINDS:
@@ -112,6 +117,7 @@ def plant_array(
     p[P.V_FLOOR_MPS] = 1.0
     p[P.KV_CAP_1PS] = kv_cap_1ps
     p[P.A_EMERG_MPS2] = a_emerg_mps2
+    p[P.ACT_EXACT] = 1.0 if (actuator_exact and actuator.mode == "rate") else 0.0
     return p
 
 

@@ -1,7 +1,8 @@
 """Flat, stable names for every resolved field of a scenario: the ``runs.csv`` columns and sweep keys.
 
-A scenario's scalar fields keep their names (``controller``, ``traffic``, ``mu``; ``tyre`` and
-``dt_control_s`` resolved from the configuration, ``route`` "default" for the network's default); its two
+A scenario's scalar fields keep their names (``controller``, ``traffic``, ``mu``; ``tyre``, ``dt_control_s``,
+``plant_substeps`` and ``plant_integrator`` resolved from the configuration, ``route`` "default" for the
+network's default); its two
 tables are spread out with a prefix, each field resolved (defaults filled in):
 
 - ``vehicle.<field>`` for every field of :class:`vehiclemodel.params.VehicleParams` (``vehicle.mass_kg``);
@@ -41,6 +42,8 @@ def flat_scenario(sc: Scenario) -> dict:
     out["route"] = sc.route or "default"
     out["tyre"] = sc.resolved_tyre
     out["dt_control_s"] = sc.resolved_dt_control_s
+    out["plant_substeps"] = sc.resolved_plant_substeps
+    out["plant_integrator"] = sc.resolved_plant_integrator
     if "actuator_tau_s" in out:
         act = sc.actuator
         out["actuator_tau_s"] = act.tau_s if act.mode == "rate" else None

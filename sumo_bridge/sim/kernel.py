@@ -4,7 +4,8 @@
 code version for the registry's laws and keeps it on disk); the kernel runs ``n_ctrl`` control periods of
 ``dt_s``. In each it builds the observation, calls the law (a closure constant, so a new law
 needs no change here), applies the steering command and integrates the plant with ``n_sub`` RK4
-sub-steps. It updates running statistics at the control rate (so maxima and RMS are honest at 10
+sub-steps (the steering lag in closed form over each when the plant array says so, ``P.ACT_EXACT``:
+:mod:`vehiclemodel.stepping`). It updates running statistics at the control rate (so maxima and RMS are honest at 10
 microseconds, not sampled at SUMO's rate) and stops at the first failure, returning its code. It allocates nothing.
 
 Every array is indexed through its layout enum (``X``, ``P``, ``Obs``, ``Nom``, ``Diag``, ``PathCol``,
@@ -25,6 +26,7 @@ from controllers.base import N_DIAG, Diag, Nom, Obs
 from controllers.blocks import feedforward_steer_rad
 from vehiclemodel.dynamics import N_X, P, X, disturbance_mps, rk4_step, speed_rate
 from vehiclemodel.path import PathCol, interp_index, path_interp, path_pose
+from vehiclemodel.stepping import rk4_step_exact_actuator
 
 from .results import Col
 
@@ -251,6 +253,7 @@ def _build_advance(ctrl_step):
         ls = nom[Nom.LOOKAHEAD_M]
         want_preview = nom[Nom.PREVIEW_BASE_M] > 0.0 or nom[Nom.PREVIEW_TIME_S] > 0.0
         tan_beta_max = math.tan(lim[Lim.BETA_MAX_RAD])
+        exact_lag = p[P.ACT_EXACT] > 0.5 and p[P.ACT_RATE] > 0.5
         noisy = noise.shape[0] > 0
         n_hist = hist.shape[0]
         stats[St.STEP_MIN] = np.inf
@@ -292,7 +295,10 @@ def _build_advance(ctrl_step):
             r0 = x[X.R_RADPS]
             _update_stats(stats, x, ls, dt, dff)
             for j in range(n_sub):
-                rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, work)
+                if exact_lag:  # the steering lag in closed form over the step (vehiclemodel.stepping)
+                    rk4_step_exact_actuator(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, work)
+                else:
+                    rk4_step(x, t + j * h, h, cmd_c, v_cap, p, grid, ds, closed, work)
                 if j == 0:  # work = f(x) at the start of the period: a_y = v_y_dot + v_x r
                     stats[St.MAX_AY] = max(stats[St.MAX_AY], abs(work[X.VY_MPS] + vx0 * r0))
             code = _failure(x, grid, ds, closed, lim, stats, tan_beta_max)

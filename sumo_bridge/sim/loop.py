@@ -6,12 +6,18 @@ the front bumper, keepRoute 3) with the true speed, steps SUMO, reads the pose b
 :class:`TrafficContext`; its car-following speed caps the ego's speed target for the next step.
 
 The loop is SUMO-agnostic: it talks to a :class:`TrafficBackend` (``sumo_bridge.sumo.backend.SumoBackend``
-or the offline :class:`NullBackend`).
+or the offline :class:`NullBackend`). Offline, nothing outside the kernel runs between two SUMO steps, so
+the loop hands the kernel a stretch of :data:`~sumo_bridge.sim.bounds.CHECK_EVERY_STEPS` steps per call
+(:mod:`.episode`; the same rows, bit for bit), unless the run records a control-rate trace or its law
+plans in Python between kernel calls (a ``planner``). A caller's cost bound
+(:class:`~sumo_bridge.sim.bounds.CostBound`) is checked every :data:`CHECK_EVERY_STEPS` steps on both
+paths.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
@@ -23,10 +29,15 @@ from vehiclemodel.dynamics import N_X, X
 from vehiclemodel.path import PathCol, path_pose
 
 from ..errors import UserError
+from .bounds import BOUNDED_METRICS, CHECK_EVERY_STEPS, CostBound, running_lower_bounds
 from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, new_stats, record_row
 from .kernel_cache import make_advance
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col, RunSummary
 from .setup import RunSetup
+
+LOOP_ENV = "LATERAL_STUDY_LOOP"
+"""``LATERAL_STUDY_LOOP=per-step`` makes an offline run take the per-step loop instead of the compiled
+stretches (the rows are the same; ``lateral-study bench`` measures the difference with it)."""
 
 NOISE_STREAM = 0x5E2501
 """Second seed word of the sensor-noise generator (its own stream: the traffic's draws are unchanged)."""
@@ -112,7 +123,7 @@ class _Episode:
         self.setup = setup
         self.dt = sc.resolved_dt_control_s
         self.n_ctrl = int(round(sc.sumo_step_s / self.dt))
-        self.n_sub = sc.run_config.n_sub
+        self.n_sub = sc.resolved_plant_substeps
         self.n_steps = int(round(sc.duration_s / sc.sumo_step_s))
         path = setup.path
         self.grid, self.ds, self.closed = path.grid, path.ds_m, path.closed
@@ -146,18 +157,45 @@ class _Episode:
         self.trace: list | None = [] if sc.trace_duration_s > 0 else None
         self.trace_t0, self.trace_t1 = sc.trace_start_s, sc.trace_start_s + sc.trace_duration_s
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
-        self._prime()
+        self.n_periods_max = self.n_steps * self.n_ctrl
+        self.t_max_s = self.n_steps * sc.sumo_step_s
 
-    def _prime(self) -> None:
-        """Compile or load the kernel and the row writer now, on scratch copies (zero control periods), so
-        that neither happens inside the run's timed loop."""
+    def prime(self, compiled: bool) -> None:
+        """Compile or load the kernel, the row writer and (``compiled``) the offline loop now, on scratch
+        copies (zero control periods, no steps), so that none of it happens inside the run's timed loop."""
         su = self.setup
         c = np.copy
+        episode_args = None
+        if compiled:
+            episode_args = (1, 0, su.scenario.sumo_step_s, self.n_ctrl, c(self.x), self.n_sub, self.dt, su.plant,
+                            self.grid, self.ds, self.closed, su.nom, su.gains_arr, c(self.mem), c(self.diag),
+                            c(self.obs), c(self.stats), self.lim, c(self.work), np.zeros((self.n_ctrl, N_NOISE)),
+                            c(self.hist), np.full((2, len(TIMESERIES_COLUMNS)), np.nan), su.scenario.lookahead_m)
         self.advance.first_call((c(self.x), 0.0, 0, self.n_sub, self.dt, math.inf, su.plant, self.grid, self.ds,
                                  self.closed, su.nom, su.gains_arr, c(self.mem), c(self.diag), c(self.obs),
-                                 c(self.stats), self.lim, c(self.work), self.no_noise, c(self.hist)))
+                                 c(self.stats), self.lim, c(self.work), self.no_noise, c(self.hist)), episode_args)
         record_row(np.full(len(TIMESERIES_COLUMNS), np.nan), self.x, 0.0, self.grid, self.ds, self.closed,
                    su.scenario.lookahead_m, su.plant, c(self.diag), c(self.stats), su.nom)
+
+    def noise_rows(self, n_steps: int) -> np.ndarray:
+        """The sensor noise of the next ``n_steps`` SUMO steps (n_ctrl rows each), drawn in one call: the
+        same numbers as ``n_steps`` draws of one step each (the generator fills rows in order)."""
+        if self.noise_rng is None:
+            return self.no_noise
+        return self.noise_rng.standard_normal((n_steps * self.n_ctrl, N_NOISE)) * self.noise_std
+
+    def run_steps(self, i0: int, i1: int, noise: np.ndarray) -> tuple[Status, int, float]:
+        """SUMO steps i0..i1 offline in one compiled call (:mod:`.episode`): (status, last step, time)."""
+        su = self.setup
+        code, i, t = self.advance.episode(i0, i1, su.scenario.sumo_step_s, self.n_ctrl, self.x, self.n_sub, self.dt,
+                                          su.plant, self.grid, self.ds, self.closed, su.nom, su.gains_arr, self.mem,
+                                          self.diag, self.obs, self.stats, self.lim, self.work, noise, self.hist,
+                                          self.rows, su.scenario.lookahead_m)
+        return Status(code), int(i), float(t)
+
+    def lower_bounds(self) -> dict[str, float]:
+        """Lower bounds of the bounded summary metrics now (:func:`~sumo_bridge.sim.bounds.running_lower_bounds`)."""
+        return running_lower_bounds(self.stats, self.n_periods_max, self.t_max_s)
 
     def pose(self) -> tuple[float, float, float]:
         x = self.x
@@ -211,6 +249,12 @@ class _Episode:
         for c, name in self._traffic_cols:
             r[c] = getattr(ctx, name)
         r[Col.V_CAP_MPS] = ctx.v_cap_mps if math.isfinite(ctx.v_cap_mps) else math.nan
+
+    def record_no_traffic(self, i0: int, i1: int) -> None:
+        """Rows i0..i1 get :data:`NO_TRAFFIC`'s columns, as :meth:`record_traffic` writes them."""
+        for c, name in self._traffic_cols:
+            self.rows[i0:i1 + 1, c] = getattr(NO_TRAFFIC, name)
+        self.rows[i0:i1 + 1, Col.V_CAP_MPS] = math.nan
 
 
 @dataclass
@@ -284,79 +328,159 @@ TRACE_COLUMNS: tuple[str, ...] = ("t_s", "delta_cmd_applied_rad", "delta_rad")
 period that starts at ``t_s`` and the road-wheel angle at its end."""
 
 
+@dataclass
+class _Outcome:
+    """How the stepping ended: the kernel's last status, the last SUMO step with a row, the failure (time,
+    reason), an interruption, and the lower bounds at a stop by the cost bound (None: not stopped)."""
+
+    status: Status = Status.OK
+    i_last: int = 0
+    failure_time: float = math.nan
+    reason: str = ""
+    interrupted: bool = False
+    stopped: dict | None = None
+
+
+def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool) -> bool:
+    """Whether a run takes the compiled stretches (:mod:`.episode`): offline (the plain :class:`NullBackend`),
+    no control-rate trace, a law without a Python-side planner between kernel calls, and not switched off
+    by ``LATERAL_STUDY_LOOP=per-step``."""
+    return (type(backend) is NullBackend and not trace and getattr(setup.spec, "planner", None) is None
+            and os.environ.get(LOOP_ENV, "") != "per-step")
+
+
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None,
                 should_stop: Callable[[], bool] | None = None,
-                trace: list | None = None) -> tuple[np.ndarray, RunSummary]:
+                trace: list | None = None, bound: CostBound | None = None) -> tuple[np.ndarray, RunSummary]:
     """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
 
     ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
     SIGTERM); when it says so, or a KeyboardInterrupt arrives, the run ends and :class:`RunInterrupted`
     carries the rows and summary so far. With ``trace`` (a list) and the scenario's ``trace_duration_s``
-    > 0, the list receives the control-rate rows of :data:`TRACE_COLUMNS` over the trace window."""
+    > 0, the list receives the control-rate rows of :data:`TRACE_COLUMNS` over the trace window. ``bound``
+    (:class:`~sumo_bridge.sim.bounds.CostBound`): every :data:`CHECK_EVERY_STEPS` SUMO steps the run's
+    lower bounds are handed to ``bound.hopeless``, and the run ends (``end_reason = "stopped"``) when it
+    says so. Offline runs take the compiled stretches (:func:`compiled_path`); ``should_stop`` and
+    ``progress`` are then looked at every :data:`CHECK_EVERY_STEPS` steps."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
     ep = _Episode(setup)
+    compiled = compiled_path(setup, backend, ep.trace is not None)
+    ep.prime(compiled)
     _start_backend(backend, setup, ep.pose())
-    ctx = NO_TRAFFIC
     ep.record_state(0, 0.0)
-    ep.record_traffic(0, ctx)
+    ep.record_traffic(0, NO_TRAFFIC)
     loop0 = time.perf_counter()  # SUMO is up: from here on it is the per-step cost
-    status = Status.OK
-    i_last = 0
     health = _Coupling(sc.on_sumo_fault)
-    failure_time = math.nan
-    reason = ""
-    interrupted = False
-    # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
-    # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
+    out = _Outcome()
     try:
-        for i in range(1, ep.n_steps + 1):
-            status, t = ep.segment(i, ctx.v_cap_mps)
-            i_last = i
-            pose = ep.record_state(i, t)
-            if status != Status.OK:
-                ep.record_traffic(i, ctx)
-                if status != Status.END_OF_PATH:  # the end of an open route completes the run
-                    failure_time, reason = t, FAILURE_REASONS[status]
-                break
-            try:
-                ctx = backend.step(t, pose, ep.x[X.VX_MPS], ep.x[X.S_M])
-            except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
-                ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
-            ep.record_traffic(i, ctx)
-            if health.take(ctx, t):
-                failure_time, reason = t, health.reason
-                break
-            if progress is not None and i % 100 == 0:
-                progress(i, ep.n_steps)
-            if should_stop is not None and should_stop():
-                interrupted = True
-                break
+        if compiled:
+            _stretches(ep, out, progress, should_stop, bound)
+        else:
+            _per_step(ep, backend, health, out, progress, should_stop, bound)
     except KeyboardInterrupt:  # Ctrl-C without the caller's handler: keep the rows so far
-        interrupted = True
+        out.interrupted = True
     except SystemError as exc:  # a KeyboardInterrupt inside the compiled kernel surfaces as this
         if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
             raise
-        interrupted = True
+        out.interrupted = True
     finally:
         backend.close()
-    if interrupted:  # the signal may land between a step's integration and its row: drop an unfilled row
-        while i_last > 0 and ep.rows[i_last, Col.T_S] != ep.rows[i_last, Col.T_S]:
-            i_last -= 1
-        failure_time, reason = float(ep.rows[i_last, Col.T_S]), INTERRUPTED
-    rows = ep.rows[: i_last + 1]
+    if out.interrupted:  # the signal may land between a step's integration and its row: drop an unfilled row
+        while out.i_last > 0 and ep.rows[out.i_last, Col.T_S] != ep.rows[out.i_last, Col.T_S]:
+            out.i_last -= 1
+        out.failure_time, out.reason = float(ep.rows[out.i_last, Col.T_S]), INTERRUPTED
+    rows = ep.rows[: out.i_last + 1]
     if trace is not None and ep.trace is not None:
         trace.extend(ep.trace)
-    summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
-    if interrupted:
+    summary = _summary(setup, ep, rows, out.status, out.reason, out.failure_time, health, backend)
+    if out.interrupted:
         summary.end_reason = "interrupted"
+    elif out.stopped is not None:
+        _as_stopped(summary, out.stopped)
     summary.wall_s = time.perf_counter() - wall0
     summary.wall_loop_s = time.perf_counter() - loop0
-    if interrupted:
+    if out.interrupted:
         raise RunInterrupted(rows, summary)
     return rows, summary
+
+
+def _check(ep: _Episode, out: _Outcome, i: int, progress, should_stop, bound) -> bool:
+    """After SUMO step i: progress, the cost bound (both every CHECK_EVERY_STEPS steps) and the stop
+    request; True if the run ends here."""
+    if i % CHECK_EVERY_STEPS == 0:
+        if progress is not None:
+            progress(i, ep.n_steps)
+        if bound is not None:
+            lower = ep.lower_bounds()
+            if bound.hopeless(lower):
+                out.stopped = lower
+                out.failure_time, out.reason = float(ep.rows[i, Col.T_S]), STOPPED
+                return True
+    if should_stop is not None and should_stop():
+        out.interrupted = True
+        return True
+    return False
+
+
+def _per_step(ep: _Episode, backend: TrafficBackend, health: _Coupling, out: _Outcome, progress, should_stop,
+              bound) -> None:
+    """The loop with the traffic backend: one kernel call and one backend step per SUMO step."""
+    ctx = NO_TRAFFIC
+    # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
+    # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
+    for i in range(1, ep.n_steps + 1):
+        status, t = ep.segment(i, ctx.v_cap_mps)
+        out.status, out.i_last = status, i
+        pose = ep.record_state(i, t)
+        if status != Status.OK:
+            ep.record_traffic(i, ctx)
+            if status != Status.END_OF_PATH:  # the end of an open route completes the run
+                out.failure_time, out.reason = t, FAILURE_REASONS[status]
+            return
+        try:
+            ctx = backend.step(t, pose, ep.x[X.VX_MPS], ep.x[X.S_M])
+        except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
+            ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
+        ep.record_traffic(i, ctx)
+        if health.take(ctx, t):
+            out.failure_time, out.reason = t, health.reason
+            return
+        if _check(ep, out, i, progress, should_stop, bound):
+            return
+
+
+def _stretches(ep: _Episode, out: _Outcome, progress, should_stop, bound) -> None:
+    """The offline loop: CHECK_EVERY_STEPS SUMO steps per compiled call, the same steps, rows and checks
+    as :func:`_per_step` with the NullBackend (whose context is NO_TRAFFIC on every step)."""
+    i0 = 1
+    while i0 <= ep.n_steps:
+        i1 = min(i0 + CHECK_EVERY_STEPS - 1, ep.n_steps)
+        status, i, t = ep.run_steps(i0, i1, ep.noise_rows(i1 - i0 + 1))
+        ep.record_no_traffic(i0, i)
+        out.status, out.i_last = status, i
+        if status != Status.OK:
+            if status != Status.END_OF_PATH:
+                out.failure_time, out.reason = t, FAILURE_REASONS[status]
+            return
+        if _check(ep, out, i, progress, should_stop, bound):
+            return
+        i0 = i1 + 1
+
+
+STOPPED = "stopped by its cost bound: it can no longer give a result its caller would use"
+
+
+def _as_stopped(summary: RunSummary, lower: dict) -> None:
+    """A stopped run's summary: ``end_reason = "stopped"``, the bounded metrics replaced by their lower
+    bounds at the stop, the other statistics NaN (they would describe a run cut short)."""
+    summary.end_reason = "stopped"
+    for name in ("mean_cmd_p2p_rad",):
+        setattr(summary, name, math.nan)
+    for name in BOUNDED_METRICS:
+        setattr(summary, name, lower[name])
 
 
 INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"

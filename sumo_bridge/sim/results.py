@@ -128,6 +128,8 @@ END_REASONS: dict[str, str] = {
     "nonfinite_command": "the controller's output was NaN or infinite",
     "collision": "a collision with traffic, with on_sumo_fault = stop",
     "sumo_fault": "SUMO removed the ego, could not move it, or raised",
+    "stopped": "ended by its caller's cost bound (a tuning candidate that can no longer win); each metric "
+               "of sumo_bridge.sim.bounds.BOUNDED_METRICS holds its lower bound at the stop, the rest are NaN",
 }
 """The values of a summary's ``end_reason``: ``duration`` or ``route_end`` for a completed run (``completed``
 true), else the kind of stop (``completed`` false)."""

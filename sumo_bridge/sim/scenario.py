@@ -5,8 +5,9 @@ Two named configurations (docs/model.md 3.6 and errata E3, E4, E6):
 - ``paper``: Table-2 gains as printed; no actuator dynamics, delta = clip(delta_cmd, +-0.5 rad); controller
   and plant at 10 microseconds (5 microseconds when the plant uncertainty is >= 30 %, E4); linear tyre
   with mu scaling the cornering stiffness.
-- ``realistic``: 1 kHz control, plant RK4 at 0.1 ms; steering limited to 0.5 rad and 0.7 rad/s behind a
-  5 ms lag (E6); Dugoff tyre; the scaled gains of docs/model.md 3.6 (ii).
+- ``realistic``: 1 kHz control, plant RK4 at 0.5 ms with the steering lag in closed form over each step
+  (docs/model.md, plant step); steering limited to 0.5 rad and 0.7 rad/s behind a 5 ms lag (E6); Dugoff
+  tyre; the scaled gains of docs/model.md 3.6 (ii).
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 
+PLANT_INTEGRATORS = ("rk4", "rk4-exact-lag")
+"""How the plant is integrated: every state by classical RK4, or RK4 with the rate-limited steering lag in
+closed form over each step (:mod:`vehiclemodel.stepping`; a rate-limited actuator only)."""
+
+
 @dataclass(frozen=True)
 class RunConfig:
     name: str
@@ -38,6 +44,7 @@ class RunConfig:
     actuator: ActuatorParams
     tyre: str
     summary: str
+    integrator: str = "rk4"  # one of PLANT_INTEGRATORS
 
 
 CONFIGS: dict[str, RunConfig] = {
@@ -45,10 +52,13 @@ CONFIGS: dict[str, RunConfig] = {
         "paper", 1e-5, 5e-6, 1, ActuatorParams(mode="direct", delta_max_rad=0.5), "linear-mu",
         "Table-2 gains, 10 us (5 us at >=30 % uncertainty), steering clipped at 0.5 rad, linear mu*C tyre",
     ),
+    # the plant step: 2 RK4 steps per period with the lag exact keep max |e_y| within 1e-6 m of a 10 times
+    # finer step on every catalogue network and law but the sign SMC (docs/model.md, plant step)
     "realistic": RunConfig(
-        "realistic", 1e-3, 1e-3, 10,
+        "realistic", 1e-3, 1e-3, 2,
         ActuatorParams(mode="rate", delta_max_rad=0.5, rate_max_radps=0.7, tau_s=0.005), "dugoff",
         "1 kHz control, 0.5 rad / 0.7 rad/s steering with 5 ms lag, Dugoff tyre, scaled gains",
+        "rk4-exact-lag",
     ),
 }
 
@@ -197,6 +207,16 @@ class Scenario:
     # the run's t_s = 0 from then on; the demand runs from SUMO's begin, so the road has filled by then
     ego_depart_s: float | None = declare(None, "SUMO time at which the ego enters its route", unit="s", ge=0.0,
                                          default_text="SUMO's begin", flag="--ego-depart", metavar="S")
+    # the plant step (docs/model.md, plant step); left unset (None), the run id is that of a scenario without them
+    plant_substeps: int | None = declare(None, "plant steps per control period (the plant step is the control "
+                                               "period over this)", ge=1, le=10_000,
+                                         default_text="the configuration's: 2 (realistic), 1 (paper)",
+                                         flag="--plant-substeps", metavar="N")
+    plant_integrator: str | None = declare(None, "rk4: every plant state by RK4; rk4-exact-lag: RK4 with the "
+                                                 "steering lag in closed form over each step (rate-limited "
+                                                 "actuator)", choices=PLANT_INTEGRATORS,
+                                           default_text="the configuration's: rk4-exact-lag (realistic), rk4 "
+                                                        "(paper)", flag="--plant-integrator", metavar="NAME")
 
     def __post_init__(self) -> None:
         for name, spec in SCENARIO_SPECS.items():  # values, not spellings: mu = 1 is mu = 1.0
@@ -220,6 +240,16 @@ class Scenario:
     @property
     def resolved_tyre(self) -> str:
         return self.tyre or self.run_config.tyre
+
+    @property
+    def resolved_plant_substeps(self) -> int:
+        """Plant steps per control period: ``plant_substeps``, else the configuration's."""
+        return self.plant_substeps if self.plant_substeps is not None else self.run_config.n_sub
+
+    @property
+    def resolved_plant_integrator(self) -> str:
+        """One of :data:`PLANT_INTEGRATORS`: ``plant_integrator``, else the configuration's."""
+        return self.plant_integrator or self.run_config.integrator
 
     @property
     def noise_std(self) -> tuple[float, ...]:
@@ -291,6 +321,9 @@ def cross_field_rules(sc: Scenario) -> None:
     if sc.actuator_tau_s is not None and sc.run_config.actuator.mode != "rate":
         raise UserError(f"actuator_tau_s needs a rate-limited actuator; configuration {sc.config!r} "
                         "applies the command directly")
+    if sc.plant_integrator == "rk4-exact-lag" and sc.run_config.actuator.mode != "rate":
+        raise UserError(f"plant_integrator rk4-exact-lag needs a rate-limited actuator; configuration "
+                        f"{sc.config!r} applies the command directly (it has no lag to integrate)")
     _check_tables(sc)
 
 

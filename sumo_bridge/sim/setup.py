@@ -311,7 +311,8 @@ def prepare(sc: Scenario, road: Road) -> RunSetup:
     plant = plant_array(plant_vehicle, sc.actuator, tyre=sc.resolved_tyre,
                         a_acc_mps2=max(sc.a_acc_mps2, 0.1), a_dec_mps2=max(sc.a_dec_mps2, 0.1) * 2.0,
                         disturbance=sc.disturbance, d_amp_mps=sc.d_amp_mps, d_t0_s=sc.d_t0_s,
-                        d_period_s=sc.d_period_s, kv_cap_1ps=1.0 / sc.sumo_step_s)
+                        d_period_s=sc.d_period_s, kv_cap_1ps=1.0 / sc.sumo_step_s,
+                        actuator_exact=sc.resolved_plant_integrator == "rk4-exact-lag")
     nom = nominal_array(vehicle, sc.lookahead_m, rc.actuator.delta_max_rad, sc.use_bracket)
     if spec.preview is not None:
         nom[Nom.PREVIEW_BASE_M], nom[Nom.PREVIEW_TIME_S] = spec.preview(gains)
