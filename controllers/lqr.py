@@ -96,12 +96,32 @@ def lqr_gain(nom: np.ndarray, gains_arr: np.ndarray, v_mps: float, ts_s: float):
 
 
 def lqr_init(gains_arr, nom, obs0):
-    """Memory: the gain table K(v), N_V rows of 4, for v = 1, 2, ..., 60 m/s."""
+    """Memory: the gain table K(v), N_V rows of 4, for v = 1, 2, ..., 60 m/s (a copy of :func:`gain_table`'s)."""
     ts = float(obs0[Obs.DT_S]) if obs0[Obs.DT_S] > 0 else 1e-3
-    table = np.zeros((N_V, 4))
-    for i in range(N_V):
-        table[i] = lqr_gain(nom, gains_arr, V_MIN_MPS + i * DV_MPS, ts)[0]
-    return table.ravel()
+    return gain_table(tuple(map(float, gains_arr)), tuple(map(float, nom)), ts).copy()
+
+
+_TABLES: dict = {}
+_TABLES_MAX = 64
+
+
+def gain_table(gains: tuple, nom: tuple, ts_s: float) -> np.ndarray:
+    """The gain schedule of one law set-up (60 Riccati solves, ~50 ms), memoised in this process by its
+    inputs: a tuning candidate's training runs share one nominal model and period, so a worker solves it
+    once per candidate, not once per run. Read-only; :func:`lqr_init` hands each run a copy."""
+    key = (gains, nom, ts_s)
+    hit = _TABLES.get(key)
+    if hit is None:
+        g, n = np.array(gains), np.array(nom)
+        hit = np.zeros((N_V, 4))
+        for i in range(N_V):
+            hit[i] = lqr_gain(n, g, V_MIN_MPS + i * DV_MPS, ts_s)[0]
+        hit = hit.ravel()
+        hit.setflags(write=False)
+        if len(_TABLES) >= _TABLES_MAX:  # a few set-ups per worker at a time: drop the oldest
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[key] = hit
+    return hit
 
 
 @njit(cache=True, error_model="numpy")

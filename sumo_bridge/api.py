@@ -103,7 +103,7 @@ def _frame(rows):
 
 
 def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = None, overwrite: bool = False,
-        progress: bool = False, plot: bool = True, **overrides) -> RunResult:
+        progress: bool = False, plot: bool = True, check_integration: bool = False, **overrides) -> RunResult:
     """Run one scenario.
 
     Parameters
@@ -117,6 +117,10 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
         ``plot``, a figure), as ``lateral-study run --out`` does; a non-empty folder needs ``overwrite=True``.
     progress : bool
         Show a progress bar on stderr.
+    check_integration : bool
+        Run the scenario a second time with the plant step halved and add the step-doubling estimate of
+        the plant step's e_y error to the summary (``integration_error_m`` [m], ``integration_ok``;
+        :func:`sumo_bridge.runner.integration_check`).
 
     Returns
     -------
@@ -131,7 +135,7 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
         Ctrl-C (a KeyboardInterrupt); its ``result`` is the RunResult so far (``end_reason =
         "interrupted"``), and with ``out`` its files are written too.
     """
-    from .runner import run_into_dir, run_scenario, stop_on_signals
+    from .runner import integration_check, run_into_dir, run_scenario, stop_on_signals
 
     sc = make_scenario(scenario, **overrides)
     folder = None
@@ -139,10 +143,13 @@ def run(scenario=None, *, backend: str = "libsumo", out: str | Path | None = Non
         if out is not None:
             folder = check_out_dir(Path(out), refuse_nonempty=not overwrite,
                                    hint="pass overwrite=True to replace it")
-            setup, rows, summary = run_into_dir(sc, folder, backend=backend, progress=progress, plot=plot)
+            setup, rows, summary = run_into_dir(sc, folder, backend=backend, progress=progress, plot=plot,
+                                                check_integration=check_integration)
         else:
             with stop_on_signals() as stop:
                 setup, rows, summary = run_scenario(sc, backend=backend, progress=progress, stop=stop)
+                if check_integration:
+                    summary = {**summary, **integration_check(sc, rows, backend, stop=stop)}
     except RunInterrupted as exc:
         gains = exc.setup.gains_dict() if getattr(exc, "setup", None) is not None else {}
         exc.result = RunResult(sc, exc.summary, _frame(exc.rows), gains, folder)

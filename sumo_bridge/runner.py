@@ -98,12 +98,13 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 stop: threading.Event | None = None, trace: list | None = None):
+                 stop: threading.Event | None = None, trace: list | None = None, bound=None):
     """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
     :func:`stop_on_signals`) ends the run after the current SUMO step with
     :class:`~sumo_bridge.sim.loop.RunInterrupted`; ``trace``: a list that receives the control-rate trace
     of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`). ``backend`` ``auto``:
-    offline without traffic (:func:`backend_for`)."""
+    offline without traffic (:func:`backend_for`). ``bound``: a cost bound that may stop the run
+    (:class:`sumo_bridge.sim.bounds.CostBound`)."""
     backend = backend_for(sc, backend)
     setup = prepare(sc)
     bar = None
@@ -121,7 +122,8 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
 
     try:
         rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    should_stop=stop.is_set if stop is not None else None, trace=trace)
+                                    should_stop=stop.is_set if stop is not None else None, trace=trace,
+                                    bound=bound)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
         exc.summary = summary_record(sc, setup, exc.summary)
         exc.setup = setup
@@ -170,6 +172,8 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
         "config": sc.config, "speed_profile": sc.speed_profile, "seed": sc.seed, "traffic": sc.traffic,
         "uncertainty": sc.uncertainty, "tyre": sc.resolved_tyre, "disturbance": sc.disturbance,
         "dt_control_s": sc.resolved_dt_control_s, "sumo_step_s": sc.sumo_step_s,
+        "plant_step_s": sc.resolved_dt_control_s / sc.resolved_plant_substeps,
+        "plant_integrator": sc.resolved_plant_integrator,
         "route_length_m": setup.path.length_m,
         "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
     }
@@ -183,23 +187,26 @@ def summary_record(sc: Scenario, setup: RunSetup, summary: RunSummary) -> dict:
 
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-               plot: bool = True) -> dict:
+               plot: bool = True, check_integration: bool = False) -> dict:
     """Run a scenario into the folder ``out``; returns the summary.
 
     Ctrl-C or SIGTERM during the run writes the time series so far and a summary with ``completed =
     false, end_reason = "interrupted"`` (no figure), then re-raises :class:`~sumo_bridge.sim.loop.RunInterrupted`.
     """
-    return run_into_dir(sc, out, backend, gui, progress, plot)[2]
+    return run_into_dir(sc, out, backend, gui, progress, plot, check_integration)[2]
 
 
 def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 plot: bool = True):
-    """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
+                 plot: bool = True, check_integration: bool = False):
+    """:func:`run_to_dir` returning (setup, timeseries rows, summary); ``check_integration``: add
+    :func:`integration_check`'s estimate to the summary (a second run with the plant step halved)."""
     out = Path(out)
     trace: list = []
     try:
         with stop_on_signals() as stop:
             setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace)
+            if check_integration:
+                summary = {**summary, **integration_check(sc, rows, backend, stop=stop)}
     except RunInterrupted as exc:
         with _deferred_sigint():
             write_run_files(out, sc, exc.setup, exc.rows, exc.summary, trace)
@@ -210,6 +217,33 @@ def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = 
 
         plot_run(out)
     return setup, rows, summary
+
+
+INTEGRATION_TOLERANCE_M = 1e-6
+"""The stated accuracy of the plant step: its error in e_y over a run, against a much finer step
+(docs/model.md, plant step)."""
+
+
+def integration_check(sc: Scenario, rows, backend: str = "libsumo", stop: threading.Event | None = None) -> dict:
+    """The step-doubling estimate of the plant step's error over a run: the same scenario again with the
+    plant step halved (``plant_substeps`` doubled; the same backend), and
+
+        integration_error_m = 4/3 max_t |e_y(h) - e_y(h/2)|
+
+    over the SUMO steps both runs reach: the error of the run's step h for any method of order 2 or more
+    (the factor is 2^p / (2^p - 1) <= 4/3; 16/15 for RK4 where the right-hand side is smooth). Returns the
+    summary keys ``integration_error_m``, ``integration_tolerance_m`` (:data:`INTEGRATION_TOLERANCE_M`),
+    ``integration_ok`` and ``integration_plant_step_s`` (the run's step)."""
+    from .sim.results import Col
+
+    finer = dataclasses.replace(sc, plant_substeps=2 * sc.resolved_plant_substeps)
+    _setup, rows2, _s = run_scenario(finer, backend, stop=stop)
+    m = min(len(rows), len(rows2))
+    d = np.abs(np.asarray(rows)[:m, Col.E_Y_M] - rows2[:m, Col.E_Y_M])
+    est = 4.0 / 3.0 * float(np.nanmax(d)) if m and np.isfinite(d).any() else math.nan
+    return {"integration_error_m": est, "integration_tolerance_m": INTEGRATION_TOLERANCE_M,
+            "integration_ok": bool(est <= INTEGRATION_TOLERANCE_M),
+            "integration_plant_step_s": sc.resolved_dt_control_s / sc.resolved_plant_substeps}
 
 
 RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv")
@@ -259,6 +293,8 @@ class RunTask:
     rows come back in the result (``rows`` True, for remote workers) or are dropped (``rows`` False: the
     summary alone). ``network_path``: a network file the Dask client did not ship, which every worker must
     have at that path. ``attempt`` counts from 1; a retry is the same task with ``attempt + 1``.
+    ``cost_bound``: a picklable :class:`sumo_bridge.sim.bounds.CostBound` the run is checked against (the
+    tuner's early stopping, ``sumo_bridge.studies.early_stop``), or None.
     """
 
     run_id: str
@@ -268,6 +304,7 @@ class RunTask:
     ts_path: str | None = None
     rows: bool = True
     network_path: str | None = None
+    cost_bound: object | None = None
 
     def retry(self) -> "RunTask":
         """The same task, one attempt later."""
@@ -282,7 +319,8 @@ class TaskResult:
     ``error`` says what) or ``crashed`` (its worker died; set by the caller). ``summary``: the summary record
     (:func:`summary_record`, the keys of ``summary.json``) of an ``ok`` run; ``n_rows`` its time-series
     rows; ``rows`` the time series itself when the task asked for it back; ``wall_s`` [s] the run's wall
-    time (None when unknown); ``worker``: ``host:pid`` of the process that ran it.
+    time (None when unknown); ``worker``: ``host:pid`` of the process that ran it; ``task_s`` [s] the
+    worker's whole time on the task (set-up, run, results) and ``task_cpu_s`` its CPU time.
     """
 
     run_id: str
@@ -293,15 +331,17 @@ class TaskResult:
     n_rows: int | None = None
     rows: np.ndarray | None = None
     error: str = ""
+    task_s: float | None = None
+    task_cpu_s: float | None = None
 
 
 def execute_task(task: RunTask) -> TaskResult:
     """Run one scenario in *this* process (libsumo: one simulation per process at a time). Never raises:
     an exception is a result of status ``error`` (the caller retries once, then records it)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         sc = task.scenario
-        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo))
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo), bound=task.cost_bound)
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         return TaskResult(task.run_id, "error", time.perf_counter() - t0, worker_name(),
@@ -312,6 +352,7 @@ def execute_task(task: RunTask) -> TaskResult:
         write_timeseries(Path(task.ts_path), rows)
     elif task.rows:
         res.rows = rows
+    res.task_s, res.task_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     return res
 
 

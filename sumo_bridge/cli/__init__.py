@@ -16,13 +16,19 @@ of ``sumo_bridge``: it may import every room, and nothing imports it.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from ..errors import UserError
+from ..studies.pool import SINGLE_THREAD_BLAS
+
+for _k, _v in SINGLE_THREAD_BLAS.items():  # before numpy loads: tiny matrices only (sumo_bridge/studies/pool.py)
+    os.environ.setdefault(_k, _v)
+
+from ..errors import UserError  # noqa: E402
 from . import (batch, bench, compare, controllers, examples, fair, networks, reproduce, run, table, tune,
-               warmup)
-from .common import Parser, check_common
+               warmup)  # noqa: E402
+from .common import Parser, check_common  # noqa: E402
 
 COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, controllers, examples)
 """The command modules, in the order ``--help`` lists them."""

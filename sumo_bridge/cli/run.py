@@ -55,6 +55,10 @@ def add_arguments(p) -> None:
                    help="sumo-gui's delay between SUMO steps [ms] (default: the step length, near real time; 0 = "
                         "as fast as it goes)")
     p.add_argument("--gui-close", action="store_true", help="close sumo-gui when the run ends")
+    p.add_argument("--check-integration", action="store_true",
+                   help="run the scenario a second time with the plant step halved and add the step-doubling "
+                        "estimate of the plant step's e_y error to summary.json (integration_error_m; "
+                        "docs/model.md, plant step)")
     add_no_plot(p, "skip the PNG")
     add_quiet(p)
     p.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
@@ -96,7 +100,8 @@ def command(a) -> int:
     out = check_out_dir(out, refuse_nonempty=not a.overwrite)
     before = {f for f in RUN_FILES if (out / f).exists()}
     try:
-        summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
+        summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot,
+                             check_integration=a.check_integration)
     except RunInterrupted as exc:
         s = exc.summary
         print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: interrupted at t = {s['t_end_s']:.2f} s")
@@ -136,6 +141,10 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
         print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
               f"NOT healthy: {n_off} off-route step{'' if n_off == 1 else 's'}" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
+    if "integration_error_m" in summary:
+        print(f"  plant step {summary['integration_plant_step_s']:.3g} s: step-doubling estimate of its e_y error "
+              f"{summary['integration_error_m']:.2g} m (tolerance {summary['integration_tolerance_m']:g} m: "
+              + ("within)" if summary["integration_ok"] else "NOT within; a finer --plant-substeps is more exact)"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
 

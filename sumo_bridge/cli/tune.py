@@ -20,6 +20,10 @@ def add_arguments(p) -> None:
     add_out(p, "tune/<study>", note="the measure's results go to OUT/<measure>/", overwrite=None)
     p.add_argument("--measure", help="the [[tune.measure]] to budget (default: the first)")
     p.add_argument("--controllers", help="comma-separated subset of [tune] controllers")
+    p.add_argument("--no-early-stop", dest="early_stop", action="store_false",
+                   help="run every candidate's training runs to the end (by default a candidate whose cost "
+                        "can no longer beat the one it competes with is stopped: the same tuned gains, "
+                        "docs/studies.md)")
     add_pool(p, resume="continue OUT/<measure>/ from its journal")
 
 
@@ -31,7 +35,7 @@ def command(a) -> int:
     # run_tune refuses a measure's folder that holds a tune unless --resume (several measures share OUT)
     out = check_out_dir(out_path(a, "tune", spec.name))
     res = run_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
-                   progress=not a.quiet)
+                   progress=not a.quiet, early_stop=a.early_stop)
     m = res["measure"]
     offline = all(int({**spec.base, **o}.get("traffic", 20)) == 0 for _n, o in spec.train)
     print(f"tuned {len(res['results'])} controller(s) on {len(spec.train)} training scenario(s), measure "

@@ -37,6 +37,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..runner import RunTask
 from ..sim.bounds import BOUNDED_METRICS
 from .tune import Measure, TuneSpec, candidate_cost
 
@@ -162,7 +163,7 @@ def run_waves(tuner, cands: list[dict], scs: list, lgs: list[float], targets: np
     finished: dict[int, dict] = {c: {} for c in alive}
     hopeless: dict[int, float] = {}
     for i in order:
-        tasks: dict[str, dict] = {}
+        tasks: dict[str, RunTask] = {}
         for c in alive:
             key = tuner._key(cands[c], i)
             hit = tuner.journal.get(key)
@@ -173,10 +174,9 @@ def run_waves(tuner, cands: list[dict], scs: list, lgs: list[float], targets: np
                 if lb > targets[c]:
                     continue
             old = tasks.get(key)
-            if old is None or targets[c] > old["cost_bound"].target:  # the same gains twice: the looser bound
-                tasks[key] = {"run_id": key, "attempt": 1, "scenario": scs[c][i], "sumo": "auto", "rows": False,
-                              "cost_bound": CandidateBound(spec, measure, i, tuple(sorted(finished[c].items())),
-                                                           float(targets[c]))}
+            if old is None or targets[c] > old.cost_bound.target:  # the same gains twice: the looser bound
+                bound = CandidateBound(spec, measure, i, tuple(sorted(finished[c].items())), float(targets[c]))
+                tasks[key] = RunTask(key, scs[c][i], sumo="auto", rows=False, cost_bound=bound)
         if tasks:
             tuner.pool.run(list(tasks.values()), tuner._on_result, tuner._on_crash)
         for c in alive:

@@ -5,15 +5,38 @@ reproduction, the tuner. A worker that dies (SIGKILL, the OOM killer, a segfault
 task it was executing: the parent sees the process sentinel, starts a replacement and lets the caller
 decide on a retry. Workers ignore SIGINT (Ctrl-C is the parent's to handle); the parent stops them with
 SIGTERM when it is interrupted.
+
+Workers start with single-threaded BLAS (:data:`SINGLE_THREAD_BLAS`, unless the user set those variables):
+their linear algebra is on tiny matrices (the LQR's Riccati schedule, 4 x 4), where a BLAS thread pool
+only competes with the other workers for the cores. Measured on the 2-core machine under load (load
+average 5): the LQR schedule took 1.1-1.4 s of CPU with OpenBLAS's default threads, 0.05 s with one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import signal
 from collections import deque
 from dataclasses import dataclass
+
+SINGLE_THREAD_BLAS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The environment a worker starts with, where the user has not set these variables."""
+
+
+@contextlib.contextmanager
+def blas_env(single: bool = True):
+    """``os.environ`` with :data:`SINGLE_THREAD_BLAS` filled in where unset, for the duration (a spawned
+    process reads it when it starts); ``single`` False leaves it as it is."""
+    added = [k for k in SINGLE_THREAD_BLAS if single and k not in os.environ]
+    for k in added:
+        os.environ[k] = SINGLE_THREAD_BLAS[k]
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
 
 
 def _on_sigterm(signum, frame):  # pragma: no cover - runs in the worker
@@ -73,13 +96,14 @@ class WorkerPool:
     ``with`` block normally asks the workers to exit; an exception (Ctrl-C) terminates them.
     """
 
-    def __init__(self, workers: int, work=None, kill_on: dict | None = None):
+    def __init__(self, workers: int, work=None, kill_on: dict | None = None, single_thread_blas: bool = True):
         import multiprocessing as mp
 
         if work is None:
             from ..runner import execute_task as work
         self.workers = max(1, int(workers))
         self.work, self.kill_on = work, kill_on
+        self.single_thread_blas = single_thread_blas
         self.ctx = mp.get_context("spawn")  # never fork: libsumo and numba hold process-global state
         self.slots: list[_Slot] = []
         self.pending: deque = deque()
@@ -94,7 +118,8 @@ class WorkerPool:
         parent_conn, child_conn = self.ctx.Pipe(duplex=True)
         p = self.ctx.Process(target=_worker_main, args=(child_conn, self.work, self.kill_on), daemon=True,
                              name="lateral-study-worker")
-        p.start()
+        with blas_env(self.single_thread_blas):
+            p.start()
         child_conn.close()
         return _Slot(p, parent_conn)
 

@@ -48,7 +48,7 @@ from ..sim.results import SUMMARY_METRICS, atomic_write_text, csv_text
 from ..sim.scenario import Scenario, read_toml, scenario_from_mapping
 
 PENALTY_M = 10.0  # P: cost per 100 % over a budget [m]
-KEEP = ("completed", "failure_reason", "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
+KEEP = ("completed", "end_reason", "failure_reason", "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
         "rms_delta_rad", "rms_delta_rate_radps", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "tv_delta_radps",
         "saturated_fraction", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "t_end_s", "max_sumo_drift_m",
         "collisions")
@@ -266,8 +266,13 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
 class _Tuner:
     """One controller under one measure: the candidate cache, the pool, the journal and the log."""
 
-    def __init__(self, spec: TuneSpec, measure: Measure, ctrl: str, pool, journal: dict, out: Path, bar):
+    def __init__(self, spec: TuneSpec, measure: Measure, ctrl: str, pool, journal: dict, out: Path, bar,
+                 early_stop: bool = True):
+        from .early_stop import DeferredTargets
+
         self.spec, self.measure, self.ctrl, self.pool = spec, measure, ctrl, pool
+        self.targets = DeferredTargets() if early_stop else None  # what each DE trial must beat
+        self._first: list = []  # the initial population's candidates (the order of the waves)
         self.bounds = spec.bounds[ctrl]
         self.journal = journal  # run key -> kept summary (this measure, every controller)
         self.journal_path = out / "runs.jsonl"
@@ -280,26 +285,26 @@ class _Tuner:
     def _key(self, gains: dict, i: int) -> str:
         return json.dumps([self.ctrl, i, sorted((k, float(v).hex()) for k, v in gains.items())])
 
-    def evaluate(self, population) -> list[float]:
-        """Costs of a whole population: the missing training runs go to the pool in one batch."""
+    def evaluate(self, population, targets=None) -> list[float]:
+        """Costs of a whole population: the missing training runs go to the pool in one batch; with
+        ``targets`` (the cost each candidate must beat), in waves, each run with its candidate's bound
+        (:mod:`.early_stop`), and a hopeless candidate costs its lower bound."""
+        from . import early_stop
+
         cands = [self.gains_of(u) for u in population]
         scs = [train_scenarios(self.spec, self.measure, self.ctrl, g) for g in cands]
         lgs = [loop_gain_max(s) for s in scs]
-        tasks, seen = [], set()
-        for g, s, lg in zip(cands, scs, lgs):
-            if lg == lg and lg >= 2.0:
-                continue
-            for i, sc in enumerate(s):
-                k = self._key(g, i)
-                if k not in self.journal and k not in seen:
-                    seen.add(k)
-                    tasks.append(RunTask(k, sc, sumo="auto", rows=False))
-        if tasks:
-            self.pool.run(tasks, self._on_result, self._on_crash)
+        hopeless = {}
+        if targets is None:
+            self._run_missing(cands, scs, lgs)
+        else:
+            hopeless = early_stop.run_waves(self, cands, scs, lgs, targets, self._wave_order())
         out = []
-        for g, lg in zip(cands, lgs):
-            summ = [] if (lg == lg and lg >= 2.0) else [self.journal[self._key(g, i)] for i in range(len(scs[0]))]
-            r = candidate_cost(self.spec, self.measure, summ, lg)
+        for c, (g, lg) in enumerate(zip(cands, lgs)):
+            skip = lg == lg and lg >= 2.0
+            summ = [] if (skip or c in hopeless) else [self.journal[self._key(g, i)] for i in range(len(scs[0]))]
+            r = (early_stop.stopped_record(hopeless[c], targets[c]) if c in hopeless
+                 else candidate_cost(self.spec, self.measure, summ, lg))
             self.evals.append({"gains": g, "loop_gain": lg, **r,
                                "mean_" + self.spec.cost: float(np.mean([s.get(self.spec.cost, math.nan) for s in summ]))
                                if summ else math.nan})
@@ -307,6 +312,42 @@ class _Tuner:
         if self.bar is not None:
             self.bar.update(len(cands))
         return out
+
+    def _run_missing(self, cands, scs, lgs) -> None:
+        """Every training run of the candidates that the journal lacks (or holds only as stopped), in one batch."""
+        from .early_stop import is_stopped
+
+        tasks, seen = [], set()
+        for g, s, lg in zip(cands, scs, lgs):
+            if lg == lg and lg >= 2.0:
+                continue
+            for i, sc in enumerate(s):
+                k = self._key(g, i)
+                if (k not in self.journal or is_stopped(self.journal[k])) and k not in seen:
+                    seen.add(k)
+                    tasks.append(RunTask(k, sc, sumo="auto", rows=False))
+        if tasks:
+            self.pool.run(tasks, self._on_result, self._on_crash)
+
+    def _generation(self, xs) -> list[float]:
+        """One call of differential evolution's map: the population (first call) or a generation of trials,
+        each against its target when stopping early."""
+        xs = list(xs)
+        if self.targets is None:
+            return self.evaluate(xs)
+        targets = self.targets.current()
+        if targets is None:
+            self._first = [self.gains_of(u) for u in xs]
+        out = self.evaluate(xs, targets)
+        self.targets.record(out)
+        return out
+
+    def _wave_order(self) -> tuple[int, ...]:
+        from .early_stop import wave_order
+
+        n = len(self.spec.train)
+        runs = [[self.journal.get(self._key(g, i)) for i in range(n)] for g in self._first]
+        return wave_order(self.spec, self.measure, [r for r in runs if all(x is not None for x in r)])
 
     def _on_result(self, task: RunTask, res: TaskResult) -> bool:
         if res.status == "ok":
@@ -330,10 +371,15 @@ class _Tuner:
 
         default = CONTROLLERS[self.ctrl].default_gains(self.spec.base.get("config", "realistic"))
         x0 = np.array([b.to_search(getattr(default, b.name)) for b in self.bounds])
+        check = None if self.targets is None else (
+            lambda intermediate_result: self.targets.check(intermediate_result.population_energies))
         res = differential_evolution(
             lambda u: math.nan, [b.search_bounds for b in self.bounds], seed=self.spec.seed,
             maxiter=self.spec.maxiter, popsize=self.spec.popsize, tol=1e-3, polish=False, x0=x0,
-            updating="deferred", workers=lambda _f, xs: self.evaluate(list(xs)), init="latinhypercube")
+            updating="deferred", workers=lambda _f, xs: self._generation(xs), init="latinhypercube",
+            callback=check)
+        if self.targets is not None:
+            self.targets.check(res.population_energies)
         best = min(range(len(self.evals)), key=lambda i: (self.evals[i]["cost"], i))
         default_eval = self.evaluate([x0])[0]
         self.evals.pop()  # the default's re-evaluation above came from the cache: not a search step
@@ -355,8 +401,10 @@ def _load_journal(path: Path) -> dict:
 
 
 def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=None, workers: int | None = None,
-             resume: bool = False, progress: bool = True) -> dict:
-    """Tune every controller of the spec under one measure into ``out/<measure>/``; returns the results."""
+             resume: bool = False, progress: bool = True, early_stop: bool = True) -> dict:
+    """Tune every controller of the spec under one measure into ``out/<measure>/``; returns the results.
+    ``early_stop``: stop a candidate's training runs once it cannot beat its target (exact for the search's
+    decisions, :mod:`.early_stop`)."""
     import os
 
     from .pool import WorkerPool
@@ -383,7 +431,7 @@ def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=
             for c in ctrls:
                 if bar is not None:
                     bar.set_postfix_str(c, refresh=False)
-                t = _Tuner(spec, m, c, pool, journal, d, bar)
+                t = _Tuner(spec, m, c, pool, journal, d, bar, early_stop=early_stop)
                 results[c] = {**t.run(), "evals": t.evals}
                 write_outputs(spec, m, d, results)
     finally:
