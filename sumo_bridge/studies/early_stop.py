@@ -11,7 +11,7 @@ training runs cannot change any decision of the search, and they are not run. Th
   ``population_energies``, so a scipy whose selection differed would be an error, not a silent change;
 - :func:`candidate_lower_bound`: a lower bound of J from the candidate's finished training runs (exact
   summaries) and the running lower bounds of a run in progress (:mod:`sumo_bridge.sim.bounds`), through
-  the tuner's own :func:`~sumo_bridge.studies.tune.candidate_cost` (J is non-decreasing in every run's
+  the tuner's own cost function (``tune.candidate_cost``, passed in as ``cost``; J is non-decreasing in every run's
   cost, error and effort metrics, and a completed run costs least), with every run not yet run counted
   at its least possible cost; and, since a run that raises an exception has no metrics (cost F, effort
   penalty P, whatever its gains), the least J of that case too: the bound is the smaller of the two;
@@ -33,13 +33,16 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
 from ..runner import RunTask
 from ..sim.bounds import BOUNDED_METRICS
-from .tune import Measure, TuneSpec, candidate_cost
+
+Cost = Callable[[list], float]
+"""J of a candidate from its training runs' summaries in scenario order: the tuner's ``candidate_cost``
+for one spec and measure (a ``functools.partial``, picklable), returning the cost."""
 
 STOPPED = "stopped"
 """The ``end_reason`` of a run ended by its cost bound."""
@@ -58,35 +61,32 @@ def _least(summary: Mapping) -> dict:
     return {**summary, "completed": True}
 
 
-def candidate_lower_bound(spec: TuneSpec, measure: Measure, parts: Mapping[int, Mapping]) -> float:
-    """A lower bound of the candidate's J: ``parts`` maps training-scenario index to a finished run's summary
-    or a stopped run's (lower bounds); absent indices are runs not yet run."""
-    n = len(spec.train)
+def candidate_lower_bound(cost: Cost, n: int, parts: Mapping[int, Mapping]) -> float:
+    """A lower bound of the J of a candidate with ``n`` training runs: ``parts`` maps training-scenario index
+    to a finished run's summary or a stopped run's (lower bounds); absent indices are runs not yet run."""
     runs = [_least(parts[i]) if is_stopped(parts.get(i)) else parts.get(i, _LEAST) for i in range(n)]
-    finite = candidate_cost(spec, measure, runs, math.nan)["cost"]
-    return min(finite, _error_case(spec, measure, {i: s for i, s in parts.items() if not is_stopped(s)}))
+    return min(cost(runs), _error_case(cost, n, {i: s for i, s in parts.items() if not is_stopped(s)}))
 
 
-def _error_case(spec: TuneSpec, measure: Measure, finished: Mapping[int, Mapping]) -> float:
+def _error_case(cost: Cost, n: int, finished: Mapping[int, Mapping]) -> float:
     """The least J if one of the runs not finished raised an exception (inf if all are finished)."""
-    n = len(spec.train)
     out = math.inf
     for i in range(n):
         if i in finished:
             continue
         runs = [finished.get(k, _LEAST) for k in range(n)]
         runs[i] = _ERROR
-        out = min(out, candidate_cost(spec, measure, runs, math.nan)["cost"])
+        out = min(out, cost(runs))
     return out
 
 
 @dataclass(frozen=True)
 class CandidateBound:
-    """The cost bound of one training run (``index``) of a candidate that must beat ``target``, given its
-    ``finished`` runs ((index, summary), ...): :class:`sumo_bridge.sim.bounds.CostBound`."""
+    """The cost bound of one training run (``index`` of ``n``) of a candidate that must beat ``target``,
+    given its ``finished`` runs ((index, summary), ...): :class:`sumo_bridge.sim.bounds.CostBound`."""
 
-    spec: TuneSpec
-    measure: Measure
+    cost: Cost
+    n: int
     index: int
     finished: tuple
     target: float
@@ -94,13 +94,13 @@ class CandidateBound:
     @functools.cached_property
     def _can_stop(self) -> bool:
         # if a failure of a run could still make J beat the target, no continuation proves the run hopeless
-        return _error_case(self.spec, self.measure, dict(self.finished)) > self.target
+        return _error_case(self.cost, self.n, dict(self.finished)) > self.target
 
     def lower(self, lower: Mapping[str, float]) -> float:
         """The candidate's lower bound with this run's running lower bounds ``lower``."""
         parts = dict(self.finished)
         parts[self.index] = {**lower, "end_reason": STOPPED}
-        return candidate_lower_bound(self.spec, self.measure, parts)
+        return candidate_lower_bound(self.cost, self.n, parts)
 
     def hopeless(self, lower: Mapping[str, float]) -> bool:
         return self._can_stop and self.lower(lower) > self.target
@@ -141,14 +141,12 @@ class DeferredTargets:
                                "mirror of its deferred selection; rerun with early stopping off (--no-early-stop)")
 
 
-def wave_order(spec: TuneSpec, measure: Measure, runs: list[list[Mapping]]) -> tuple[int, ...]:
-    """Training scenarios in decreasing median cost over ``runs`` (each candidate's finished summaries in
-    scenario order): the runs most likely to settle a candidate come first."""
-    n = len(spec.train)
+def wave_order(cost: Cost, n: int, runs: list[list[Mapping]]) -> tuple[int, ...]:
+    """The ``n`` training scenarios in decreasing median cost over ``runs`` (each candidate's finished
+    summaries in scenario order): the runs most likely to settle a candidate come first."""
     med = []
     for i in range(n):
-        costs = [candidate_cost(spec, measure, [s if k == i else _LEAST for k, s in enumerate(r)], math.nan)["cost"]
-                 for r in runs if len(r) == n]
+        costs = [cost([s if k == i else _LEAST for k, s in enumerate(r)]) for r in runs if len(r) == n]
         med.append(float(np.median(costs)) if costs else 0.0)
     return tuple(sorted(range(n), key=lambda i: (-med[i], i)))
 
@@ -157,8 +155,9 @@ def run_waves(tuner, cands: list[dict], scs: list, lgs: list[float], targets: np
               order: tuple[int, ...]) -> dict[int, float]:
     """Run a generation's training runs in waves (``order``: scenario indices), each with its candidate's
     bound; returns {candidate index: lower bound} of the hopeless candidates (every other candidate has all
-    its runs finished in ``tuner.journal``). ``tuner``: the :class:`~sumo_bridge.studies.tune._Tuner`."""
-    spec, measure = tuner.spec, tuner.measure
+    its runs finished in ``tuner.journal``). ``tuner``: the :class:`~sumo_bridge.studies.tune._Tuner` (its
+    ``cost``, ``n_train``, ``journal``, ``pool``, ``_key``, ``_on_result`` and ``_on_crash``)."""
+    cost, n = tuner.cost, tuner.n_train
     alive = [c for c, lg in enumerate(lgs) if not (lg == lg and lg >= 2.0)]
     finished: dict[int, dict] = {c: {} for c in alive}
     hopeless: dict[int, float] = {}
@@ -170,12 +169,12 @@ def run_waves(tuner, cands: list[dict], scs: list, lgs: list[float], targets: np
             if hit is not None and not is_stopped(hit):
                 continue
             if hit is not None:  # stopped under an earlier bound: it may settle this one too
-                lb = candidate_lower_bound(spec, measure, {**finished[c], i: hit})
+                lb = candidate_lower_bound(cost, n, {**finished[c], i: hit})
                 if lb > targets[c]:
                     continue
             old = tasks.get(key)
             if old is None or targets[c] > old.cost_bound.target:  # the same gains twice: the looser bound
-                bound = CandidateBound(spec, measure, i, tuple(sorted(finished[c].items())), float(targets[c]))
+                bound = CandidateBound(cost, n, i, tuple(sorted(finished[c].items())), float(targets[c]))
                 tasks[key] = RunTask(key, scs[c][i], sumo="auto", rows=False, cost_bound=bound)
         if tasks:
             tuner.pool.run(list(tasks.values()), tuner._on_result, tuner._on_crash)
@@ -183,7 +182,7 @@ def run_waves(tuner, cands: list[dict], scs: list, lgs: list[float], targets: np
             s = tuner.journal[tuner._key(cands[c], i)]
             if not is_stopped(s):
                 finished[c][i] = s
-            lb = candidate_lower_bound(spec, measure, {**finished[c], **({} if not is_stopped(s) else {i: s})})
+            lb = candidate_lower_bound(cost, n, {**finished[c], **({} if not is_stopped(s) else {i: s})})
             if lb > targets[c]:
                 hopeless[c] = lb
         alive = [c for c in alive if c not in hopeless]

@@ -34,6 +34,7 @@ uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import sys
@@ -262,6 +263,11 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
             "objective": objective, "skipped": ""}
 
 
+def _cost_only(spec: TuneSpec, measure: Measure, summaries: list) -> float:
+    """J alone, of a candidate inside the discrete-time bound (the early stops' cost function)."""
+    return candidate_cost(spec, measure, summaries, math.nan)["cost"]
+
+
 # ------------------------------------------------------------------------------------------- the search
 class _Tuner:
     """One controller under one measure: the candidate cache, the pool, the journal and the log."""
@@ -272,6 +278,8 @@ class _Tuner:
 
         self.spec, self.measure, self.ctrl, self.pool = spec, measure, ctrl, pool
         self.targets = DeferredTargets() if early_stop else None  # what each DE trial must beat
+        self.cost = functools.partial(_cost_only, spec, measure)  # J of a candidate's summaries (early_stop)
+        self.n_train = len(spec.train)
         self._first: list = []  # the initial population's candidates (the order of the waves)
         self.bounds = spec.bounds[ctrl]
         self.journal = journal  # run key -> kept summary (this measure, every controller)
@@ -347,7 +355,7 @@ class _Tuner:
 
         n = len(self.spec.train)
         runs = [[self.journal.get(self._key(g, i)) for i in range(n)] for g in self._first]
-        return wave_order(self.spec, self.measure, [r for r in runs if all(x is not None for x in r)])
+        return wave_order(self.cost, n, [r for r in runs if all(x is not None for x in r)])
 
     def _on_result(self, task: RunTask, res: TaskResult) -> bool:
         if res.status == "ok":

@@ -8,7 +8,9 @@ import pytest
 from scipy.optimize import differential_evolution
 
 from sumo_bridge.studies.early_stop import DeferredTargets, candidate_lower_bound
-from sumo_bridge.studies.tune import candidate_cost, load_tune_spec
+import functools
+
+from sumo_bridge.studies.tune import _cost_only, candidate_cost, load_tune_spec
 
 FAIR = Path(__file__).resolve().parents[2] / "networks" / "studies" / "fair_comparison.toml"
 
@@ -89,17 +91,18 @@ def _summary(cost, effort, max_ey=0.2, sat=0.0, completed=True):
 def test_the_lower_bound_is_below_the_cost_and_tight_when_everything_is_finished():
     spec = load_tune_spec(FAIR)
     m = spec.measures[0]
+    cost, n = functools.partial(_cost_only, spec, m), len(spec.train)
     runs = [_summary(0.004, 0.012), _summary(0.003, 0.013), _summary(0.02, 0.02, max_ey=0.6)]
     j = candidate_cost(spec, m, runs, math.nan)["cost"]
-    assert candidate_lower_bound(spec, m, dict(enumerate(runs))) == j
+    assert candidate_lower_bound(cost, n, dict(enumerate(runs))) == j
     # a run in progress: its lower bounds are below what it ends with
     for frac in (0.0, 0.3, 0.9):
         partial = {**_summary(0.02 * frac, 0.02 * frac, max_ey=0.6 * frac), "end_reason": "stopped"}
-        lb = candidate_lower_bound(spec, m, {0: runs[0], 1: runs[1], 2: partial})
+        lb = candidate_lower_bound(cost, n, {0: runs[0], 1: runs[1], 2: partial})
         assert lb <= j
     # nothing run yet: 0 <= bound; the heavy run alone already exceeds a low target
-    assert 0.0 <= candidate_lower_bound(spec, m, {}) <= j
-    heavy = candidate_lower_bound(spec, m, {2: runs[2]})
+    assert 0.0 <= candidate_lower_bound(cost, n, {}) <= j
+    heavy = candidate_lower_bound(cost, n, {2: runs[2]})
     assert 0.05 < heavy <= j  # 0.6 m > 0.5 m allowed: a penalty of 10 m x 20 % / 3 runs
 
 
@@ -108,7 +111,7 @@ def test_a_candidate_whose_runs_may_still_fail_is_bounded_by_the_failure_case():
     spec = load_tune_spec(FAIR)
     m = spec.measures[0]
     huge = {**_summary(50.0, 5.0, max_ey=40.0, sat=1.0), "end_reason": "stopped"}
-    lb = candidate_lower_bound(spec, m, {0: huge})
+    lb = candidate_lower_bound(functools.partial(_cost_only, spec, m), len(spec.train), {0: huge})
     runs = [{"completed": False, "failure_reason": "error"}, {"completed": True, **_summary(0, 0)},
             {"completed": True, **_summary(0, 0)}]
     assert lb <= candidate_cost(spec, m, runs, math.nan)["cost"]
