@@ -4,7 +4,7 @@ Every figure is a median over repeats (``--repeats``, default 3; ``--quick`` 1),
 from the per-step figures:
 
 1. the floor: SUMO alone stepping the paper track for 90 s with 50 vehicles, the ego driven by SUMO;
-2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.1 ms, SUMO at 0.01 s), same traffic,
+2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 1/3 ms, SUMO at 0.01 s), same traffic,
    through libsumo. Goal: (2)/(1) <= 1.5;
 3. the same run through TraCI (a socket, per-step reads subscribed): its per-step cost and its ratio to
    (2), reported with no goal (with traffic, SUMO's own step dominates both backends);
@@ -21,7 +21,9 @@ from the per-step figures:
    (the same run offline). Goal: <= 50 us;
 9. the cold-cache compile: ``lateral-study warmup`` in a fresh process with an empty cache folder
    (reported, no goal; skipped with ``--quick``);
-10. the per-step cost against the traffic count, for (1) and (2).
+10. the per-step cost against the traffic count, for (1) and (2);
+11. - 13. where a study's user waits: the offline realistic run, tuning throughput and the fair comparison
+    from scratch, today's way against the old (:mod:`sumo_bridge.bench_studies`).
 
 ``--sumo-lateral-resolution 0`` runs (1)-(3), (8) and (10) with SUMO's sublane model off. The bench
 prints the machine's load average before and after: the project's machine is shared, and figures move
@@ -418,6 +420,10 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
         _processes(b, Path(tmp))
         _no_traffic(b, Path(tmp))
     _levels(b)
+    with tempfile.TemporaryDirectory(prefix="lateral-bench-") as tmp:
+        from .bench_studies import study_figures
+
+        study_figures(b, Path(tmp), _subprocess_env)
     res = b.res
     res["goals"] = b.goals
     res["load_average_after"] = _load()
@@ -425,7 +431,8 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
     for g in b.goals:
         progress(f"  {'met    ' if g['met'] else 'NOT MET'}  {g['what']}: {g['value']:.3g} {g['op']} {g['bound']:g}")
     if quick:
-        progress("  (--quick: (4) is a 5 s run, so its 90 s goal is not checked; (7) is a 6-run batch)")
+        progress("  (--quick: (4) is a 5 s run, so its 90 s goal is not checked; (7) is a 6-run batch; (11)-(13) "
+                 "are short runs and a short tune, their goals not checked)")
     progress(f"load average after: {' '.join(map(str, res['load_average_after']))}")
     return res
 

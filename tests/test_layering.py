@@ -20,17 +20,18 @@ ROOMS = ("sim", "sumo", "studies", "paper")
 # but the package's lazy ``__init__``; ``package_data`` (where the shipped data lives) imports nothing but
 # ``errors``, and every module may import it.
 FORBIDDEN = {
-    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "api"},
-    "sumo": {"studies", "paper", "runner", "cli", "bench", "api"},
-    "studies": {"sumo", "paper", "cli", "bench", "api"},
-    "paper": {"cli", "bench", "api"},
-    "runner": {"studies", "paper", "cli", "bench", "api"},
+    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
+    "sumo": {"studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
+    "studies": {"sumo", "paper", "cli", "bench", "bench_studies", "api"},
+    "paper": {"cli", "bench", "bench_studies", "api"},
+    "runner": {"studies", "paper", "cli", "bench", "bench_studies", "api"},
     "bench": {"studies", "paper", "cli", "api"},
-    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api", "package_data"},
-    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api"},
-    "api": {"paper", "cli", "bench"},
+    "bench_studies": {"studies", "paper", "cli", "api", "bench"},
+    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "package_data"},
+    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
+    "api": {"paper", "cli", "bench", "bench_studies"},
     "cli": {"api"},
-    "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "package_data"},
+    "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "package_data"},
 }
 
 

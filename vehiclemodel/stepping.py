@@ -14,10 +14,9 @@ the control period (zero-order hold). Over a step it therefore has a closed-form
 
 (a ramp at the rate limit until the error enters the band, then the lag's exponential). Classical RK4
 integrates (A1) poorly where the clip switches (a kink in the right-hand side, so a local error of order
-h^2 rather than h^5), and such switching is what a law near the grip limit does: measured on the
-catalogue's OpenStreetMap junction turns, the kink is the largest single source of the plant's
-integration error (max |e_y| error against a 64 times finer step 3.3e-5 m with plain RK4 at 1 ms, 2.6e-7
-m with this step, `docs/model.md`, integration). :func:`rk4_step_exact_actuator` evaluates the other
+h^2 rather than h^5), and such switching is what a law near the grip limit does: on the catalogue's
+OpenStreetMap junction turns it is the largest source of the plant's integration error (docs/model.md
+3.6, the plant step, gives the figures and the commands). :func:`rk4_step_exact_actuator` evaluates the other
 states' right-hand side (:func:`~vehiclemodel.dynamics.rhs_scalars`) at the RK4 stages with the exact
 delta of (A2) at the stage times (t, t + h/2, t + h), and sets delta(t + h) from (A2): the same ODE, the
 same converged solution.

@@ -144,7 +144,7 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
     if "integration_error_m" in summary:
         print(f"  plant step {summary['integration_plant_step_s']:.3g} s: step-doubling estimate of its e_y error "
               f"{summary['integration_error_m']:.2g} m (tolerance {summary['integration_tolerance_m']:g} m: "
-              + ("within)" if summary["integration_ok"] else "NOT within; a finer --plant-substeps is more exact)"))
+              + ("within)" if summary["integration_ok"] else "NOT within; docs/model.md, the plant step)"))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
 

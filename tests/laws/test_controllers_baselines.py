@@ -64,3 +64,42 @@ def test_lqr_gain_table_interpolates_in_speed():
     k20 = lqr.lqr_gain(nom, g, 20.0, 1e-3)[0]
     np.testing.assert_allclose(table[19], k20)
     assert table.shape == (lqr.N_V, 4) and np.all(np.isfinite(table))
+
+
+def _riccati_residual(x, a, b, q, r):
+    return np.abs(a.T @ x @ a - a.T @ x @ b @ np.linalg.solve(r + b.T @ x @ b, b.T @ x @ a) + q - x).max() / np.abs(x).max()
+
+
+@pytest.mark.parametrize("q_ey, q_epsi, ts_s", [(0.05, 1.0, 1e-3), (100.0, 0.01, 1e-3), (0.001, 100.0, 1e-3),
+                                                 (0.05, 1.0, 5e-6)])
+def test_the_doubling_riccati_solver_agrees_with_scipy(q_ey, q_epsi, ts_s):
+    """dare_sda against scipy's solve_discrete_are over the tuner's weight range, 1-60 m/s, both periods:
+    the gains within 1e-9 relative, the equation's residual no larger than 10x scipy's (and tiny)."""
+    from scipy.linalg import solve_discrete_are
+
+    from controllers.base import gains_to_array
+
+    nom = nominal_array(VehicleParams(), 5.0, 0.5)
+    g = gains_to_array(lqr.LQRGains(q_ey=q_ey, q_epsi=q_epsi))
+    q, r = np.diag(g[lqr.G.Q_EY:lqr.G.Q_EPSI_DOT + 1]) * ts_s, np.array([[g[lqr.G.R_DELTA]]]) * ts_s
+    for v in (1.0, 5.0, 20.0, 60.0):
+        ad, bd = lqr.discretise(*lqr.error_model(nom, v), ts_s)
+        x_ref, x = solve_discrete_are(ad, bd, q, r), lqr.dare_sda(ad, bd, q, r)
+        k_ref = np.linalg.solve(r + bd.T @ x_ref @ bd, bd.T @ x_ref @ ad)
+        k = np.linalg.solve(r + bd.T @ x @ bd, bd.T @ x @ ad)
+        assert np.abs(k - k_ref).max() <= 1e-9 * np.abs(k_ref).max()
+        res, res_ref = _riccati_residual(x, ad, bd, q, r), _riccati_residual(x_ref, ad, bd, q, r)
+        assert res <= max(10 * res_ref, 1e-14)
+
+
+def test_the_gain_schedule_is_memoised_and_read_only():
+    from controllers.base import gains_to_array
+
+    nom = nominal_array(VehicleParams(), 5.0, 0.5)
+    g = tuple(float(x) for x in gains_to_array(lqr.LQRGains()))
+    a = lqr.gain_table(g, tuple(map(float, nom)), 1e-3)
+    assert lqr.gain_table(g, tuple(map(float, nom)), 1e-3) is a and not a.flags.writeable
+    obs = np.zeros(N_OBS)
+    obs[Obs.DT_S] = 1e-3
+    mem = lqr.lqr_init(np.array(g), nom, obs)
+    assert mem is not a and np.array_equal(mem, a) and mem.flags.writeable
