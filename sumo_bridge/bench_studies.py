@@ -127,6 +127,9 @@ def tune_figure(work: Path, old: bool, maxiter: int, env_of, law: str = "afsmc-d
     spec = work / f"bench_tune_{tag}.toml"
     spec.write_text(_spec_text(old, maxiter, duration_s))
     out = work / f"bench_tune_{tag}"
+    import shutil
+
+    shutil.rmtree(out, ignore_errors=True)  # a repeat starts afresh
     cmd = [sys.executable, "-m", "sumo_bridge.cli", "tune", str(spec), "--controllers", law, "--measure",
            "feedback", "--workers", str(workers), "--quiet", "--out", str(out)] + (["--no-early-stop"] if old else [])
     env = env_of(**({"LATERAL_STUDY_LOOP": "per-step"} if old else {}))
