@@ -8,10 +8,11 @@ from dataclasses import dataclass
 
 G_MPS2 = 9.81  # gravitational acceleration used throughout (docs/model.md 1.1)
 
-TYRE_MODELS = ("linear", "linear-mu", "dugoff")
+TYRE_MODELS = ("linear", "linear-mu", "dugoff", "pacejka")
 """``linear``: F = C alpha (mu ignored); ``linear-mu``: F = mu C alpha (the reading under which the
 paper's millimetre errors at mu = 0.1 are possible, docs/model.md errata); ``dugoff``: pure-slip Dugoff with
-friction mu (docs/model.md 1.3)."""
+friction mu (docs/model.md 1.3); ``pacejka``: the Magic Formula, pure lateral slip, peak mu F_z
+(:mod:`vehiclemodel.pacejka`)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -9,7 +9,9 @@ import math
 
 from numba import njit
 
-LINEAR, LINEAR_MU, DUGOFF = 0, 1, 2
+from .pacejka import pacejka_force_n
+
+LINEAR, LINEAR_MU, DUGOFF, PACEJKA = 0, 1, 2, 3
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -32,9 +34,11 @@ def dugoff_force_n(alpha_rad, c_n_per_rad, fz_n, mu):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def tyre_force_n(model, alpha_rad, c_n_per_rad, fz_n, mu):
-    """Dispatch on the tyre model code: LINEAR (C alpha), LINEAR_MU (mu C alpha), DUGOFF."""
+    """Dispatch on the tyre model code: LINEAR (C alpha), LINEAR_MU (mu C alpha), DUGOFF, PACEJKA."""
     if model == DUGOFF:
         return dugoff_force_n(alpha_rad, c_n_per_rad, fz_n, mu)
+    if model == PACEJKA:
+        return pacejka_force_n(alpha_rad, c_n_per_rad, fz_n, mu)
     if model == LINEAR_MU:
         return mu * c_n_per_rad * alpha_rad
     return c_n_per_rad * alpha_rad

@@ -1,0 +1,165 @@
+"""Linear time-varying model-predictive path tracker (MPC), solved with OSQP. Not in the paper: the
+industry's baseline (MATLAB's Automated Driving Toolbox, PythonRobotics and CommonRoad's planners ship
+one).
+
+The prediction model, cost, constraints and QP are in :mod:`controllers.mpc_qp`: the linear single-track
+error model (e_y, e_psi, v_y, r) with the steering angle delta as a state and its rate as the input, time
+varying along the horizon with the road's curvature and speed profile, the steady state of the road as
+the reference (road feed-forward), and the configuration's steering angle and rate limits as
+constraints.
+
+**Two rates.** OSQP cannot run inside the compiled kernel, so the law has two halves:
+
+- the **planner** (:class:`MPCPlanner`, Python): every ``dt_mpc_s`` the loop hands it the observation the
+  law would see (with sensor noise and delay) and it solves the QP, warm-started from the last plan, and
+  writes the plan (N + 1 steering angles, ``dt_pred_s`` apart, from the current one) into the law's
+  memory. A failed solve (max iterations, infeasible) leaves the last feasible plan in memory, is counted
+  and never stops the run;
+- the **law** :func:`mpc_step` (compiled, at the control rate like every other law) reads the planned
+  steering angle at its time from that memory (linear between plan points: the plan's rate is constant
+  over a step), ``lead_s`` ahead to make up the actuator's lag, and returns it as the command.
+
+The solve is treated as instantaneous (the plan applies from the period it was solved in). Memory layout
+:class:`M`. Diagnostics: ``Diag.AUX`` holds the plan's age [s].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from numba import njit
+
+from .base import ControllerSpec, Diag, Nom, Obs, gain_index
+from .mpc_qp import DELTA, EPSI, EY, NX, R, VY, LTVProblem, PlanStats, Vehicle, Weights, timed
+
+MAX_HORIZON = 200
+
+
+@dataclass(frozen=True, slots=True)
+class MPCGains:
+    """Weights of the cost (:mod:`controllers.mpc_qp`), horizon and rates. Defaults: a horizon of 1.25 s
+    (25 steps of 50 ms, 37 m at 30 m/s), re-solved every 20 ms; weights chosen by hand on the paper track
+    (docs/model.md 3.8)."""
+
+    q_ey: float = 10.0  # weight on e_y^2 [1/m^2]
+    q_epsi: float = 10.0  # weight on (e_psi - e_psi_ref)^2, e_psi_ref the road's steady side-slip [1/rad^2]
+    r_delta: float = 1.0  # weight on (delta - delta_ref)^2, delta_ref the road's steady steering [1/rad^2]
+    r_rate: float = 1.0  # weight on the steering rate (d delta/dt)^2 [s^2/rad^2]
+    horizon: float = 25.0  # prediction steps N [-] (a whole number, 1 to 200)
+    dt_pred_s: float = 0.05  # prediction step [s]
+    dt_mpc_s: float = 0.02  # solve period: a new plan every dt_mpc_s, applied at the control rate between [s]
+
+    def __post_init__(self) -> None:
+        for name in ("q_ey", "q_epsi", "r_delta"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"mpc gain {name} must be >= 0, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.r_rate) and self.r_rate > 0):
+            raise ValueError(f"mpc gain r_rate must be > 0 (the QP needs it), got {self.r_rate!r}")
+        if not (self.horizon == int(self.horizon) and 1 <= self.horizon <= MAX_HORIZON):
+            raise ValueError(f"mpc gain horizon must be a whole number in [1, {MAX_HORIZON}], got {self.horizon!r}")
+        for name in ("dt_pred_s", "dt_mpc_s"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"mpc gain {name} must be > 0, got {getattr(self, name)!r}")
+
+
+G = gain_index(MPCGains)
+
+
+class M(IntEnum):
+    """Memory layout: the plan, written by :class:`MPCPlanner`, read by :func:`mpc_step`."""
+
+    T0_S = 0  # time of the plan's first point [s]
+    DT_S = 1  # time between plan points [s]
+    N = 2  # plan steps (N + 1 points; 0: no plan yet)
+    LEAD_S = 3  # the law reads the plan this far ahead (the actuator's lag) [s]
+    PLAN = 4  # first of the N + 1 planned steering angles [rad]
+
+
+def mpc_init(gains_arr, nom, obs0):
+    """Memory with room for the plan of the horizon, no plan yet (the law holds the steering angle until
+    the planner's first solve, which the loop makes before the first control period)."""
+    mem = np.zeros(M.PLAN + int(gains_arr[G.HORIZON]) + 1)
+    mem[M.DT_S] = gains_arr[G.DT_PRED_S]
+    return mem
+
+
+@njit(cache=True, error_model="numpy")
+def mpc_step(obs, nom, gains, mem, diag):
+    """The planned steering angle at t + lead (linear between the plan's points, the last one held)."""
+    n = int(mem[M.N])
+    if n <= 0:
+        return obs[Obs.DELTA_RAD]
+    age = obs[Obs.T_S] - mem[M.T0_S]
+    diag[Diag.AUX] = age
+    u = (age + mem[M.LEAD_S]) / mem[M.DT_S]
+    if u <= 0.0:
+        return mem[M.PLAN]
+    i = int(u)
+    if i >= n:
+        return mem[M.PLAN + n]
+    f = u - i
+    return mem[M.PLAN + i] + f * (mem[M.PLAN + i + 1] - mem[M.PLAN + i])
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """What the planner knows of the steering actuator: its limits and its lag (SI)."""
+
+    delta_max_rad: float
+    rate_max_radps: float  # inf: no rate limit
+    lag_s: float = 0.0
+
+
+class MPCPlanner:
+    """The Python side of the MPC of one run (see the module docstring).
+
+    ``road(s) -> (kappa, v_ref)`` gives the path's curvature [1/m] and speed profile [m/s] at arc lengths
+    ``s`` [m] (an array). ``period_s`` is how often the loop must call :meth:`plan`; ``stats`` counts the
+    solves, failures and solve times."""
+
+    def __init__(self, gains_arr: np.ndarray, nom: np.ndarray, actuator: Actuator, road):
+        g = gains_arr
+        self.weights = Weights(q_ey=g[G.Q_EY], q_epsi=g[G.Q_EPSI], r_delta=g[G.R_DELTA], r_rate=g[G.R_RATE],
+                               n=int(g[G.HORIZON]), dt_s=g[G.DT_PRED_S])
+        veh = Vehicle(nom[Nom.MASS_KG], nom[Nom.IZ_KGM2], nom[Nom.LF_M], nom[Nom.LR_M], nom[Nom.CF_N_PER_RAD],
+                      nom[Nom.CR_N_PER_RAD])
+        self.problem = LTVProblem(veh, self.weights, min(actuator.delta_max_rad, nom[Nom.DELTA_MAX_RAD]),
+                                  actuator.rate_max_radps, road)
+        self.period_s = float(g[G.DT_MPC_S])
+        self.lead_s = float(actuator.lag_s)
+        self.stats = PlanStats()
+
+    def plan(self, obs: np.ndarray, mem: np.ndarray) -> bool:
+        """Solve at the observation ``obs`` (layout :class:`~controllers.base.Obs`) and write the plan into
+        ``mem``; False (and ``mem`` unchanged) on a failed solve."""
+        x0 = np.zeros(NX)
+        x0[EY], x0[EPSI] = obs[Obs.E_Y_M], obs[Obs.E_PSI_RAD]
+        x0[VY], x0[R], x0[DELTA] = obs[Obs.VY_MPS], obs[Obs.R_RADPS], obs[Obs.DELTA_RAD]
+        ok, _u, delta = timed(self.problem.solve, self.stats, x0, float(obs[Obs.S_M]), float(obs[Obs.VX_MPS]),
+                              float(obs[Obs.T_S]))
+        if ok:
+            n = self.weights.n
+            mem[M.T0_S] = obs[Obs.T_S]
+            mem[M.DT_S] = self.weights.dt_s
+            mem[M.LEAD_S] = self.lead_s
+            mem[M.PLAN:M.PLAN + n + 1] = delta
+            mem[M.N] = n
+        return ok
+
+
+def make_planner(gains_arr, nom, actuator: Actuator, road) -> MPCPlanner:
+    """The planner of one run (``ControllerSpec.planner``)."""
+    return MPCPlanner(gains_arr, nom, actuator, road)
+
+
+SPEC = ControllerSpec(
+    name="mpc",
+    summary="linear time-varying MPC on (e_y, e_psi, v_y, r, delta), OSQP every dt_mpc_s, road feed-forward",
+    step=mpc_step,
+    init_memory=mpc_init,
+    gains={"paper": MPCGains(), "realistic": MPCGains()},
+    in_paper=False,
+)
