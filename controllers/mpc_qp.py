@@ -188,6 +188,19 @@ def steady_state(veh, v_mps, kappa_1pm):
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def predict(veh, v, kappa, x0, u, dt_s):
+    """The model's prediction x_0..x_N (N + 1, 5) from x0 under the rates ``u`` (N,) at the speeds ``v``
+    and curvatures ``kappa`` of the N steps: the trajectory the QP's cost is taken on."""
+    n = v.shape[0]
+    xs = np.zeros((n + 1, NX))
+    xs[0] = x0
+    for k in range(n):
+        ad, bd, ed = discretise(veh, v[k], dt_s)
+        xs[k + 1] = ad @ xs[k] + bd * u[k] + ed * kappa[k]
+    return xs
+
+
 def horizon_road(s0_m: float, v0_mps: float, w: Weights,
                  road: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
     """Speeds v_k and curvatures kappa_k of the N prediction steps (at each step's middle), from the road's
@@ -312,7 +325,7 @@ class LTVProblem:
                 tk = (t0_s - self._last_t0) / dt + np.arange(n)
                 u0 = np.interp(tk, np.arange(n), self._last_u, right=self._last_u[-1])
                 self._solver.warm_start(x=np.clip(u0, -self.rate_max, self.rate_max))
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         u = res.x
         ok = res.info.status_val == 1 and u is not None and bool(np.all(np.isfinite(u)))
         if not ok:

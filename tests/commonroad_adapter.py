@@ -113,8 +113,11 @@ def _rk4(f, x0: np.ndarray, man: Manoeuvre, h: float) -> tuple[np.ndarray, np.nd
     return np.arange(n + 1) * h, xs
 
 
-def run_commonroad(model: str, man: Manoeuvre, p, h: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """(t, yaw rate) of CommonRoad's ``st`` or ``std`` model under the manoeuvre."""
+def run_commonroad(model: str, man: Manoeuvre, p, h: float = 1e-3,
+                   hold_speed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(t, yaw rate) of CommonRoad's ``st`` or ``std`` model under the manoeuvre. ``hold_speed``: the
+    speed state is held (its derivative set to 0), as our plant prescribes its speed; without it STD
+    slows down in a turn (the front tyre's force has a component against the motion)."""
     from vehiclemodels.init_std import init_std
     from vehiclemodels.vehicle_dynamics_st import vehicle_dynamics_st
     from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
@@ -126,6 +129,8 @@ def run_commonroad(model: str, man: Manoeuvre, p, h: float = 1e-3) -> tuple[np.n
         y[2] = delta
         d = np.array(dyn(y, [0.0, 0.0], p), float)
         d[2] = 0.0  # delta is prescribed, not integrated
+        if hold_speed:
+            d[3] = 0.0
         return d
 
     x0 = [0.0, 0.0, 0.0, man.v_mps, 0.0, 0.0, 0.0]
@@ -163,3 +168,35 @@ def peak_lateral_acc_mps2(man: Manoeuvre, r: np.ndarray) -> float:
 def relative_difference(ours: np.ndarray, theirs: np.ndarray) -> float:
     """max |r_ours - r_theirs| / max |r_theirs|: the difference as a fraction of the peak yaw rate."""
     return float(np.abs(ours - theirs).max() / np.abs(theirs).max())
+
+
+def comparison_table(h: float = 2e-3) -> str:
+    """The table of docs/model.md 1.5: per manoeuvre, the peak yaw-rate difference between our plant and
+    CommonRoad's models as a fraction of CommonRoad's peak yaw rate (``python tests/commonroad_adapter.py``)."""
+    from vehiclemodel.pacejka import PACEJKA_KY_PER_FZ, PACEJKA_MU_REF
+
+    k = PACEJKA_KY_PER_FZ
+    veh = our_vehicle(k)
+    st1, st5, std = commonroad_params(k, 1.0), commonroad_params(0.5 * k, 0.5), commonroad_params()
+    lines = ["| manoeuvre | peak a_y [m/s^2] | peak r [rad/s] | linear / ST | linear-mu / ST, mu 0.5 | "
+             "pacejka / STD | pacejka / STD, speed held | dugoff / STD |",
+             "|---|---|---|---|---|---|---|---|"]
+    for v in (15.0, 30.0):
+        for ay in (1.0, 4.0, 8.0):
+            for man in (sine(v, steady_delta_rad(veh, v, ay)), step(v, steady_delta_rad(veh, v, ay))):
+                _t, r_st1 = run_commonroad("st", man, st1, h)
+                _t, r_st5 = run_commonroad("st", man, st5, h)
+                _t, r_std = run_commonroad("std", man, std, h)
+                _t, r_stdh = run_commonroad("std", man, std, h, hold_speed=True)
+                lin = relative_difference(run_ours("linear", man, veh, h=h)[1], r_st1)
+                lmu = relative_difference(run_ours("linear-mu", man, veh, mu=0.5, h=h)[1], r_st5)
+                ours_p = run_ours("pacejka", man, veh, mu=PACEJKA_MU_REF, h=h)[1]
+                pac, pach = relative_difference(ours_p, r_std), relative_difference(ours_p, r_stdh)
+                dug = relative_difference(run_ours("dugoff", man, veh, mu=PACEJKA_MU_REF, h=h)[1], r_std)
+                lines.append(f"| {man.name} | {peak_lateral_acc_mps2(man, r_std):.2f} | {np.abs(r_std).max():.4f} | "
+                             f"{lin:.2g} | {lmu:.2g} | {pac:.2g} | {pach:.2g} | {dug:.2g} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(comparison_table())
