@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from .base import ControllerSpec, Diag, Nom, Obs, gain_index
+from .observers import dob_estimate, dob_initial_state, dob_update
 from .mpc_qp import DELTA, EPSI, EY, NX, R, VY, LTVProblem, PlanStats, Vehicle, Weights, timed
 
 MAX_HORIZON = 200
@@ -48,12 +49,15 @@ class MPCGains:
     q_epsi: float = 10.0  # weight on (e_psi - e_psi_ref)^2, e_psi_ref the road's steady side-slip [1/rad^2]
     r_delta: float = 1.0  # weight on (delta - delta_ref)^2, delta_ref the road's steady steering [1/rad^2]
     r_rate: float = 1.0  # weight on the steering rate (d delta/dt)^2 [s^2/rad^2]
+    q_yl: float = 0.0  # weight on the look-ahead error (e_y + L_s e_psi)^2, L_s the scenario's lookahead_m [1/m^2]
     horizon: float = 25.0  # prediction steps N [-] (a whole number, 1 to 200)
     dt_pred_s: float = 0.05  # prediction step [s]
     dt_mpc_s: float = 0.02  # solve period: a new plan every dt_mpc_s, applied at the control rate between [s]
+    # gain l1 of the disturbance observer on e_y_dot (docs/model.md 3.3 with l2 = 0; 0: off) [1/s]
+    l_dob_1ps: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in ("q_ey", "q_epsi", "r_delta"):
+        for name in ("q_ey", "q_epsi", "r_delta", "q_yl", "l_dob_1ps"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"mpc gain {name} must be >= 0, got {getattr(self, name)!r}")
         if not (math.isfinite(self.r_rate) and self.r_rate > 0):
@@ -75,7 +79,8 @@ class M(IntEnum):
     DT_S = 1  # time between plan points [s]
     N = 2  # plan steps (N + 1 points; 0: no plan yet)
     LEAD_S = 3  # the law reads the plan this far ahead (the actuator's lag) [s]
-    PLAN = 4  # first of the N + 1 planned steering angles [rad]
+    P_DOB = 4  # the disturbance observer's state p [m/s] (d_hat = p + l1 e_y)
+    PLAN = 5  # first of the N + 1 planned steering angles [rad]
 
 
 def mpc_init(gains_arr, nom, obs0):
@@ -83,12 +88,31 @@ def mpc_init(gains_arr, nom, obs0):
     the planner's first solve, which the loop makes before the first control period)."""
     mem = np.zeros(M.PLAN + int(gains_arr[G.HORIZON]) + 1)
     mem[M.DT_S] = gains_arr[G.DT_PRED_S]
+    mem[M.P_DOB] = dob_initial_state(obs0[Obs.E_Y_M], 0.0, gains_arr[G.L_DOB_1PS], 0.0)  # d_hat(0) = 0
     return mem
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def ey_rate_free(obs):
+    """The disturbance-free e_y rate v_x sin(e_psi) + v_y cos(e_psi) of (P4) [m/s]."""
+    return obs[Obs.VX_MPS] * math.sin(obs[Obs.E_PSI_RAD]) + obs[Obs.VY_MPS] * math.cos(obs[Obs.E_PSI_RAD])
+
+
+@njit(cache=True, error_model="numpy")
+def disturbance_estimate(obs, gains, mem):
+    """d_hat = p + l1 e_y [m/s]: the observer of docs/model.md 3.3 on x1 = e_y (x1_dot = x2 + d exactly
+    under (P4)), with l2 = 0."""
+    return dob_estimate(mem[M.P_DOB], obs[Obs.E_Y_M], 0.0, gains[G.L_DOB_1PS], 0.0)
 
 
 @njit(cache=True, error_model="numpy")
 def mpc_step(obs, nom, gains, mem, diag):
-    """The planned steering angle at t + lead (linear between the plan's points, the last one held)."""
+    """The planned steering angle at t + lead (linear between the plan's points, the last one held); the
+    disturbance observer advances one period (forward Euler, docs/model.md 3.3)."""
+    l1 = gains[G.L_DOB_1PS]
+    diag[Diag.D_HAT] = disturbance_estimate(obs, gains, mem)
+    mem[M.P_DOB] = dob_update(mem[M.P_DOB], obs[Obs.E_Y_M], ey_rate_free(obs), 0.0, 0.0, 0.0, l1, 0.0,
+                              obs[Obs.DT_S])
     n = int(mem[M.N])
     if n <= 0:
         return obs[Obs.DELTA_RAD]
@@ -121,9 +145,10 @@ class MPCPlanner:
     solves, failures and solve times."""
 
     def __init__(self, gains_arr: np.ndarray, nom: np.ndarray, actuator: Actuator, road):
-        g = gains_arr
+        g = self.gains = np.asarray(gains_arr, float)
         self.weights = Weights(q_ey=g[G.Q_EY], q_epsi=g[G.Q_EPSI], r_delta=g[G.R_DELTA], r_rate=g[G.R_RATE],
-                               n=int(g[G.HORIZON]), dt_s=g[G.DT_PRED_S])
+                               n=int(g[G.HORIZON]), dt_s=g[G.DT_PRED_S], q_yl=g[G.Q_YL],
+                               ls_m=nom[Nom.LOOKAHEAD_M])
         veh = Vehicle(nom[Nom.MASS_KG], nom[Nom.IZ_KGM2], nom[Nom.LF_M], nom[Nom.LR_M], nom[Nom.CF_N_PER_RAD],
                       nom[Nom.CR_N_PER_RAD])
         self.problem = LTVProblem(veh, self.weights, min(actuator.delta_max_rad, nom[Nom.DELTA_MAX_RAD]),
@@ -138,8 +163,9 @@ class MPCPlanner:
         x0 = np.zeros(NX)
         x0[EY], x0[EPSI] = obs[Obs.E_Y_M], obs[Obs.E_PSI_RAD]
         x0[VY], x0[R], x0[DELTA] = obs[Obs.VY_MPS], obs[Obs.R_RADPS], obs[Obs.DELTA_RAD]
+        d_hat = float(disturbance_estimate(obs, self.gains, mem))
         ok, _u, delta = timed(self.problem.solve, self.stats, x0, float(obs[Obs.S_M]), float(obs[Obs.VX_MPS]),
-                              float(obs[Obs.T_S]))
+                              float(obs[Obs.T_S]), d_hat)
         if ok:
             n = self.weights.n
             mem[M.T0_S] = obs[Obs.T_S]

@@ -4,9 +4,10 @@ quadratic programs*, Math. Prog. Comp. 2020).
 
 **Error model** (the linear single-track model with axle stiffnesses, Rajamani, *Vehicle Dynamics and
 Control*, 2nd ed., sec. 2.3, in the path frame, with the steering actuator as a state). State
-x = [e_y, e_psi, v_y, r, delta], input u = d delta / dt [rad/s], at speed v and path curvature kappa:
+x = [e_y, e_psi, v_y, r, delta], input u = d delta / dt [rad/s], at speed v, path curvature kappa and a
+lateral disturbance d on e_y_dot (the plant's (P4)):
 
-    e_y_dot   = v e_psi + v_y                                   (P4 linearised in e_psi, no d)
+    e_y_dot   = v e_psi + v_y + d                               (P4 linearised in e_psi)
     e_psi_dot = r - v kappa                                     (P5 with s_dot = v)
     v_y_dot   = a11 v_y + a12 r + b1 delta                      (P1, linear tyres, cos delta = 1)
     r_dot     = a21 v_y + a22 r + b2 delta                      (P2)
@@ -14,23 +15,27 @@ x = [e_y, e_psi, v_y, r, delta], input u = d delta / dt [rad/s], at speed v and 
     a11 = -(C_f + C_r)/(m v),  a12 = (l_r C_r - l_f C_f)/(m v) - v,  b1 = C_f / m
     a21 = (l_r C_r - l_f C_f)/(I_z v),  a22 = -(l_f^2 C_f + l_r^2 C_r)/(I_z v),  b2 = l_f C_f / I_z
 
+d is the disturbance observer's estimate at the solve (:mod:`controllers.mpc`), held over the horizon (0
+with the observer off).
+
 **Time-varying along the horizon**: prediction step k (of ``dt_pred_s``) uses the speed and curvature the
 road has where the vehicle will be: s_k = s_0 + sum of v_j dt, v_k = v_0 + v_ref(s_k) - v_ref(s_0) (the
 speed profile's changes from the current speed, so a car-following cap carries on), kappa_k at the
-middle of the step. Each step is discretised exactly (zero-order hold on u and on the road term -v kappa,
-``scipy.linalg.expm`` of the augmented matrix), so x_{k+1} = A_k x_k + B_k u_k + w_k.
+middle of the step. Each step is discretised exactly (zero-order hold on u, kappa and d, the exponential
+of the augmented matrix), so x_{k+1} = A_k x_k + B_k u_k + E_k [kappa_k, d].
 
 **Road feed-forward**: the reference at step k is the model's steady state on the road there (e_y = 0,
-r = v_k kappa_k, and the v_y, delta that hold it; e_psi = -v_y / v_k, the side-slip that a steady turn
-needs), so a constant curve is tracked without offset and the steering that the road demands costs
+r = v_k kappa_k, and the v_y, delta that hold it; e_psi = -(v_y + d) / v_k, the heading that a steady
+turn needs), so a constant curve is tracked without offset and the steering that the road demands costs
 nothing.
 
 **Cost and constraints** (condensed: the N rates are the variables):
 
-    min  sum_{k=1..N} [ q_ey e_y,k^2 + q_epsi (e_psi,k - e_psi_ref,k)^2 + r_delta (delta_k - delta_ref,k)^2 ]
-         + sum_{k=0..N-1} r_rate u_k^2
+    min  sum_{k=1..N} [ q_ey e_y,k^2 + q_epsi (e_psi,k - e_psi_ref,k)^2 + r_delta (delta_k - delta_ref,k)^2
+                        + q_yl (e_y,k + L_s e_psi,k)^2 ]  +  sum_{k=0..N-1} r_rate u_k^2
     s.t. |u_k| <= rate_max,  |delta_k| <= delta_max         (the configuration's actuator limits)
 
+(q_yl weighs the look-ahead error y_L of (P6), the output the fair comparison ranks; 0 by default.)
 delta_k = delta_0 + dt sum_{j<k} u_j exactly, so the constraint matrix is constant and only the cost and
 the bounds change between solves; the problem is always feasible while |delta_0| <= delta_max. A solve
 that OSQP does not report as solved (max iterations, infeasible, non-finite) is a failure: the plan in
@@ -76,6 +81,8 @@ class Weights:
     r_rate: float  # [s^2/rad^2]
     n: int  # horizon (prediction steps)
     dt_s: float  # prediction step [s]
+    q_yl: float = 0.0  # on the look-ahead error e_y + L_s e_psi [1/m^2]
+    ls_m: float = 0.0  # its L_s [m]
 
 
 def vehicle_array(veh: Vehicle) -> np.ndarray:
@@ -85,8 +92,8 @@ def vehicle_array(veh: Vehicle) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def continuous_model(veh, v_mps, a, b, e):
-    """(A, B, E) of the error model at speed ``v_mps`` into ``a`` (5, 5), ``b`` (5,) for u and ``e`` (5,)
-    for the road term kappa: dx/dt = A x + B u + E kappa (the module docstring)."""
+    """(A, B, E) of the error model at speed ``v_mps`` into ``a`` (5, 5), ``b`` (5,) for u and ``e``
+    (5, 2) for the road terms w = [kappa, d]: dx/dt = A x + B u + E w (the module docstring)."""
     m, iz, lf, lr, cf, cr = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5]
     v = max(v_mps, V_MIN_MPS)
     a[:, :] = 0.0
@@ -101,8 +108,9 @@ def continuous_model(veh, v_mps, a, b, e):
     a[R, DELTA] = lf * cf / iz
     b[:] = 0.0
     b[DELTA] = 1.0
-    e[:] = 0.0
-    e[EPSI] = -v
+    e[:, :] = 0.0
+    e[EPSI, 0] = -v
+    e[EY, 1] = 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -151,27 +159,28 @@ def expm_small(mtx):
 
 @njit(cache=True, error_model="numpy")
 def discretise(veh, v_mps, dt_s):
-    """Zero-order-hold discretisation at speed ``v_mps`` over ``dt_s``: (Ad (5, 5), Bd (5,), Ed (5,)),
+    """Zero-order-hold discretisation at speed ``v_mps`` over ``dt_s``: (Ad (5, 5), Bd (5,), Ed (5, 2)),
     exact (the exponential of the augmented [[A, B, E], [0, 0, 0]] dt)."""
     a = np.zeros((NX, NX))
     b = np.zeros(NX)
-    e = np.zeros(NX)
+    e = np.zeros((NX, 2))
     continuous_model(veh, v_mps, a, b, e)
-    aug = np.zeros((NX + 2, NX + 2))
+    aug = np.zeros((NX + 3, NX + 3))
     aug[:NX, :NX] = a * dt_s
     aug[:NX, NX] = b * dt_s
-    aug[:NX, NX + 1] = e * dt_s
+    aug[:NX, NX + 1:] = e * dt_s
     ex = expm_small(aug)
-    return ex[:NX, :NX].copy(), ex[:NX, NX].copy(), ex[:NX, NX + 1].copy()
+    return ex[:NX, :NX].copy(), ex[:NX, NX].copy(), ex[:NX, NX + 1:].copy()
 
 
 @njit(cache=True, error_model="numpy")
-def steady_state(veh, v_mps, kappa_1pm):
-    """The model's steady state on a curve of curvature ``kappa_1pm`` at ``v_mps``, with e_y = 0:
-    [0, e_psi, v_y, r, delta] (r = v kappa; v_y and delta from v_y_dot = r_dot = 0; e_psi = -v_y / v)."""
+def steady_state(veh, v_mps, kappa_1pm, d_mps):
+    """The model's steady state on a curve of curvature ``kappa_1pm`` at ``v_mps`` under the lateral
+    disturbance ``d_mps``, with e_y = 0: [0, e_psi, v_y, r, delta] (r = v kappa; v_y and delta from
+    v_y_dot = r_dot = 0; e_psi = -(v_y + d) / v, the heading that holds e_y)."""
     a = np.zeros((NX, NX))
     b = np.zeros(NX)
-    e = np.zeros(NX)
+    e = np.zeros((NX, 2))
     v = max(v_mps, V_MIN_MPS)
     continuous_model(veh, v, a, b, e)
     r = v * kappa_1pm
@@ -184,20 +193,21 @@ def steady_state(veh, v_mps, kappa_1pm):
     out[VY] = (rhs1 * b2 - b1 * rhs2) / det
     out[DELTA] = (a11 * rhs2 - a21 * rhs1) / det
     out[R] = r
-    out[EPSI] = -out[VY] / v
+    out[EPSI] = -(out[VY] + d_mps) / v
     return out
 
 
 @njit(cache=True, error_model="numpy")
-def predict(veh, v, kappa, x0, u, dt_s):
+def predict(veh, v, kappa, d_mps, x0, u, dt_s):
     """The model's prediction x_0..x_N (N + 1, 5) from x0 under the rates ``u`` (N,) at the speeds ``v``
-    and curvatures ``kappa`` of the N steps: the trajectory the QP's cost is taken on."""
+    and curvatures ``kappa`` of the N steps and the disturbance ``d_mps`` (held): the trajectory the QP's
+    cost is taken on."""
     n = v.shape[0]
     xs = np.zeros((n + 1, NX))
     xs[0] = x0
     for k in range(n):
         ad, bd, ed = discretise(veh, v[k], dt_s)
-        xs[k + 1] = ad @ xs[k] + bd * u[k] + ed * kappa[k]
+        xs[k + 1] = ad @ xs[k] + bd * u[k] + ed[:, 0] * kappa[k] + ed[:, 1] * d_mps
     return xs
 
 
@@ -217,10 +227,12 @@ def horizon_road(s0_m: float, v0_mps: float, w: Weights,
 
 
 @njit(cache=True, error_model="numpy")
-def condensed(veh, v, kappa, x0, q_ey, q_epsi, r_delta, r_rate, dt_s):
+def condensed(veh, v, kappa, d_mps, x0, q_ey, q_epsi, r_delta, r_rate, q_yl, ls_m, dt_s):
     """The condensed QP 1/2 U' H U + f' U of the module docstring over the N = len(v) steps at speeds
-    ``v`` and curvatures ``kappa``, from the state x0 (5,): (H (N, N), f (N,)). x_k = free_k + S_k U, with
-    free_k the response to U = 0 (the road term included) and S_k = d x_k / d U."""
+    ``v`` and curvatures ``kappa`` under the disturbance estimate ``d_mps`` (held over the horizon), from
+    the state x0 (5,): (H (N, N), f (N,)). x_k = free_k + S_k U, with free_k the response to U = 0 (the
+    road terms included) and S_k = d x_k / d U. ``q_yl`` weighs the look-ahead error e_y + L_s e_psi
+    (``ls_m`` = L_s) against 0."""
     n = v.shape[0]
     qd = np.zeros(NX)
     qd[EY], qd[EPSI], qd[DELTA] = q_ey, q_epsi, r_delta
@@ -229,15 +241,15 @@ def condensed(veh, v, kappa, x0, q_ey, q_epsi, r_delta, r_rate, dt_s):
     s_mat = np.zeros((NX, n))
     free = x0.copy()
     ad, bd, ed = discretise(veh, v[0], dt_s)
-    ref = steady_state(veh, v[0], kappa[0])
+    ref = steady_state(veh, v[0], kappa[0], d_mps)
     for k in range(n):
         if k > 0 and v[k] != v[k - 1]:  # a constant speed (a straight, a held profile) keeps its steps
             ad, bd, ed = discretise(veh, v[k], dt_s)
         if k > 0 and (v[k] != v[k - 1] or kappa[k] != kappa[k - 1]):
-            ref = steady_state(veh, v[k], kappa[k])
+            ref = steady_state(veh, v[k], kappa[k], d_mps)
         s_mat = ad @ s_mat
         s_mat[:, k] += bd
-        free = ad @ free + ed * kappa[k]
+        free = ad @ free + ed[:, 0] * kappa[k] + ed[:, 1] * d_mps
         for i in range(NX):
             if qd[i] == 0.0:
                 continue
@@ -247,6 +259,13 @@ def condensed(veh, v, kappa, x0, q_ey, q_epsi, r_delta, r_rate, dt_s):
                 f[p] += sp * err
                 for q in range(k + 1):
                     h[p, q] += sp * s_mat[i, q]
+        if q_yl != 0.0:
+            err = free[EY] + ls_m * free[EPSI]
+            for p in range(k + 1):
+                sp = q_yl * (s_mat[EY, p] + ls_m * s_mat[EPSI, p])
+                f[p] += sp * err
+                for q in range(k + 1):
+                    h[p, q] += sp * (s_mat[EY, q] + ls_m * s_mat[EPSI, q])
     for p in range(n):
         h[p, p] += r_rate
     return 2.0 * h, 2.0 * f
@@ -307,15 +326,16 @@ class LTVProblem:
         hi = np.concatenate([np.full(n, self.rate_max), np.full(n, self.delta_max - d0)])
         return lo, hi
 
-    def build(self, x0: np.ndarray, s0_m: float, v0_mps: float):
-        """(H, f) of the QP at the current state (5,), arc length and speed."""
+    def build(self, x0: np.ndarray, s0_m: float, v0_mps: float, d_mps: float = 0.0):
+        """(H, f) of the QP at the current state (5,), arc length, speed and disturbance estimate."""
         v, kap = horizon_road(s0_m, v0_mps, self.w, self.road)
         w = self.w
-        return condensed(self._veh, v, kap, np.asarray(x0, float), w.q_ey, w.q_epsi, w.r_delta, w.r_rate, w.dt_s)
+        return condensed(self._veh, v, kap, float(d_mps), np.asarray(x0, float), w.q_ey, w.q_epsi, w.r_delta,
+                         w.r_rate, w.q_yl, w.ls_m, w.dt_s)
 
-    def solve(self, x0: np.ndarray, s0_m: float, v0_mps: float, t0_s: float):
+    def solve(self, x0: np.ndarray, s0_m: float, v0_mps: float, t0_s: float, d_mps: float = 0.0):
         n, dt = self.w.n, self.w.dt_s
-        h, f = self.build(x0, s0_m, v0_mps)
+        h, f = self.build(x0, s0_m, v0_mps, d_mps)
         lo, hi = self.bounds(float(x0[DELTA]))
         if self._solver is None:
             self._setup(h, f, lo, hi)

@@ -25,7 +25,7 @@ VARR = vehicle_array(Vehicle(VEH.mass_kg, VEH.yaw_inertia_kgm2, VEH.lf_m, VEH.lr
 
 
 def _ab(v):
-    a, b, e = np.zeros((NX, NX)), np.zeros(NX), np.zeros(NX)
+    a, b, e = np.zeros((NX, NX)), np.zeros(NX), np.zeros((NX, 2))
     continuous_model(VARR, v, a, b, e)
     return a, b, e
 
@@ -34,26 +34,29 @@ def _ab(v):
 @pytest.mark.parametrize("dt", [0.01, 0.05, 0.2])
 def test_discretisation_is_the_matrix_exponential(v, dt):
     a, b, e = _ab(v)
-    aug = np.zeros((NX + 2, NX + 2))
-    aug[:NX, :NX], aug[:NX, NX], aug[:NX, NX + 1] = a * dt, b * dt, e * dt
+    aug = np.zeros((NX + 3, NX + 3))
+    aug[:NX, :NX], aug[:NX, NX], aug[:NX, NX + 1:] = a * dt, b * dt, e * dt
     ref = expm(aug)
     np.testing.assert_allclose(expm_small(aug), ref, rtol=1e-12, atol=1e-14)
     ad, bd, ed = discretise(VARR, v, dt)
     np.testing.assert_allclose(ad, ref[:NX, :NX], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(bd, ref[:NX, NX], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(ed, ref[:NX, NX + 1], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(ed, ref[:NX, NX + 1:], rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("v, kappa", [(10.0, 0.02), (30.0, -0.005), (45.0, 0.001)])
-def test_steady_state_holds_and_is_the_feedforward_steering(v, kappa):
-    """On a constant curve the reference is an equilibrium of the model with e_y = 0, and its steering is
-    the nominal model's feed-forward kappa (L + K_v v^2) (Rajamani eq. 3.15) that every law's effort is
-    measured against."""
-    x = steady_state(VARR, v, kappa)
+@pytest.mark.parametrize("d", [0.0, 0.5])
+def test_steady_state_holds_and_is_the_feedforward_steering(v, kappa, d):
+    """On a constant curve, under a constant lateral disturbance d on e_y_dot, the reference is an
+    equilibrium of the model with e_y = 0; its steering is the nominal model's feed-forward
+    kappa (L + K_v v^2) (Rajamani eq. 3.15) that every law's effort is measured against, and its heading
+    turns against d by d / v."""
+    x = steady_state(VARR, v, kappa, d)
     a, _b, e = _ab(v)
-    np.testing.assert_allclose(a @ x + e * kappa, 0.0, atol=1e-12)
+    np.testing.assert_allclose(a @ x + e @ np.array([kappa, d]), 0.0, atol=1e-12)
     assert x[EY] == 0.0 and x[R] == pytest.approx(v * kappa, rel=1e-12)
     assert x[DELTA] == pytest.approx(feedforward_steer_rad(kappa, v, NOM), rel=1e-9)
+    assert x[EPSI] - steady_state(VARR, v, kappa, 0.0)[EPSI] == pytest.approx(-d / v, rel=1e-12)
 
 
 def test_prediction_follows_the_plant_in_the_linear_range():
@@ -64,7 +67,7 @@ def test_prediction_follows_the_plant_in_the_linear_range():
     rng = np.random.default_rng(1)
     u = 0.05 * rng.standard_normal(n)
     x0 = np.array([0.3, 0.01, 0.1, kappa * v, feedforward_steer_rad(kappa, v, NOM)])
-    pred = predict(VARR, np.full(n, v), np.full(n, kappa), x0, u, dt)
+    pred = predict(VARR, np.full(n, v), np.full(n, kappa), 0.0, x0, u, dt)
     path = circle_path(200.0, 400.0).with_column(PathCol.VREF_MPS, v)
     p = plant_array(VEH, ActuatorParams(mode="direct"), tyre="linear")
     x = np.zeros(N_X)
@@ -98,21 +101,22 @@ def _weights(**kw):
 
 def test_condensed_cost_is_the_cost_of_the_prediction():
     """1/2 U' H U + f' U + const equals the cost of the module docstring on the predicted states."""
-    w = _weights()
+    w = _weights(q_yl=3.0, ls_m=5.0)
     rng = np.random.default_rng(2)
     v = np.linspace(15.0, 25.0, w.n)
     kap = 0.01 * np.sin(np.arange(w.n) / 4.0)
     x0 = np.array([0.2, -0.02, 0.3, 0.05, 0.01])
-    h, f = condensed(VARR, v, kap, x0, w.q_ey, w.q_epsi, w.r_delta, w.r_rate, w.dt_s)
+    h, f = condensed(VARR, v, kap, 0.2, x0, w.q_ey, w.q_epsi, w.r_delta, w.r_rate, w.q_yl, w.ls_m, w.dt_s)
     np.testing.assert_allclose(h, h.T, atol=1e-9)
 
     def cost(u):
-        xs = predict(VARR, v, kap, x0, u, w.dt_s)
+        xs = predict(VARR, v, kap, 0.2, x0, u, w.dt_s)
         c = w.r_rate * float(u @ u)
         for k in range(w.n):
-            ref = steady_state(VARR, v[k], kap[k])
+            ref = steady_state(VARR, v[k], kap[k], 0.2)
             d = xs[k + 1] - ref
             c += w.q_ey * d[EY] ** 2 + w.q_epsi * d[EPSI] ** 2 + w.r_delta * d[DELTA] ** 2
+            c += w.q_yl * (xs[k + 1][EY] + w.ls_m * xs[k + 1][EPSI]) ** 2
         return c
 
     c0 = cost(np.zeros(w.n))
