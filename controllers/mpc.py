@@ -42,14 +42,15 @@ MAX_HORIZON = 200
 @dataclass(frozen=True, slots=True)
 class MPCGains:
     """Weights of the cost (:mod:`controllers.mpc_qp`), horizon and rates. Defaults: a horizon of 1.25 s
-    (25 steps of 50 ms, 37 m at 30 m/s), re-solved every 20 ms; weights chosen by hand on the paper track
-    (docs/model.md 3.8)."""
+    (25 steps of 50 ms, 37 m at 30 m/s), re-solved every 20 ms; the cost on the look-ahead error y_L, the
+    output every law of the paper controls (weighting e_y and e_psi instead holds the CG on the path but
+    leaves test 3 at 15 s instead of 44 s, docs/model.md 3.8); weights chosen by hand on the paper track."""
 
-    q_ey: float = 10.0  # weight on e_y^2 [1/m^2]
-    q_epsi: float = 10.0  # weight on (e_psi - e_psi_ref)^2, e_psi_ref the road's steady side-slip [1/rad^2]
+    q_ey: float = 0.0  # weight on e_y^2 [1/m^2]
+    q_epsi: float = 0.0  # weight on (e_psi - e_psi_ref)^2, e_psi_ref the road's steady heading [1/rad^2]
     r_delta: float = 1.0  # weight on (delta - delta_ref)^2, delta_ref the road's steady steering [1/rad^2]
     r_rate: float = 1.0  # weight on the steering rate (d delta/dt)^2 [s^2/rad^2]
-    q_yl: float = 0.0  # weight on the look-ahead error (e_y + L_s e_psi)^2, L_s the scenario's lookahead_m [1/m^2]
+    q_yl: float = 100.0  # weight on the look-ahead error (e_y + L_s e_psi)^2, L_s the scenario's lookahead_m [1/m^2]
     horizon: float = 25.0  # prediction steps N [-] (a whole number, 1 to 200)
     dt_pred_s: float = 0.05  # prediction step [s]
     dt_mpc_s: float = 0.02  # solve period: a new plan every dt_mpc_s, applied at the control rate between [s]
