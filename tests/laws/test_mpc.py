@@ -218,3 +218,21 @@ def test_horizon_road_follows_the_speed_profile():
     assert v[0] == pytest.approx(12.0) and v[-1] == pytest.approx(32.0)
     k_first = int(np.argmax(kap > 0))
     assert 12.0 * 0.1 * (k_first - 1) < 20.0 <= 12.0 * 0.1 * (k_first + 1)
+
+
+def test_law_estimates_a_constant_disturbance():
+    """The law's observer (docs/model.md 3.3 on e_y, l2 = 0) sees a constant d on e_y_dot: d_hat rises to
+    it as 1 - exp(-l1 t), l1 = 6 1/s, and starts at 0 from any offset."""
+    g = gains_to_array(MPCGains())
+    d, dt, x2 = 0.4, 1e-3, 0.1
+    obs = LateralObservation(t_s=0.0, dt_s=dt, e_y_m=0.7, e_psi_rad=0.0, kappa_1pm=0.0, vx_mps=20.0,
+                             vy_mps=x2).to_array()  # x2 = v_y cos(0) + v_x sin(0) = 0.1 m/s
+    mem = mpc_init(g, NOM, obs)
+    diag = np.full(N_DIAG, np.nan)
+    for k in range(1001):
+        obs[Obs.T_S] = k * dt
+        mpc_step(obs, NOM, g, mem, diag)
+        if k == 0:
+            assert diag[1] == pytest.approx(0.0, abs=1e-12)  # Diag.D_HAT
+        obs[Obs.E_Y_M] += dt * (x2 + d)
+    assert diag[1] == pytest.approx(d * (1 - math.exp(-6.0 * 1.0)), rel=5e-3)
