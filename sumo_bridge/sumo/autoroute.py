@@ -6,7 +6,7 @@ city and motorway networks of 500-1943 edges):
 
 1. **Seeds.** Every drivable edge (a lane a passenger car or vip may use) is scored by the sharpest
    curve of its own lane centre and of the junction turns out of it, both measured over 16 m chords
-   (:func:`vehiclemodel.path.polyline_curvature_estimate`, 8 m either side) after removing back-tracking
+   (:func:`vehiclemodel.polyline.polyline_curvature_estimate`, 8 m either side) after removing back-tracking
    spikes: OpenStreetMap's mapping glitches (0.1-0.5 m "corners", zig-zags of a few decimetres) have no
    curvature at that scale, real corners keep theirs. The seeds: the AUTO_SEEDS / 2 sharpest edges, and
    the AUTO_SEEDS / 2 sharpest whose score is still drivable (radius >= the network's minimum).
@@ -15,7 +15,7 @@ city and motorway networks of 500-1943 edges):
    (up to AUTO_LAP_MAX_EDGES edges) the longest circuit through its longest edge is found too (bounded
    depth-first search): when it holds at least AUTO_LAP_SHARE of the drivable road length the network
    is a circuit and that is its **lap**.
-3. **Ranking.** Every candidate's lane sequence is joined (:func:`network.route_geometry`) and its
+3. **Ranking.** Every candidate's lane sequence is joined (:func:`.geometry.route_geometry`) and its
    tightest curve estimated over the same chords, a cheap proxy of the smoothed path's tightest radius
    (on the wheel's networks within about 10 % of it from 6 m up). The candidates are smoothed exactly
    like the run's reference path: the lap first, then those whose proxy radius reaches the minimum
@@ -40,10 +40,12 @@ import time
 import numpy as np
 
 from vehiclemodel.params import VehicleParams
-from vehiclemodel.path import PathCol, dedupe_polyline, despike_polyline, polyline_curvature_estimate
+from vehiclemodel.path import PathCol
+from vehiclemodel.polyline import dedupe_polyline, despike_polyline, polyline_curvature_estimate
 
 from ..errors import UserError
-from .network import DRIVABLE_VCLASSES, FILE_NET_MIN_RADIUS_M, NetworkEntry, RouteSpec, route_geometry, route_path
+from .geometry import DRIVABLE_VCLASSES, route_geometry, route_path
+from .network import FILE_NET_MIN_RADIUS_M, NetworkEntry, RouteSpec
 
 AUTO_MIN_LENGTH_M = 300.0
 AUTO_SEEDS = 48
@@ -197,7 +199,27 @@ def _canonical_cycle(ids: list[str]) -> tuple[str, ...]:
 
 def auto_route(net, entry: NetworkEntry, min_length_m: float = AUTO_MIN_LENGTH_M) -> RouteSpec:
     """A connected, drivable route through the network's sharpest curves, or a circuit's lap (module
-    docstring). The result is cached per network file and settings within the process."""
+    docstring). The result is cached per network file and settings within the process.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        The network, read with internal lanes.
+    entry : NetworkEntry
+        Its catalogue entry (the minimum radius and tolerance policy).
+    min_length_m : float
+        Shortest route accepted [m].
+
+    Returns
+    -------
+    RouteSpec
+        The route, named ``auto``, with a one-line note on what was chosen and why.
+
+    Raises
+    ------
+    UserError
+        If the network has no drivable road or no drivable route that long.
+    """
     key = (str(entry.net_file), entry.net_file.stat().st_mtime_ns if entry.net_file.exists() else 0,
            entry.path_tol_m, entry.min_radius_m, entry.max_tol_m, float(min_length_m))
     if key not in _CACHE:
@@ -276,6 +298,31 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
             continue
         ranked.append((order, ids, rs, kind))
     ranked.sort(key=lambda c: (c[0], c[1]))
+    smoothed, drivable, last_err = _smooth_ranked(entry, net, ranked, min_r, lap_min_r, last_err)
+    wall = time.perf_counter() - t0
+    search = (f"{len(cands)} candidates from {len(seeds)} seeds, {smoothed} smoothed, {len(drivable)} drivable, "
+              f"{wall:.1f} s")
+    if not drivable:
+        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m ({search}"
+                        + (f"; last: {last_err}" if last_err else "") + ")")
+    return _choose(net, drivable, total, min_r, search)
+
+
+def _smooth_ranked(entry: NetworkEntry, net, ranked: list, min_r: float, lap_min_r: float,
+                   last_err: str) -> tuple[int, list, str]:
+    """Smooth the ranked candidates in order, at most AUTO_MAX_SMOOTHED and until AUTO_ENOUGH_DRIVABLE are
+    drivable (tightest smoothed radius at least ``min_r``, ``lap_min_r`` for a lap) [m].
+
+    Returns
+    -------
+    smoothed : int
+        Candidates smoothed.
+    drivable : list of (RouteSpec, str, float, float, float)
+        The drivable ones: route (with its start), kind, tightest radius [m], total turning [rad],
+        length [m].
+    last_err : str
+        Why the last rejected one was rejected (``last_err`` as given if none was).
+    """
     smoothed, drivable = 0, []
     for _order, _ids, rs, kind in ranked:
         if smoothed >= AUTO_MAX_SMOOTHED or len(drivable) >= AUTO_ENOUGH_DRIVABLE:
@@ -300,17 +347,18 @@ def _search(net, entry: NetworkEntry, min_length_m: float) -> RouteSpec:
             last_err = f"the lap's tightest smoothed radius is {r_min:.1f} m, under {lap_min_r:.2f} m"
         else:
             last_err = last_err or f"its tightest smoothed radius is {r_min:.1f} m, under the {min_r:g} m minimum"
-    wall = time.perf_counter() - t0
-    search = (f"{len(cands)} candidates from {len(seeds)} seeds, {smoothed} smoothed, {len(drivable)} drivable, "
-              f"{wall:.1f} s")
-    if not drivable:
-        raise UserError(f"network {entry.name} has no drivable route of at least {min_length_m:g} m ({search}"
-                        + (f"; last: {last_err}" if last_err else "") + ")")
+    return smoothed, drivable, last_err
+
+
+def _choose(net, drivable: list, total_m: float, min_r: float, search: str) -> RouteSpec:
+    """The route ``auto`` picks among the drivable candidates (:func:`_smooth_ranked`), with its note: the
+    circuit's whole lap if there is one, else the sharpest (within 5 % of the smallest radius), circuits
+    before open routes, the most turning first. ``total_m``: the network's drivable road length [m]."""
     laps = [d for d in drivable if d[1] == "lap"]
     if laps:
         rs, kind, r_min, _turning, length = laps[0]
-        why = (f"the circuit's whole lap ({100.0 * sum(net.getEdge(e).getLength() for e in rs.edges) / total:.0f} % "
-               f"of the network's roads; laps are preferred)")
+        share = 100.0 * sum(net.getEdge(e).getLength() for e in rs.edges) / total_m
+        why = f"the circuit's whole lap ({share:.0f} % of the network's roads; laps are preferred)"
     else:
         r_best = min(d[2] for d in drivable)
         near = [d for d in drivable if d[2] <= 1.05 * r_best]

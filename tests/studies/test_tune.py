@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sumo_bridge.runner import execute_task
+from sumo_bridge.runner import RunTask, execute_task
 from sumo_bridge.sim.scenario import scenario_from_mapping
 from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, run_tune, train_scenarios
 
@@ -61,16 +61,17 @@ def _grid_cost(spec, k, phi):
     scs = train_scenarios(spec, m, "smc-sat", {"k_mps2": k, "phi_mps": phi})
     summ = []
     for sc in scs:
-        res = execute_task({"run_id": "g", "scenario": sc, "sumo": "auto", "rows": False})
-        summ.append({key: res["summary"][key] for key in KEEP})
+        res = execute_task(RunTask("g", sc, sumo="auto", rows=False))
+        summ.append({key: res.summary[key] for key in KEEP})
     return candidate_cost(spec, m, summ, math.nan)["cost"]
 
 
 def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
     """smc-sat (k, phi) on 12 s of the paper track (the first turn) under a binding effort budget: the
-    tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 93 % of
-    it; effort grows with k/phi, the error falls with it)."""
-    spec = load_tune_spec(_spec(tmp_path))
+    tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 87 % of
+    it; effort grows with k/phi, the error falls with it). The budget, 0.006 rad/s, is below the effort of
+    the unconstrained grid optimum (0.0074 rad/s at k = 100, phi = 0.056), so it binds."""
+    spec = load_tune_spec(_spec(tmp_path, budget=0.006))
     grid = [(k, phi, _grid_cost(spec, k, phi)) for k in np.geomspace(0.3, 100.0, 12)
             for phi in np.geomspace(0.005, 1.0, 12)]
     best_grid = min(c for _k, _p, c in grid)
