@@ -164,6 +164,15 @@ def replace_gains(gains, overrides: dict[str, float]):
 
 
 @dataclass(frozen=True)
+class PlannerActuator:
+    """What a planning law (:attr:`ControllerSpec.planner`) knows of the steering actuator (SI)."""
+
+    delta_max_rad: float  # steering angle limit [rad]
+    rate_max_radps: float  # steering rate limit [rad/s] (inf: none)
+    lag_s: float = 0.0  # the actuator's first-order lag [s]
+
+
+@dataclass(frozen=True)
 class ControllerSpec:
     """Registry entry: everything the loop needs to run a law.
 
@@ -172,6 +181,15 @@ class ControllerSpec:
     memoryless law leaves it at :func:`no_memory`. ``gains`` maps a configuration name (``paper``,
     ``realistic``) to the default gains dataclass; ``realistic`` is used for any configuration not listed.
     One gains instance instead of a mapping is the default of both configurations.
+
+    ``planner``: a law whose compiled step only applies a plan that Python computes (the MPC: OSQP cannot
+    run inside the kernel) gives ``planner(gains_arr, nom_arr, actuator, road) -> planner``, where the
+    planner has ``period_s`` (how often it plans), ``plan(obs, mem) -> bool`` (plan from the observation
+    the law would see and write the plan into its memory; False on a failed solve) and ``stats.summary()``
+    (its counts for the run's summary). ``actuator`` has ``delta_max_rad``, ``rate_max_radps`` (inf: no
+    limit) and ``lag_s``; ``road(s) -> (kappa, v_ref)`` gives the path's curvature and speed profile at arc
+    lengths s. The loop calls it between kernel calls (``sumo_bridge/sim/planning.py``); a path that runs
+    whole episodes in one compiled call must leave such laws to the loop. None: a compiled law alone.
     """
 
     name: str
@@ -184,6 +202,7 @@ class ControllerSpec:
     # (gains, dt_s, b1_plant, b1_nominal) -> the linearised loop gain of the law's boundary layer over one
     # control period; discrete-time stable below 2 (None: the law has no such bound)
     loop_gain: Callable | None = None
+    planner: Callable | None = None  # (gains_arr, nom, actuator, road) -> the Python-side planner
 
     def __post_init__(self) -> None:
         if not isinstance(self.gains, dict):  # one instance: the same defaults in both configurations

@@ -32,9 +32,8 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from .base import ControllerSpec, Diag, Nom, Obs, gain_index
+from .base import ControllerSpec, Diag, Nom, Obs, PlannerActuator, gain_index
 from .observers import dob_estimate, dob_initial_state, dob_update
-from .mpc_qp import DELTA, EPSI, EY, NX, R, VY, LTVProblem, PlanStats, Vehicle, Weights, timed
 
 MAX_HORIZON = 200
 
@@ -50,12 +49,11 @@ class MPCGains:
     q_epsi: float = 0.0  # weight on (e_psi - e_psi_ref)^2, e_psi_ref the road's steady heading [1/rad^2]
     r_delta: float = 1.0  # weight on (delta - delta_ref)^2, delta_ref the road's steady steering [1/rad^2]
     r_rate: float = 1.0  # weight on the steering rate (d delta/dt)^2 [s^2/rad^2]
-    q_yl: float = 100.0  # weight on the look-ahead error (e_y + L_s e_psi)^2, L_s the scenario's lookahead_m [1/m^2]
+    q_yl: float = 100.0  # weight on the look-ahead error (e_y + L_s e_psi)^2, L_s = lookahead_m [1/m^2]
     horizon: float = 25.0  # prediction steps N [-] (a whole number, 1 to 200)
     dt_pred_s: float = 0.05  # prediction step [s]
     dt_mpc_s: float = 0.02  # solve period: a new plan every dt_mpc_s, applied at the control rate between [s]
-    # gain l1 of the disturbance observer on e_y_dot (docs/model.md 3.3 with l2 = 0; 0: off) [1/s]
-    l_dob_1ps: float = 6.0
+    l_dob_1ps: float = 6.0  # observer gain l1 of the disturbance on e_y (docs/model.md 3.3; 0: off) [1/s]
 
     def __post_init__(self) -> None:
         for name in ("q_ey", "q_epsi", "r_delta", "q_yl", "l_dob_1ps"):
@@ -64,7 +62,8 @@ class MPCGains:
         if not (math.isfinite(self.r_rate) and self.r_rate > 0):
             raise ValueError(f"mpc gain r_rate must be > 0 (the QP needs it), got {self.r_rate!r}")
         if not (self.horizon == int(self.horizon) and 1 <= self.horizon <= MAX_HORIZON):
-            raise ValueError(f"mpc gain horizon must be a whole number in [1, {MAX_HORIZON}], got {self.horizon!r}")
+            raise ValueError(f"mpc gain horizon must be a whole number in [1, {MAX_HORIZON}], "
+                             f"got {self.horizon!r}")
         for name in ("dt_pred_s", "dt_mpc_s"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"mpc gain {name} must be > 0, got {getattr(self, name)!r}")
@@ -108,8 +107,10 @@ def disturbance_estimate(obs, gains, mem):
 
 @njit(cache=True, error_model="numpy")
 def mpc_step(obs, nom, gains, mem, diag):
-    """The planned steering angle at t + lead (linear between the plan's points, the last one held); the
-    disturbance observer advances one period (forward Euler, docs/model.md 3.3)."""
+    """delta = plan(t + lead) [rad]: the planned steering angle at the period's time plus the actuator's
+    lag, linear between the plan's points (k dt_pred after its start; before it the first, after it the
+    last held; no plan yet: the measured delta). The disturbance observer advances one period
+    (d_hat = p + l1 e_y, forward Euler, docs/model.md 3.3)."""
     l1 = gains[G.L_DOB_1PS]
     diag[Diag.D_HAT] = disturbance_estimate(obs, gains, mem)
     mem[M.P_DOB] = dob_update(mem[M.P_DOB], obs[Obs.E_Y_M], ey_rate_free(obs), 0.0, 0.0, 0.0, l1, 0.0,
@@ -129,15 +130,6 @@ def mpc_step(obs, nom, gains, mem, diag):
     return mem[M.PLAN + i] + f * (mem[M.PLAN + i + 1] - mem[M.PLAN + i])
 
 
-@dataclass(frozen=True)
-class Actuator:
-    """What the planner knows of the steering actuator: its limits and its lag (SI)."""
-
-    delta_max_rad: float
-    rate_max_radps: float  # inf: no rate limit
-    lag_s: float = 0.0
-
-
 class MPCPlanner:
     """The Python side of the MPC of one run (see the module docstring).
 
@@ -145,7 +137,10 @@ class MPCPlanner:
     ``s`` [m] (an array). ``period_s`` is how often the loop must call :meth:`plan`; ``stats`` counts the
     solves, failures and solve times."""
 
-    def __init__(self, gains_arr: np.ndarray, nom: np.ndarray, actuator: Actuator, road):
+    def __init__(self, gains_arr: np.ndarray, nom: np.ndarray, actuator: PlannerActuator, road):
+        # here, not at import: the QP's module (and OSQP, scipy) load only for a run of this law
+        from .mpc_qp import LTVProblem, PlanStats, Vehicle, Weights
+
         g = self.gains = np.asarray(gains_arr, float)
         self.weights = Weights(q_ey=g[G.Q_EY], q_epsi=g[G.Q_EPSI], r_delta=g[G.R_DELTA], r_rate=g[G.R_RATE],
                                n=int(g[G.HORIZON]), dt_s=g[G.DT_PRED_S], q_yl=g[G.Q_YL],
@@ -161,6 +156,8 @@ class MPCPlanner:
     def plan(self, obs: np.ndarray, mem: np.ndarray) -> bool:
         """Solve at the observation ``obs`` (layout :class:`~controllers.base.Obs`) and write the plan into
         ``mem``; False (and ``mem`` unchanged) on a failed solve."""
+        from .mpc_qp import DELTA, EPSI, EY, NX, R, VY, timed
+
         x0 = np.zeros(NX)
         x0[EY], x0[EPSI] = obs[Obs.E_Y_M], obs[Obs.E_PSI_RAD]
         x0[VY], x0[R], x0[DELTA] = obs[Obs.VY_MPS], obs[Obs.R_RADPS], obs[Obs.DELTA_RAD]
@@ -177,7 +174,7 @@ class MPCPlanner:
         return ok
 
 
-def make_planner(gains_arr, nom, actuator: Actuator, road) -> MPCPlanner:
+def make_planner(gains_arr, nom, actuator: PlannerActuator, road) -> MPCPlanner:
     """The planner of one run (``ControllerSpec.planner``)."""
     return MPCPlanner(gains_arr, nom, actuator, road)
 
@@ -187,6 +184,7 @@ SPEC = ControllerSpec(
     summary="linear time-varying MPC on (e_y, e_psi, v_y, r, delta), OSQP every dt_mpc_s, road feed-forward",
     step=mpc_step,
     init_memory=mpc_init,
-    gains={"paper": MPCGains(), "realistic": MPCGains()},
+    gains=MPCGains(),
     in_paper=False,
+    planner=make_planner,
 )

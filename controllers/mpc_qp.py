@@ -280,6 +280,8 @@ class PlanStats:
     times_s: list = field(default_factory=list)
 
     def summary(self) -> dict:
+        """``mpc_solves``, ``mpc_failures``, ``mpc_solve_median_s``, ``mpc_solve_p99_s`` (NaN without a
+        solve): the run summary's fields of the planner."""
         t = np.asarray(self.times_s, float)
         return {
             "mpc_solves": self.solves,
@@ -308,6 +310,14 @@ class LTVProblem:
         self._solver = None
         self._last_u: np.ndarray | None = None
         self._last_t0 = math.nan
+        # load OSQP, scipy.sparse and the compiled QP builder now, so that the first solve's time is a
+        # solve's (the loop creates the planner before its clock starts)
+        import osqp  # noqa: F401
+        from scipy import sparse  # noqa: F401
+
+        z = np.zeros(n)
+        condensed(self._veh, z + 10.0, z, 0.0, np.zeros(NX), w.q_ey, w.q_epsi, w.r_delta, w.r_rate, w.q_yl,
+                  w.ls_m, w.dt_s)
 
     def _setup(self, h, f, lo, hi) -> None:
         import osqp
@@ -320,6 +330,8 @@ class LTVProblem:
                            check_termination=25)
 
     def bounds(self, delta0: float) -> tuple[np.ndarray, np.ndarray]:
+        """(l, u) of the constraints [u_0..u_N-1; delta_1 - delta_0 .. delta_N - delta_0] from the steering
+        angle ``delta0`` [rad] (clipped into the limits): the rate and angle limits."""
         n = self.w.n
         d0 = min(max(delta0, -self.delta_max), self.delta_max)
         lo = np.concatenate([np.full(n, -self.rate_max), np.full(n, -self.delta_max - d0)])
@@ -334,6 +346,9 @@ class LTVProblem:
                          w.r_rate, w.q_yl, w.ls_m, w.dt_s)
 
     def solve(self, x0: np.ndarray, s0_m: float, v0_mps: float, t0_s: float, d_mps: float = 0.0):
+        """Solve at state ``x0`` (5,), arc length ``s0_m`` [m], speed ``v0_mps`` [m/s], time ``t0_s`` [s]
+        (for the warm start's shift) and disturbance estimate ``d_mps`` [m/s]: (ok, u [rad/s] (N,),
+        delta [rad] (N + 1,)), or (False, None, None) when OSQP did not report the problem solved."""
         n, dt = self.w.n, self.w.dt_s
         h, f = self.build(x0, s0_m, v0_mps, d_mps)
         lo, hi = self.bounds(float(x0[DELTA]))

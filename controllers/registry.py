@@ -20,6 +20,7 @@ LAW_MODULES: tuple[str, ...] = (
     "stanley",
     "pure_pursuit",
     "lqr",
+    "mpc",  # plans in Python between kernel calls (ControllerSpec.planner)
 )
 """The modules of this package that hold a law, in the order the laws are listed everywhere."""
 
@@ -44,7 +45,7 @@ def _collect(modules: tuple[str, ...]) -> dict[str, ControllerSpec]:
 
 CONTROLLERS: dict[str, ControllerSpec] = _collect(LAW_MODULES)
 """Every registered law by name (``smc``, ``smc-sat``, ``st-smc``, ``asmc-dob``, ``afsmc-dob``, ``stanley``,
-``pure-pursuit``, ``lqr``)."""
+``pure-pursuit``, ``lqr``, ``mpc``)."""
 
 
 def get(name: str) -> ControllerSpec:

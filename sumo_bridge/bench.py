@@ -21,7 +21,14 @@ from the per-step figures:
    (the same run offline). Goal: <= 50 us;
 9. the cold-cache compile: ``lateral-study warmup`` in a fresh process with an empty cache folder
    (reported, no goal; skipped with ``--quick``);
-10. the per-step cost against the traffic count, for (1) and (2).
+10. the per-step cost against the traffic count, for (1) and (2);
+14. the Magic Formula tyre in the kernel: control periods per second of the realistic configuration offline
+    (plant RK4 at 0.1 ms, two tyre forces per stage) with ``--tyre pacejka`` against Dugoff, measured
+    alternately. Goal: >= 2/3 of Dugoff's speed (the same speed class);
+15. the MPC: a 90 s realistic run offline on the paper track, its loop's wall time and the planner's
+    solves, median and 99th-percentile solve time (no goal).
+
+(11)-(13) are the study-throughput figures of a later change.
 
 ``--sumo-lateral-resolution 0`` runs (1)-(3), (8) and (10) with SUMO's sublane model off. The bench
 prints the machine's load average before and after: the project's machine is shared, and figures move
@@ -54,6 +61,7 @@ GOALS = {  # name: (operator, bound, what)
     "startup_ratio": ("<=", 3.0, "(6) start-up / bare libsumo script"),
     "batch_margin": ("<=", 1.0, "(7) batch wall / (1.3 sum(wall_loop_s)/2 + 2 s)"),
     "no_traffic_step_us": ("<=", 50.0, "(8) co-simulated step without traffic [us]"),
+    "pacejka_speed": (">=", 2.0 / 3.0, "(14) kernel with the Pacejka tyre / with Dugoff"),
 }
 
 
@@ -406,6 +414,31 @@ def _levels(b: _Bench) -> None:
                    f"{row['cosim_us_per_step']:7.0f} us/step, ratio {row['ratio']:.2f}")
 
 
+def _models(b: _Bench) -> None:
+    """(14) the Pacejka tyre against Dugoff in the kernel, (15) the MPC's solves."""
+    n = 20_000 if b.quick else 100_000
+    speeds: dict = {"dugoff": [], "pacejka": []}
+    for _ in range(b.reps):  # alternately, so that a change of the machine's load hits both alike
+        for tyre in speeds:
+            speeds[tyre].append(kernel_steps_per_s(replace(b.empty, tyre=tyre), n))
+    kd, kp = statistics.median(speeds["dugoff"]), statistics.median(speeds["pacejka"])
+    b.res.update({"14_dugoff_steps_per_s": kd, "14_pacejka_steps_per_s": kp, "14_pacejka_over_dugoff": kp / kd})
+    b.goal("pacejka_speed", kp / kd)
+    b.progress(f"(14) kernel, realistic, offline: Dugoff {kd / 1e3:.0f} k, Pacejka {kp / 1e3:.0f} k control "
+               f"periods/s: {kp / kd:.2f}")
+    from .runner import prepare
+    from .sim.loop import NullBackend, run_episode
+
+    setup = prepare(replace(b.empty, controller="mpc"))
+    s = run_episode(setup, NullBackend())[1]
+    b.res.update({"15_mpc_wall_loop_s": s.wall_loop_s, "15_mpc_solves": s.mpc_solves,
+                  "15_mpc_failures": s.mpc_failures, "15_mpc_solve_median_s": s.mpc_solve_median_s,
+                  "15_mpc_solve_p99_s": s.mpc_solve_p99_s})
+    b.progress(f"(15) mpc, {b.dur:g} s offline: {s.wall_loop_s:.2f} s; {s.mpc_solves} solves, "
+               f"{s.mpc_failures} failed, per solve median {s.mpc_solve_median_s * 1e3:.2f} ms, "
+               f"p99 {s.mpc_solve_p99_s * 1e3:.2f} ms  [no goal]")
+
+
 def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50, progress=print,
               lateral_resolution_m: float = 0.8) -> dict:
     """Measure every figure of the module docstring; returns them (with ``goals``, each met or not) and
@@ -418,6 +451,7 @@ def run_bench(quick: bool = False, repeats: int | None = None, traffic: int = 50
         _processes(b, Path(tmp))
         _no_traffic(b, Path(tmp))
     _levels(b)
+    _models(b)
     res = b.res
     res["goals"] = b.goals
     res["load_average_after"] = _load()

@@ -172,7 +172,8 @@ def relative_difference(ours: np.ndarray, theirs: np.ndarray) -> float:
 
 def comparison_table(h: float = 2e-3) -> str:
     """The table of docs/model.md 1.5: per manoeuvre, the peak yaw-rate difference between our plant and
-    CommonRoad's models as a fraction of CommonRoad's peak yaw rate (``python tests/commonroad_adapter.py``)."""
+    CommonRoad's models as a fraction of CommonRoad's peak yaw rate
+    (``python tests/commonroad_adapter.py``)."""
     from vehiclemodel.pacejka import PACEJKA_KY_PER_FZ, PACEJKA_MU_REF
 
     k = PACEJKA_KY_PER_FZ
@@ -193,7 +194,8 @@ def comparison_table(h: float = 2e-3) -> str:
                 ours_p = run_ours("pacejka", man, veh, mu=PACEJKA_MU_REF, h=h)[1]
                 pac, pach = relative_difference(ours_p, r_std), relative_difference(ours_p, r_stdh)
                 dug = relative_difference(run_ours("dugoff", man, veh, mu=PACEJKA_MU_REF, h=h)[1], r_std)
-                lines.append(f"| {man.name} | {peak_lateral_acc_mps2(man, r_std):.2f} | {np.abs(r_std).max():.4f} | "
+                peak = peak_lateral_acc_mps2(man, r_std)
+                lines.append(f"| {man.name} | {peak:.2f} | {np.abs(r_std).max():.4f} | "
                              f"{lin:.2g} | {lmu:.2g} | {pac:.2g} | {pach:.2g} | {dug:.2g} |")
     return "\n".join(lines)
 

@@ -43,8 +43,27 @@ def _conditions(t: Table) -> list[str]:
         "- Test 1's friction: the paper track's profile `paper-cos` (per lane the mean of 0.9 + 0.1 cos(2 pi t/30)), "
         "the same values in SUMO and the plant. Test 3: d(t) = sin(2 pi (t - 10)/20) m/s on e_y_dot; the "
         f"DOB/DOB-FS pair is AFSMC-DOB with `observer` = 0 / 1 at l2 = {L2_DOB_PAIR:g}.",
-        "- Errors: **y_L** = e_y + L_s sin(e_psi) (controlled) and **e_y** (the CG's); every claim gives both.\n",
+        "- Errors: **y_L** = e_y + L_s sin(e_psi) (controlled) and **e_y** (the CG's); every claim gives both.",
+        _tyres(t) + "\n",
     ]
+
+
+def _tyres(t: Table) -> str:
+    """Which tyre each figure used, from the table's ``tyre`` column (a figure shows one configuration's
+    runs; docs/model.md 1.3: near the friction limit the tyre decides the result)."""
+    parts = []
+    for cfg in CONFIG_ORDER:
+        d = t.df[t.df.config == cfg]
+        if d.empty:
+            continue
+        tyres = list(dict.fromkeys(d.tyre))
+        if len(tyres) == 1:
+            parts.append(f"every `{cfg}` ({cfg[0]}) run and figure `{tyres[0]}`")
+        else:
+            per = "; ".join(f"test {k}: " + ", ".join(f"`{x}`" for x in dict.fromkeys(d[d.test == k].tyre))
+                            for k in dict.fromkeys(d.test))
+            parts.append(f"`{cfg}` ({cfg[0]}) by test: {per}")
+    return "- Tyres (the table's `tyre` column): " + "; ".join(parts) + "."
 
 
 def _feasibility(out: Path) -> list[str]:
@@ -217,7 +236,8 @@ def write_report(out: Path, figs: list[Path], fair: Path | None = None) -> Path:
          "Vehicle* (AFSMC-DOB), Section 4. The model, the paper's corrected equations and the corrections found "
          "by simulation (E1-E13) are in [docs/model.md](../../docs/model.md).\n"]
     if t.quick:
-        L += [f"**Smoke run: every test shortened to {dur:g} s; the claims are not evaluated on it.**\n"]
+        L += [f"**Smoke run: every test shortened to {dur:g} s; the claims are not evaluated on it.**\n",
+              _tyres(t) + "\n"]
         L += _runs(t)
         p = out / "report.md"
         atomic_write_text(p, "\n".join(L) + "\n")

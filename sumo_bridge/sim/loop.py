@@ -7,6 +7,10 @@ the front bumper, keepRoute 3) with the true speed, steps SUMO, reads the pose b
 
 The loop is SUMO-agnostic: it talks to a :class:`TrafficBackend` (``sumo_bridge.sumo.backend.SumoBackend``
 or the offline :class:`NullBackend`).
+
+A law with a Python-side planner (``ControllerSpec.planner``: the MPC, whose QP solver cannot run inside
+the kernel) is the one exception to "one kernel call per SUMO step": the step's call is split where the
+planner plans (every ``dt_mpc_s``), and the planner runs in between (:mod:`.planning`).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from vehiclemodel.path import PathCol, path_pose
 from ..errors import UserError
 from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, fill_preview, new_stats, record_row
 from .kernel_cache import make_advance
+from .planning import RunPlanner
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col, RunSummary
 from .setup import RunSetup
 
@@ -146,6 +151,8 @@ class _Episode:
         self.trace: list | None = [] if sc.trace_duration_s > 0 else None
         self.trace_t0, self.trace_t1 = sc.trace_start_s, sc.trace_start_s + sc.trace_duration_s
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
+        # a law that plans in Python between kernel calls (the MPC): its planner (sim/planning.py)
+        self.planner = RunPlanner(setup, self.dt) if setup.spec.planner is not None else None
         self._prime()
 
     def _prime(self) -> None:
@@ -170,8 +177,10 @@ class _Episode:
         noise = self.no_noise
         if self.noise_rng is not None:
             noise = self.noise_rng.standard_normal((self.n_ctrl, N_NOISE)) * self.noise_std
-        if self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s and t0 < self.trace_t1:
-            return self._traced_segment(t0, v_cap, noise)
+        traced = (self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s
+                  and t0 < self.trace_t1)
+        if traced or self.planner is not None:
+            return self._split_segment(t0, v_cap, noise, traced)
         code, k_done = self._advance(t0, self.n_ctrl, v_cap, noise)
         return Status(code), t0 + k_done * self.dt
 
@@ -181,21 +190,30 @@ class _Episode:
                             su.nom, su.gains_arr, self.mem, self.diag, self.obs, self.stats, self.lim, self.work,
                             noise, self.hist)
 
-    def _traced_segment(self, t0: float, v_cap: float, noise: np.ndarray) -> tuple[Status, float]:
-        """The same SUMO step one control period at a time, recording the applied command and the
-        road-wheel angle at the control rate (the per-step envelope and statistics as for one call)."""
-        st = self.stats
+    def _split_segment(self, t0: float, v_cap: float, noise: np.ndarray,
+                       traced: bool) -> tuple[Status, float]:
+        """The same SUMO step in several kernel calls (the per-step envelope and statistics as for one
+        call): one control period at a time when ``traced``, recording the applied command and the
+        road-wheel angle at the control rate; and split where the planner plans (sim/planning.py)."""
+        st, pl = self.stats, self.planner
         p2p, n_steps = st[St.SUM_P2P], st[St.N_STEPS]
         lo, hi = np.inf, -np.inf
         code, n_done = Status.OK, 0
-        for k in range(self.n_ctrl):
+        while n_done < self.n_ctrl:
+            k = n_done
             t = t0 + k * self.dt  # the kernel's own t0 + k dt: the same floating-point times
-            code, done = self._advance(t, 1, v_cap, noise[k:k + 1] if noise.shape[0] else noise)
+            n = 1 if traced else self.n_ctrl - k
+            if pl is not None:
+                pl.plan_if_due(self, t, v_cap, noise, k)
+                n = min(n, pl.periods_until_plan())
+            code, done = self._advance(t, n, v_cap, noise[k:k + n] if noise.shape[0] else noise)
             lo, hi = min(lo, st[St.STEP_MIN]), max(hi, st[St.STEP_MAX])
-            if done and self.trace_t0 <= t < self.trace_t1:
+            if traced and done and self.trace_t0 <= t < self.trace_t1:
                 self.trace.append((t, st[St.LAST_APPLIED], self.x[X.DELTA_RAD]))
             n_done += done
-            if code != Status.OK:
+            if pl is not None:
+                pl.advanced(done)
+            if code != Status.OK or done == 0:
                 break
         st[St.STEP_MIN], st[St.STEP_MAX] = lo, hi
         st[St.SUM_P2P], st[St.N_STEPS] = p2p + (hi - lo if hi >= lo else 0.0), n_steps + (1 if hi >= lo else 0)
@@ -432,6 +450,7 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
         min_leader_gap_m=_nanmin(rows[:, Col.LEADER_GAP_M]),
         n_control_steps=int(stats[St.N]),
         warnings="; ".join(setup.warnings),
+        **(ep.planner.summary() if ep.planner is not None else {}),
     )
 
 

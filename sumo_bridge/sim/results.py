@@ -71,6 +71,12 @@ class RunSummary:
     Safety (per SUMO step, over the run): ``min_ttc_s`` the least time to collision with the ego's leader
     (NaN/null if the ego never closed in on one), ``min_leader_gap_m`` the least bumper-to-bumper gap to it
     (NaN/null without a leader); the time-series columns ``ttc_s`` and ``leader_gap_m``.
+
+    A law that plans in Python between kernel calls (``ControllerSpec.planner``: the MPC) reports its
+    solves: ``mpc_solves``, ``mpc_failures`` (solves the solver did not report as solved; the last feasible
+    plan stayed in force, the run went on) and the median and 99th percentile of the wall time per solve
+    (``mpc_solve_median_s``, ``mpc_solve_p99_s``; wall times, so not in ``runs.csv``). 0 and NaN for any
+    other law.
     """
 
     completed: bool  # the run drove its duration or its whole open route
@@ -107,6 +113,10 @@ class RunSummary:
     min_leader_gap_m: float  # least bumper-to-bumper gap to the leader [m] (NaN without a leader)
     n_control_steps: int  # control periods simulated
     warnings: str  # the set-up's warnings, "; "-separated
+    mpc_solves: int = 0  # solves of a planning law (the MPC's QP)
+    mpc_failures: int = 0  # of them failed (max iterations, infeasible): the last feasible plan ran on
+    mpc_solve_median_s: float = math.nan  # median wall time per solve [s]
+    mpc_solve_p99_s: float = math.nan  # 99th percentile of the wall time per solve [s]
     wall_s: float = math.nan  # wall-clock time of the whole run [s]
     wall_loop_s: float = math.nan  # wall-clock time from SUMO's start on [s]
 
@@ -144,8 +154,11 @@ RUNS_CONTEXT_COLUMNS: tuple[str, ...] = ("route_length_m", "path_smoothing_max_d
 """Columns of ``runs.csv`` about the route a run drove, after every resolved scenario field (the flat
 names of :mod:`sumo_bridge.sim.flat`: ``controller``, ..., ``vehicle.mass_kg``, ``gains.c_1ps``)."""
 
-RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m not in ("wall_s", "wall_loop_s"))
-"""The summary metrics of ``runs.csv``: all but wall-clock time, so the table is deterministic."""
+WALL_METRICS: tuple[str, ...] = ("mpc_solve_median_s", "mpc_solve_p99_s", "wall_s", "wall_loop_s")
+"""The summary metrics that are wall-clock times (not deterministic)."""
+
+RUNS_METRICS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m not in WALL_METRICS)
+"""The summary metrics of ``runs.csv``: all but wall-clock times, so the table is deterministic."""
 
 TIMING_COLUMNS: tuple[str, ...] = ("run_id", "status", "attempts", "wall_s", "worker")
 """``timing.csv``: the non-deterministic side of a batch (attempts, wall time, worker)."""

@@ -14,7 +14,7 @@ def test_bench_quick_prints_every_figure_and_the_goals(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "bench", "--quick", "--json", str(out)],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    for k in range(1, 11):
+    for k in (*range(1, 11), 14, 15):
         assert f"({k})" in r.stdout, r.stdout
     assert "goals:" in r.stdout and "load average" in r.stdout
     res = json.loads(out.read_text())
@@ -33,7 +33,10 @@ def test_bench_quick_prints_every_figure_and_the_goals(tmp_path):
     assert [row["traffic"] for row in res["10_levels"]] == [0, 50]
     assert all(row["floor_us_per_step"] > 0 and row["cosim_us_per_step"] > 0 for row in res["10_levels"])
     goals = {g["goal"]: g for g in res["goals"]}
-    assert set(goals) == {"coupling_ratio", "kernel_speedup", "startup_ratio", "no_traffic_step_us"}
+    assert set(goals) == {"coupling_ratio", "kernel_speedup", "startup_ratio", "no_traffic_step_us", "pacejka_speed"}
+    assert res["14_pacejka_over_dugoff"] == res["14_pacejka_steps_per_s"] / res["14_dugoff_steps_per_s"]
+    assert res["15_mpc_solves"] == 250 and res["15_mpc_failures"] == 0  # 5 s at one solve per 20 ms
+    assert 0 < res["15_mpc_solve_median_s"] <= res["15_mpc_solve_p99_s"]
     for g in goals.values():  # the verdict is the comparison it prints
         assert g["met"] == (g["value"] <= g["bound"] if g["op"] == "<=" else g["value"] >= g["bound"])
         assert ("met    " if g["met"] else "NOT MET") in r.stdout

@@ -216,7 +216,8 @@ def test_gain_layouts_of_every_law():
                 continue
             assert [m.name for m in idx] == [f.name.upper() for f in fields], name
             for f in fields:  # an override lands where the law reads it
-                assert gains_to_array(replace_gains(g, {f.name: 123.5}))[idx[f.name.upper()]] == 123.5
+                # 123 (a whole number: the MPC's horizon must be one)
+                assert gains_to_array(replace_gains(g, {f.name: 123.0}))[idx[f.name.upper()]] == 123.0
 
 
 # ---------------------------------------------------------------------------------------- closed loops

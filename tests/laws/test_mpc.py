@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from controllers.base import N_DIAG, N_OBS, LateralObservation, Obs, gains_to_array, nominal_array, replace_gains
+from controllers.base import (
+    N_DIAG, N_OBS, LateralObservation, Obs, PlannerActuator, gains_to_array, nominal_array, replace_gains,
+)
 from controllers.blocks import feedforward_steer_rad
-from controllers.mpc import G, Actuator, M, MPCGains, MPCPlanner, mpc_init, mpc_step
+from controllers.mpc import G, M, MPCGains, MPCPlanner, mpc_init, mpc_step
 from controllers.mpc_qp import (
     DELTA, EPSI, EY, NX, R, LTVProblem, Vehicle, Weights, condensed, continuous_model, discretise, expm_small,
     horizon_road, predict, steady_state, vehicle_array,
@@ -91,7 +93,8 @@ def test_prediction_follows_the_plant_in_the_linear_range():
     for i in (EY, EPSI, R, DELTA):
         scale = np.abs(out[:, i] - out[0, i]).max()
         assert scale > 0
-        assert np.abs(pred[:, i] - out[:, i]).max() < 0.02 * scale + 1e-9, (i, np.abs(pred[:, i] - out[:, i]).max())
+        err = np.abs(pred[:, i] - out[:, i]).max()
+        assert err < 0.02 * scale + 1e-9, (i, err)
 
 
 def _weights(**kw):
@@ -154,8 +157,9 @@ def test_qp_unconstrained_optimum_and_constraints():
 def test_failed_solve_keeps_the_last_plan_and_is_counted():
     """A solve that stops at max iterations is a failure: counted, and the memory keeps the last plan."""
     g = gains_to_array(MPCGains())
-    planner = MPCPlanner(g, NOM, Actuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
-    obs = LateralObservation(t_s=0.0, dt_s=1e-3, e_y_m=0.3, e_psi_rad=0.0, kappa_1pm=0.005, vx_mps=20.0).to_array()
+    planner = MPCPlanner(g, NOM, PlannerActuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
+    obs = LateralObservation(t_s=0.0, dt_s=1e-3, e_y_m=0.3, e_psi_rad=0.0, kappa_1pm=0.005,
+                             vx_mps=20.0).to_array()
     mem = mpc_init(g, NOM, obs)
     assert planner.plan(obs, mem)
     before = mem.copy()
@@ -176,7 +180,7 @@ def test_plans_are_deterministic():
                              r_radps=0.1).to_array()
     mems = []
     for _ in range(2):
-        planner = MPCPlanner(g, NOM, Actuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
+        planner = MPCPlanner(g, NOM, PlannerActuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
         mem = mpc_init(g, NOM, obs)
         for k in range(5):  # warm-started solves
             o = obs.copy()

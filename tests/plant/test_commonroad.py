@@ -23,7 +23,8 @@ def _manoeuvres(ays, speeds=(15.0, 30.0)):
 
 def test_tyre_coefficients_are_commonroads():
     """The Magic Formula's coefficients are the package's tyre (Althoff and Wuersching 2020, Table 7), and
-    our pure-slip force is its ``formula_lateral`` (no camber) with friction p_Dy1 and stiffness -p_Ky1 F_z."""
+    our pure-slip force is its ``formula_lateral`` (no camber) with friction p_Dy1 and stiffness
+    -p_Ky1 F_z."""
     from vehiclemodels.utils.tire_model import formula_lateral
 
     tire = ca.commonroad_params().tire

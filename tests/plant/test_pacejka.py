@@ -22,7 +22,8 @@ def test_slope_peak_and_tail(mu):
     the peak at large slip (the drop Dugoff's law does not have)."""
     c = V.cf_n_per_rad
     h = 1e-7
-    assert (pacejka_force_n(h, c, FZF, mu) - pacejka_force_n(-h, c, FZF, mu)) / (2 * h) == pytest.approx(c, rel=1e-6)
+    slope = (pacejka_force_n(h, c, FZF, mu) - pacejka_force_n(-h, c, FZF, mu)) / (2 * h)
+    assert slope == pytest.approx(c, rel=1e-6)
     a = np.linspace(-1.2, 1.2, 2401)
     f = np.array([pacejka_force_n(x, c, FZF, mu) for x in a])
     np.testing.assert_allclose(f, -f[::-1], rtol=0, atol=1e-9)
@@ -30,12 +31,14 @@ def test_slope_peak_and_tail(mu):
     assert pacejka_force_n(a_pk, c, FZF, mu) == pytest.approx(mu * FZF, rel=1e-9)
     assert f.max() <= mu * FZF * (1 + 1e-12)
     assert a[np.argmax(f)] == pytest.approx(a_pk, abs=1e-3)
-    assert pacejka_force_n(1e4, c, FZF, mu) == pytest.approx(mu * FZF * math.sin(PACEJKA_C * math.pi / 2), rel=1e-3)
+    tail = mu * FZF * math.sin(PACEJKA_C * math.pi / 2)
+    assert pacejka_force_n(1e4, c, FZF, mu) == pytest.approx(tail, rel=1e-3)
     assert tyre_force_n(PACEJKA, 0.05, c, FZF, mu) == pacejka_force_n(0.05, c, FZF, mu)
 
 
 def test_peak_slip_scales_with_friction():
-    """Friction scaling keeps the stiffness: the peak moves to mu times the slip (B = C_alpha / (C mu F_z))."""
+    """Friction scaling keeps the stiffness: the peak moves to mu times the slip
+    (B = C_alpha / (C mu F_z))."""
     a1 = pacejka_peak_slip_rad(V.cf_n_per_rad, FZF, 1.0)
     assert 0.1 < a1 < 0.2
     assert pacejka_peak_slip_rad(V.cf_n_per_rad, FZF, 0.3) == pytest.approx(0.3 * a1, rel=1e-9)
@@ -48,7 +51,8 @@ def _step_response(tyre: str, v_mps=30.0, ask_mps2=10.9, mu=PACEJKA_MU_REF, t_en
     wb = V.lf_m + V.lr_m
     kv = V.lr_m * V.mass_kg / (V.cf_n_per_rad * wb) - V.lf_m * V.mass_kg / (V.cr_n_per_rad * wb)
     delta = ask_mps2 / v_mps**2 * (wb + kv * v_mps**2)
-    path = circle_path(v_mps**2 / ask_mps2, 1000.0).with_column(PathCol.VREF_MPS, v_mps).with_column(PathCol.MU, mu)
+    path = circle_path(v_mps**2 / ask_mps2, 1000.0).with_column(PathCol.VREF_MPS, v_mps)
+    path = path.with_column(PathCol.MU, mu)
     p = plant_array(V, ActuatorParams(mode="rate"), tyre=tyre)
     x = np.zeros(N_X)
     x[X.S_M], x[X.VX_MPS] = 5.0, v_mps

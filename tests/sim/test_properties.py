@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from controllers import registry
 from controllers.base import N_OBS, LateralController, Obs
-from controllers.base import nominal_array
+from controllers.base import nominal_array, replace_gains
 from sumo_bridge.runner import prepare
 from sumo_bridge.sim.loop import NullBackend, run_episode
 from sumo_bridge.sim.scenario import Scenario
@@ -220,10 +220,16 @@ def test_control_law_output_finite_for_finite_observations(name, config, dt, seq
 
 
 def _scale_gains(gains, factor):
+    """Every positive gain times ``factor``, but those the law's gains refuse at that value (the MPC's
+    horizon has at most 200 steps)."""
     kw = {}
     for f in dataclasses.fields(gains):
         v = getattr(gains, f.name)
         if isinstance(v, float) and not isinstance(v, bool) and v > 0:
+            try:
+                replace_gains(gains, {f.name: v * factor})
+            except ValueError:
+                continue
             kw[f.name] = v * factor
     return tuple(sorted(kw.items()))
 

@@ -9,7 +9,7 @@ import math
 
 from sumo_bridge.runner import RunTask, TaskResult, execute_task, prepare, summary_header, summary_record
 from sumo_bridge.sim.loop import NullBackend, run_episode
-from sumo_bridge.sim.results import RUNS_METRICS, SUMMARY_METRICS, RunSummary, write_json
+from sumo_bridge.sim.results import RUNS_METRICS, SUMMARY_METRICS, WALL_METRICS, RunSummary, write_json
 from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol, circle_path
 
@@ -21,8 +21,10 @@ def _setup():
 
 def test_the_metrics_are_the_fields_of_run_summary():
     assert SUMMARY_METRICS == tuple(f.name for f in dataclasses.fields(RunSummary))
-    assert RUNS_METRICS == tuple(m for m in SUMMARY_METRICS if not m.startswith("wall"))
-    assert len(SUMMARY_METRICS) == 36 and len(set(SUMMARY_METRICS)) == 36
+    # the wall-clock times (the run's, and the MPC planner's per solve) stay out of runs.csv
+    assert set(WALL_METRICS) == {m for m in SUMMARY_METRICS if m.startswith("wall") or m.startswith("mpc_solve_")}
+    assert RUNS_METRICS == tuple(m for m in SUMMARY_METRICS if m not in WALL_METRICS)
+    assert len(SUMMARY_METRICS) == 40 and len(set(SUMMARY_METRICS)) == 40
 
 
 def test_a_run_fills_every_metric_and_the_record_keeps_the_order(tmp_path):
