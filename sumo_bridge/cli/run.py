@@ -136,6 +136,10 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
         print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
               f"NOT healthy: {n_off} off-route step{'' if n_off == 1 else 's'}" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
+    if summary.get("mpc_solves", 0) > 0:  # a law that plans in Python between kernel calls (the MPC)
+        print(f"  planner: {summary['mpc_solves']} solves, {summary['mpc_failures']} failed (the last feasible plan "
+              f"kept), per solve median {summary['mpc_solve_median_s'] * 1e3:.2f} ms, "
+              f"p99 {summary['mpc_solve_p99_s'] * 1e3:.2f} ms")
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
 

@@ -152,14 +152,15 @@ def test_bad_tune_specs_are_one_line(tmp_path):
 
 
 def test_fair_pipeline_quick(tmp_path):
-    """The whole pipeline on a shortened copy of the committed spec: every stage writes its table and the
-    report names a winner for each measure."""
+    """The whole pipeline on a shortened copy of the committed spec, with the MPC added: every stage
+    writes its table, the report names a winner for each measure, and the MPC is tuned under both effort
+    measures and evaluated like the others."""
     src = (REPO / "networks" / "studies" / "fair_comparison.toml").read_text()
     quick = (src.replace("maxiter = 12", "maxiter = 1").replace("popsize = 5", "popsize = 1")
              .replace("n = 30", "n = 2").replace("duration_s = 90.0", "duration_s = 4.0")
              .replace("duration_s = 45.0", "duration_s = 4.0")
              .replace('controllers = ["afsmc-dob", "asmc-dob", "st-smc", "smc-sat", "smc", "stanley", '
-                      '"pure-pursuit", "lqr"]', 'controllers = ["afsmc-dob", "asmc-dob"]'))
+                      '"pure-pursuit", "lqr"]', 'controllers = ["afsmc-dob", "asmc-dob", "mpc"]'))
     spec = tmp_path / "quick.toml"
     spec.write_text(quick)
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "fair", str(spec), "--out", str(tmp_path / "f"),
@@ -175,6 +176,14 @@ def test_fair_pipeline_quick(tmp_path):
     on_mc = abl[abl.test.str.startswith("mc-draw-")]
     assert sorted(on_mc.test.unique()) == ["mc-draw-000", "mc-draw-001"] and on_mc.variant.nunique() == 3
     assert "Paired over the Monte Carlo draws" in rep and "on the Monte Carlo draws" in rep
+    pd = __import__("pandas")
+    for m in ("feedback", "noisy"):  # both effort measures tune the MPC
+        assert "mpc" in set(pd.read_csv(tmp_path / "f" / "tune" / m / "tuned.csv").controller), m
+        assert (tmp_path / "f" / "tune" / m / "gains" / "mpc.toml").is_file()
+    test = pd.read_csv(tmp_path / "f" / "test" / "runs.csv")
+    mpc = test[test.controller == "mpc"]
+    assert len(mpc) == len(test[test.controller == "afsmc-dob"]) > 0
+    assert (mpc.mpc_solves > 0).all() and "mpc_solve_median_s" not in test.columns  # wall times stay out
 
 
 def test_committed_fair_comparison_regenerates_from_its_files(tmp_path):
