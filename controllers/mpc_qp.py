@@ -38,7 +38,8 @@ nothing.
 (q_yl weighs the look-ahead error y_L of (P6), the output the fair comparison ranks; 0 by default.)
 delta_k = delta_0 + dt sum_{j<k} u_j exactly, so the constraint matrix is constant and only the cost and
 the bounds change between solves; the problem is always feasible while |delta_0| <= delta_max. A solve
-that OSQP does not report as solved (max iterations, infeasible, non-finite) is a failure: the plan in
+that OSQP does not report as solved (max iterations, infeasible, non-finite data or result, data it
+refuses) is a failure: the plan in
 memory, the last feasible one, stays in force (it is indexed by time, so it runs on), and the failure is
 counted. The solver settings are fixed (no adaptation timed by the wall clock), so the same inputs give
 the same plan, and the runs stay deterministic.
@@ -349,18 +350,26 @@ class LTVProblem:
         """Solve at state ``x0`` (5,), arc length ``s0_m`` [m], speed ``v0_mps`` [m/s], time ``t0_s`` [s]
         (for the warm start's shift) and disturbance estimate ``d_mps`` [m/s]: (ok, u [rad/s] (N,),
         delta [rad] (N + 1,)), or (False, None, None) when OSQP did not report the problem solved."""
+        import osqp
+
         n, dt = self.w.n, self.w.dt_s
         h, f = self.build(x0, s0_m, v0_mps, d_mps)
         lo, hi = self.bounds(float(x0[DELTA]))
-        if self._solver is None:
-            self._setup(h, f, lo, hi)
-        else:
-            self._solver.update(Px=_triu_csc_data(h), q=f, l=lo, u=hi)
-            if self._last_u is not None:  # warm start: the last plan, shifted by the time elapsed
-                tk = (t0_s - self._last_t0) / dt + np.arange(n)
-                u0 = np.interp(tk, np.arange(n), self._last_u, right=self._last_u[-1])
-                self._solver.warm_start(x=np.clip(u0, -self.rate_max, self.rate_max))
-        res = self._solver.solve(raise_error=False)
+        if not (np.all(np.isfinite(h)) and np.all(np.isfinite(f)) and np.all(np.isfinite(lo))):
+            return False, None, None  # a non-finite state or road: nothing to solve (the kernel will say why)
+        try:
+            if self._solver is None:
+                self._setup(h, f, lo, hi)
+            else:
+                self._solver.update(Px=_triu_csc_data(h), q=f, l=lo, u=hi)
+                if self._last_u is not None:  # warm start: the last plan, shifted by the time elapsed
+                    tk = (t0_s - self._last_t0) / dt + np.arange(n)
+                    u0 = np.interp(tk, np.arange(n), self._last_u, right=self._last_u[-1])
+                    self._solver.warm_start(x=np.clip(u0, -self.rate_max, self.rate_max))
+            res = self._solver.solve(raise_error=False)
+        except (ValueError, osqp.OSQPException):  # OSQP refused the data: a failure, set up afresh next time
+            self._solver = None
+            return False, None, None
         u = res.x
         ok = res.info.status_val == 1 and u is not None and bool(np.all(np.isfinite(u)))
         if not ok:

@@ -240,3 +240,24 @@ def test_law_estimates_a_constant_disturbance():
             assert diag[1] == pytest.approx(0.0, abs=1e-12)  # Diag.D_HAT
         obs[Obs.E_Y_M] += dt * (x2 + d)
     assert diag[1] == pytest.approx(d * (1 - math.exp(-6.0 * 1.0)), rel=5e-3)
+
+
+def test_a_solve_that_cannot_be_made_is_a_failure_not_an_exception(monkeypatch):
+    """A non-finite measurement, or data OSQP refuses, is a counted failure: the planner never raises."""
+    g = gains_to_array(MPCGains())
+    planner = MPCPlanner(g, NOM, PlannerActuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
+    obs = LateralObservation(t_s=0.0, dt_s=1e-3, e_y_m=0.3, e_psi_rad=0.0, kappa_1pm=0.005,
+                             vx_mps=20.0).to_array()
+    mem = mpc_init(g, NOM, obs)
+    assert planner.plan(obs, mem)
+    bad = obs.copy()
+    bad[Obs.E_Y_M] = np.nan
+    assert not planner.plan(bad, mem)
+
+    def refuse(*a, **k):
+        raise ValueError("refused")
+
+    monkeypatch.setattr(planner.problem._solver, "update", refuse)
+    assert not planner.plan(obs, mem)
+    assert planner.plan(obs, mem)  # set up afresh
+    assert planner.stats.summary()["mpc_failures"] == 2
