@@ -5,8 +5,9 @@ one).
 The prediction model, cost, constraints and QP are in :mod:`controllers.mpc_qp`: the linear single-track
 error model (e_y, e_psi, v_y, r) with the steering angle delta as a state and its rate as the input, time
 varying along the horizon with the road's curvature and speed profile, the steady state of the road as
-the reference (road feed-forward), and the configuration's steering angle and rate limits as
-constraints.
+the reference (road feed-forward), the configuration's steering angle and rate limits as constraints,
+and the estimate of a disturbance observer on e_y (the paper's DOB with l2 = 0, docs/model.md 3.3) held
+over the horizon (offset-free MPC).
 
 **Two rates.** OSQP cannot run inside the compiled kernel, so the law has two halves:
 
@@ -20,7 +21,7 @@ constraints.
   over a step), ``lead_s`` ahead to make up the actuator's lag, and returns it as the command.
 
 The solve is treated as instantaneous (the plan applies from the period it was solved in). Memory layout
-:class:`M`. Diagnostics: ``Diag.AUX`` holds the plan's age [s].
+:class:`M`. Diagnostics: ``Diag.D_HAT`` the disturbance estimate [m/s], ``Diag.AUX`` the plan's age [s].
 """
 
 from __future__ import annotations
