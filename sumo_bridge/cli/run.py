@@ -145,6 +145,10 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
         print(f"  plant step {summary['integration_plant_step_s']:.3g} s: step-doubling estimate of its e_y error "
               f"{summary['integration_error_m']:.2g} m (tolerance {summary['integration_tolerance_m']:g} m: "
               + ("within)" if summary["integration_ok"] else "NOT within; docs/model.md, the plant step)"))
+    if summary.get("mpc_solves", 0) > 0:  # a law that plans in Python between kernel calls (the MPC)
+        print(f"  planner: {summary['mpc_solves']} solves, {summary['mpc_failures']} failed (the last feasible plan "
+              f"kept), per solve median {summary['mpc_solve_median_s'] * 1e3:.2f} ms, "
+              f"p99 {summary['mpc_solve_p99_s'] * 1e3:.2f} ms")
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
 
