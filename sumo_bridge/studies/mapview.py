@@ -1,0 +1,158 @@
+"""A run on the map: the road network, the driven route coloured by the lateral error, the failure point.
+
+Drawn from saved files only (a run folder's ``timeseries.csv`` and ``summary.json``) and the road's outline
+polygons, which the caller reads from the network file (``sumo_bridge.sumo.netshapes``): this module draws,
+it never reads a network. matplotlib's object API (no pyplot state, no backend switched).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROAD_FACE = "#d9d9d9"
+ROAD_EDGE = "#bdbdbd"
+FAIL_COLOUR = "#d62728"
+E_Y_CMAP = "RdYlBu_r"
+"""The colours of e_y: blue right of the path, yellow on it, red left of it (yellow stands out on the grey road)."""
+
+
+@dataclass(frozen=True)
+class Track:
+    """One run's drive for a map: ``x_m, y_m`` of the CG per SUMO step, ``e_y_m`` the lateral error,
+    ``t_s`` the time, its ``label``, and where it failed (``fail_xy`` None: it completed) and why."""
+
+    label: str
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    e_y_m: np.ndarray
+    fail_xy: tuple[float, float] | None = None
+    fail_text: str = ""
+
+    @classmethod
+    def of(cls, label: str, ts, summary: dict) -> "Track":
+        """From a time-series table (pandas or a mapping of columns) and the run's summary."""
+        t, x, y, e = (np.asarray(ts[c], float) for c in ("t_s", "x_m", "y_m", "e_y_m"))
+        ok = np.isfinite(x) & np.isfinite(y)
+        t, x, y, e = t[ok], x[ok], y[ok], e[ok]
+        fail, text = None, ""
+        if summary and summary.get("completed") is False and len(x):
+            fail = (float(x[-1]), float(y[-1]))
+            ft = summary.get("failure_time_s")
+            when = f" at t = {ft:.2f} s" if isinstance(ft, (int, float)) and math.isfinite(ft) else ""
+            text = f"{summary.get('end_reason', 'failed')}{when}"
+        return cls(label, t, x, y, e, fail, text)
+
+
+def bbox_of(tracks: list[Track], margin_m: float = 30.0) -> tuple[float, float, float, float]:
+    """The box around every track, ``margin_m`` wider on each side, with an aspect no flatter than 1:3."""
+    xs = np.concatenate([t.x_m for t in tracks]) if tracks else np.zeros(1)
+    ys = np.concatenate([t.y_m for t in tracks]) if tracks else np.zeros(1)
+    x0, x1, y0, y1 = xs.min() - margin_m, xs.max() + margin_m, ys.min() - margin_m, ys.max() + margin_m
+    w, h = x1 - x0, y1 - y0
+    if h < w / 3:
+        y0, y1 = 0.5 * (y0 + y1) - w / 6, 0.5 * (y0 + y1) + w / 6
+    elif w < h / 3:
+        x0, x1 = 0.5 * (x0 + x1) - h / 6, 0.5 * (x0 + x1) + h / 6
+    return float(x0), float(y0), float(x1), float(y1)
+
+
+def polys_in(polys, box) -> list[np.ndarray]:
+    """The polygons that overlap ``box`` = (x0, y0, x1, y1)."""
+    x0, y0, x1, y1 = box
+    out = []
+    for p in polys:
+        if len(p) and p[:, 0].max() >= x0 and p[:, 0].min() <= x1 and p[:, 1].max() >= y0 and p[:, 1].min() <= y1:
+            out.append(p)
+    return out
+
+
+def draw_road(ax, polys, box) -> None:
+    """The road (lane outlines and junction areas) inside ``box``, light grey, under everything else."""
+    from matplotlib.collections import PolyCollection
+
+    shown = polys_in(polys, box)
+    if shown:
+        ax.add_collection(PolyCollection(shown, facecolors=ROAD_FACE, edgecolors=ROAD_EDGE, linewidths=0.3,
+                                         zorder=0))
+    ax.set_xlim(box[0], box[2])
+    ax.set_ylim(box[1], box[3])
+    ax.set_aspect("equal", adjustable="box")
+
+
+def mark_failure(ax, track: Track, colour: str = FAIL_COLOUR) -> None:
+    """A cross where the run stopped without completing, with why and when."""
+    if track.fail_xy is None:
+        return
+    x, y = track.fail_xy
+    ax.plot([x], [y], marker="X", ms=11, color=colour, mec="k", mew=0.8, zorder=5, linestyle="none")
+    ax.annotate(track.fail_text, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=8, color=colour,
+                zorder=6)
+
+
+def e_y_norm(tracks: list[Track]):
+    """A symmetric colour scale of e_y over the tracks [m] (at least +-1 cm)."""
+    from matplotlib.colors import Normalize
+
+    m = max([float(np.nanmax(np.abs(t.e_y_m))) for t in tracks if len(t.e_y_m)] + [0.01])
+    return Normalize(-m, m)
+
+
+def map_figure(tracks: list[Track], polys, title: str, coloured: bool = True, size_in=(9.0, 7.5)):
+    """The map of one run (``coloured``: its route coloured by e_y, with a colour bar) or of several (one
+    colour per run, a legend); failure points marked. Returns the matplotlib Figure."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size_in, layout="constrained")
+    ax = fig.add_subplot()
+    box = bbox_of(tracks)
+    draw_road(ax, polys, box)
+    if coloured:
+        norm = e_y_norm(tracks)
+        for t in tracks:
+            pts = np.c_[t.x_m, t.y_m]
+            seg = np.stack([pts[:-1], pts[1:]], axis=1)
+            ax.plot(t.x_m, t.y_m, color="k", lw=3.6, zorder=2.9, solid_capstyle="round")  # an outline: e_y ~ 0 is pale
+            lc = LineCollection(seg, cmap=E_Y_CMAP, norm=norm, linewidths=2.4, zorder=3)
+            lc.set_array(0.5 * (t.e_y_m[:-1] + t.e_y_m[1:]))
+            ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, shrink=0.8, label="e_y [m] (left of the path > 0)")
+    else:
+        for k, t in enumerate(tracks):
+            ax.plot(t.x_m, t.y_m, lw=1.6, color=f"C{k % 10}", label=t.label, zorder=3)
+        ax.legend(loc="best", fontsize=8)
+    for k, t in enumerate(tracks):
+        if len(t.x_m):
+            ax.plot([t.x_m[0]], [t.y_m[0]], "o", ms=6, color="#2ca02c", mec="k", mew=0.6, zorder=4)
+        mark_failure(ax, t, FAIL_COLOUR if coloured else f"C{k % 10}")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=10, wrap=True)
+    return fig
+
+
+def save_map(tracks: list[Track], polys, out: Path, title: str, coloured: bool = True, dpi: int = 110) -> Path:
+    """:func:`map_figure`, saved as ``out`` (PNG)."""
+    fig = map_figure(tracks, polys, title, coloured)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def run_title(summary: dict) -> str:
+    """``controller [config] on network: completed`` or ``... FAILED at t = 12.34 s: reason``."""
+    head = f"{summary.get('controller', '')} [{summary.get('config', '')}] on {summary.get('network', '')}"
+    if summary.get("completed", True):
+        return head + ": completed"
+    ft = summary.get("failure_time_s")
+    when = f" at t = {ft:.2f} s" if isinstance(ft, (int, float)) and math.isfinite(ft) else ""
+    return head + f": FAILED{when}: {summary.get('failure_reason', '')}"
+
+
+__all__ = ["Track", "map_figure", "save_map", "draw_road", "bbox_of", "run_title", "e_y_norm", "mark_failure"]
