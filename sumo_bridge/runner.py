@@ -94,12 +94,16 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 stop: threading.Event | None = None, trace: list | None = None):
+                 stop: threading.Event | None = None, trace: list | None = None, out: Path | None = None,
+                 note=None, record_neighbours_m: float | None = None):
     """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
     :func:`stop_on_signals`) ends the run after the current SUMO step with
     :class:`~sumo_bridge.sim.loop.RunInterrupted`; ``trace``: a list that receives the control-rate trace
     of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`). ``backend`` ``auto``:
-    offline without traffic (:func:`backend_for`)."""
+    offline without traffic (:func:`backend_for`). ``out``: the run's folder, where SUMO writes the
+    outputs the user's configuration names and ``sumo.log`` (None: a temporary folder, removed after the
+    run); ``note(line)`` receives each note (an overridden option) at start; ``record_neighbours_m``:
+    record the vehicles within this radius of the ego into ``out/neighbours.csv``."""
     backend = backend_for(sc, backend)
     setup = prepare(sc)
     bar = None
@@ -115,18 +119,68 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.n = i
             bar.refresh()
 
+    be = run_backend(backend if setup.net_file else "none", setup, out, gui=gui, note=note,
+                     record_neighbours_m=record_neighbours_m)
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    should_stop=stop.is_set if stop is not None else None, trace=trace)
+        rows, summary = run_episode(setup, be, progress=cb, should_stop=stop.is_set if stop is not None else None,
+                                    trace=trace)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
-        exc.summary = {**summary_header(sc, setup), **exc.summary}
+        exc.summary = finish_summary(sc, setup, exc.summary, be)
         exc.setup = setup
         raise
     finally:
         if bar is not None:
             bar.close()
+    return setup, rows, finish_summary(sc, setup, summary, be)
+
+
+def run_backend(name: str, setup: RunSetup, out: Path | None = None, gui=False, note=None,
+                record_neighbours_m: float | None = None) -> TrafficBackend:
+    """:func:`make_backend` for one run, with its folder ``out`` (None: a temporary one) for what SUMO
+    writes: the outputs of the user's configuration, moved there (``sumo_bridge.sumo.outputs``), and
+    ``sumo.log``; with ``record_neighbours_m``, the traffic around the ego in ``neighbours.csv``."""
+    be = make_backend(name, gui)
+    if name == "none" or not hasattr(be, "outputs"):
+        return be
+    import tempfile
+
+    from .sumo.outputs import plan_outputs
+
+    folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="lateral-study-sumo-"))
+    be.outputs = plan_outputs(setup.road.sumo_config, folder.resolve())
+    be.run_folder, be.temp_folder, be.note = folder, out is None, note
+    if record_neighbours_m:
+        from .sumo.neighbours import NEIGHBOURS_FILE, NeighbourRecorder
+
+        be = NeighbourRecorder(be, record_neighbours_m, folder / NEIGHBOURS_FILE)
+    return be
+
+
+def finish_summary(sc: Scenario, setup: RunSetup, summary: dict, be, controller: str | None = None) -> dict:
+    """A run's summary with its header (:func:`summary_header`) and what SUMO said: ``sumo_warnings`` (the
+    warnings in ``sumo.log``), ``sumo_notes`` (the options of the user's configuration the run overrode);
+    the ego's end in SUMO's tripinfo output. A temporary run folder is removed."""
     summary = {**summary_header(sc, setup), **summary}
-    return setup, rows, summary
+    if controller is not None:
+        summary["controller"] = controller
+    plan = getattr(be, "outputs", None)
+    if plan is None:
+        return summary
+    from .sumo.outputs import annotate_ego_tripinfo, count_warnings
+
+    summary["sumo_warnings"] = count_warnings(plan.log)
+    summary["sumo_notes"] = list(getattr(be, "notes", ()))
+    if plan.tripinfo is not None:
+        t_abs = getattr(be, "t0", math.nan) + summary.get("t_end_s", math.nan)
+        annotate_ego_tripinfo(plan.tripinfo, "ego", f"the ego's run ended at t = {summary.get('t_end_s', math.nan):.2f} s "
+                              f"(SUMO time {t_abs:.2f} s): {summary.get('end_reason')}"
+                              + (f" ({summary['failure_reason']})" if summary.get("failure_reason") else "")
+                              + "; removed through TraCI then, so SUMO writes vaporized=\"traci\"")
+    if getattr(be, "temp_folder", False):
+        import shutil
+
+        shutil.rmtree(be.run_folder, ignore_errors=True)
+    return summary
 
 
 @contextlib.contextmanager
@@ -169,27 +223,30 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
         "dt_control_s": sc.resolved_dt_control_s, "sumo_step_s": sc.sumo_step_s,
         "route_length_m": setup.path.length_m,
         "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
+        "network_file": str(setup.net_file) if setup.net_file else "",
+        "route_edges": list(setup.route_edges),
     }
 
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-               plot: bool = True) -> dict:
+               plot: bool = True, note=None, record_neighbours_m: float | None = None) -> dict:
     """Run a scenario into the folder ``out``; returns the summary.
 
     Ctrl-C or SIGTERM during the run writes the time series so far and a summary with ``completed =
     false, end_reason = "interrupted"`` (no figure), then re-raises :class:`~sumo_bridge.sim.loop.RunInterrupted`.
     """
-    return run_into_dir(sc, out, backend, gui, progress, plot)[2]
+    return run_into_dir(sc, out, backend, gui, progress, plot, note, record_neighbours_m)[2]
 
 
 def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 plot: bool = True):
+                 plot: bool = True, note=None, record_neighbours_m: float | None = None):
     """:func:`run_to_dir` returning (setup, timeseries rows, summary)."""
     out = Path(out)
     trace: list = []
     try:
         with stop_on_signals() as stop:
-            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace)
+            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace, out=out,
+                                                note=note, record_neighbours_m=record_neighbours_m)
     except RunInterrupted as exc:
         with _deferred_sigint():
             write_run_files(out, sc, exc.setup, exc.rows, exc.summary, trace)
@@ -215,8 +272,21 @@ def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dic
         from .sim.results import atomic_write_text, csv_text
 
         atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace or []))
-    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
+    write_json(out / "scenario.json", scenario_record(sc, setup, summary))
     write_json(out / "summary.json", summary)
+
+
+def scenario_record(sc: Scenario, setup: RunSetup, summary: dict) -> dict:
+    """``scenario.json``: the scenario's fields, the resolved gains, and what it resolved to: the network
+    (for a ``.sumocfg`` run its net-file, which the configuration names), its file and the route's edges."""
+    rec = {**sc.asdict(), "gains_resolved": setup.gains_dict()}
+    if sc.sumocfg and setup.net_file:
+        rec["network"] = str(setup.net_file)
+    if summary.get("controller", sc.controller) != sc.controller:  # a Python controller (the step API)
+        rec["controller"], rec["gains_resolved"] = summary["controller"], {}
+    rec["network_file"] = str(setup.net_file) if setup.net_file else ""
+    rec["route_edges"] = list(setup.route_edges)
+    return rec
 
 
 @contextlib.contextmanager

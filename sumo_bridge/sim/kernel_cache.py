@@ -59,11 +59,13 @@ def _law_source_hash(step) -> str:
 
 @functools.cache
 def law_table() -> tuple[tuple[str, object], ...]:
-    """(name, step) of the registry's laws that can be imported by module and name (all of them)."""
+    """(name, step) of the registry's laws that can be imported by module and name (all of them), and the
+    step API's law (``controllers.external``: its command comes from Python)."""
+    from controllers import external
     from controllers.registry import CONTROLLERS
 
     out = []
-    for name, spec in CONTROLLERS.items():
+    for name, spec in {**CONTROLLERS, external.SPEC.name: external.SPEC}.items():
         fn = getattr(spec.step, "py_func", None)
         if fn is None:
             continue

@@ -27,6 +27,7 @@ from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, 
 from .kernel_cache import make_advance
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col
 from .setup import RunSetup
+from .stage import StagePoint, seen_obs
 
 NOISE_STREAM = 0x5E2501
 """Second seed word of the sensor-noise generator (its own stream: the traffic's draws are unchanged)."""
@@ -146,6 +147,8 @@ class _Episode:
         self.trace: list | None = [] if sc.trace_duration_s > 0 else None
         self.trace_t0, self.trace_t1 = sc.trace_start_s, sc.trace_start_s + sc.trace_duration_s
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
+        self.stage_obs = np.zeros(N_OBS)
+        self.ctx = NO_TRAFFIC  # the last SUMO step's context, for a stage
         self._prime()
 
     def _prime(self) -> None:
@@ -163,15 +166,18 @@ class _Episode:
         x = self.x
         return path_pose(self.grid, self.ds, self.closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
 
-    def segment(self, i: int, v_cap: float) -> tuple[Status, float]:
+    def segment(self, i: int, v_cap: float, stage_period: int = 0):
         """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s); returns the
-        kernel's status and the time reached."""
+        kernel's status and the time reached. A generator: with ``stage_period`` > 0 it yields a
+        :class:`~.stage.StagePoint` at every control period k with k % stage_period == 0 (the caller writes
+        the law's memory, then resumes it); without, it never yields."""
         su, t0 = self.setup, (i - 1) * self.setup.scenario.sumo_step_s
         noise = self.no_noise
         if self.noise_rng is not None:
             noise = self.noise_rng.standard_normal((self.n_ctrl, N_NOISE)) * self.noise_std
-        if self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s and t0 < self.trace_t1:
-            return self._traced_segment(t0, v_cap, noise)
+        traced = self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s and t0 < self.trace_t1
+        if traced or stage_period:
+            return (yield from self._chunked_segment(i, t0, v_cap, noise, stage_period, traced))
         code, k_done = self._advance(t0, self.n_ctrl, v_cap, noise)
         return Status(code), t0 + k_done * self.dt
 
@@ -181,25 +187,41 @@ class _Episode:
                             su.nom, su.gains_arr, self.mem, self.diag, self.obs, self.stats, self.lim, self.work,
                             noise, self.hist)
 
-    def _traced_segment(self, t0: float, v_cap: float, noise: np.ndarray) -> tuple[Status, float]:
-        """The same SUMO step one control period at a time, recording the applied command and the
-        road-wheel angle at the control rate (the per-step envelope and statistics as for one call)."""
+    def _chunked_segment(self, i: int, t0: float, v_cap: float, noise: np.ndarray, stage_period: int,
+                         traced: bool):
+        """The same SUMO step in several kernel calls (the per-step envelope and statistics as for one
+        call): one control period at a time while tracing (recording the applied command and the
+        road-wheel angle at the control rate), and a stop at every stage point (yielding it)."""
         st = self.stats
         p2p, n_steps = st[St.SUM_P2P], st[St.N_STEPS]
         lo, hi = np.inf, -np.inf
-        code, n_done = Status.OK, 0
-        for k in range(self.n_ctrl):
-            t = t0 + k * self.dt  # the kernel's own t0 + k dt: the same floating-point times
-            code, done = self._advance(t, 1, v_cap, noise[k:k + 1] if noise.shape[0] else noise)
+        code, j = Status.OK, 0
+        k0 = (i - 1) * self.n_ctrl  # the control period of the step's first
+        while j < self.n_ctrl:
+            t = t0 + j * self.dt  # the kernel's own t0 + k dt for a single period: the same floating-point times
+            n = 1 if traced else self.n_ctrl - j
+            if stage_period:
+                k = k0 + j
+                if k % stage_period == 0:
+                    yield self.stage_point(k, t, v_cap, noise[j] if noise.shape[0] else None)
+                n = min(n, stage_period - k % stage_period)
+            code, done = self._advance(t, n, v_cap, noise[j:j + n] if noise.shape[0] else noise)
             lo, hi = min(lo, st[St.STEP_MIN]), max(hi, st[St.STEP_MAX])
-            if done and self.trace_t0 <= t < self.trace_t1:
+            if traced and done and self.trace_t0 <= t < self.trace_t1:
                 self.trace.append((t, st[St.LAST_APPLIED], self.x[X.DELTA_RAD]))
-            n_done += done
-            if code != Status.OK:
+            j += done
+            if code != Status.OK or done < n:
                 break
         st[St.STEP_MIN], st[St.STEP_MAX] = lo, hi
         st[St.SUM_P2P], st[St.N_STEPS] = p2p + (hi - lo if hi >= lo else 0.0), n_steps + (1 if hi >= lo else 0)
-        return Status(code), t0 + n_done * self.dt
+        return Status(code), t0 + j * self.dt
+
+    def stage_point(self, k: int, t: float, v_cap: float, noise_row) -> StagePoint:
+        """The stage's view of control period k at time t: the observation the law is about to see."""
+        su = self.setup
+        obs = seen_obs(self.stage_obs, self.x, t, self.dt, su.plant, self.grid, self.ds, self.closed, v_cap,
+                       su.nom, noise_row, self.hist, self.stats)
+        return StagePoint(k, t, obs, self.mem, v_cap, self.ctx)
 
     def record_state(self, i: int, t: float):
         """Row i from the model state; the SUMO columns are filled by :meth:`record_traffic`."""
@@ -287,13 +309,41 @@ period that starts at ``t_s`` and the road-wheel angle at its end."""
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None,
                 should_stop: Callable[[], bool] | None = None,
-                trace: list | None = None) -> tuple[np.ndarray, dict]:
+                trace: list | None = None,
+                stage: "tuple[Callable[[StagePoint], None], int] | None" = None) -> tuple[np.ndarray, dict]:
     """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
 
     ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
     SIGTERM); when it says so, or a KeyboardInterrupt arrives, the run ends and :class:`RunInterrupted`
     carries the rows and summary so far. With ``trace`` (a list) and the scenario's ``trace_duration_s``
-    > 0, the list receives the control-rate rows of :data:`TRACE_COLUMNS` over the trace window."""
+    > 0, the list receives the control-rate rows of :data:`TRACE_COLUMNS` over the trace window.
+    ``stage``: (callback, period): ``callback(point)`` runs in Python every ``period`` control periods,
+    before the kernel's law (:mod:`.stage`)."""
+    fn, period = stage if stage is not None else (None, 0)
+    steps = episode(setup, backend, progress, should_stop, trace, period)
+    try:
+        point = next(steps)
+        while True:
+            try:
+                fn(point)
+            except KeyboardInterrupt:  # inside the stage: the loop ends the run as interrupted
+                point = steps.throw(KeyboardInterrupt)
+                continue
+            except BaseException:
+                steps.close()  # SUMO is closed by the loop's finally
+                raise
+            point = steps.send(None)
+    except StopIteration as done:
+        return done.value
+
+
+def episode(setup: RunSetup, backend: TrafficBackend | None = None,
+            progress: Callable[[int, int], None] | None = None,
+            should_stop: Callable[[], bool] | None = None,
+            trace: list | None = None, stage_period: int = 0):
+    """The one co-simulation loop, as a generator (:func:`run_episode` and the step API,
+    ``sumo_bridge.env``, drive it): it yields a :class:`~.stage.StagePoint` every ``stage_period``
+    control periods (never with 0) and returns (timeseries rows, summary)."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
@@ -313,7 +363,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
     try:
         for i in range(1, ep.n_steps + 1):
-            status, t = ep.segment(i, ctx.v_cap_mps)
+            status, t = yield from ep.segment(i, ctx.v_cap_mps, stage_period)
             i_last = i
             pose = ep.record_state(i, t)
             if status != Status.OK:
@@ -326,6 +376,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
             except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
                 ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
             ep.record_traffic(i, ctx)
+            ep.ctx = ctx
             if health.take(ctx, t):
                 failure_time, reason = t, health.reason
                 break
@@ -433,5 +484,5 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
     }
 
 
-__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "one_line",
+__all__ = ["TrafficContext", "TrafficBackend", "NullBackend", "NO_TRAFFIC", "run_episode", "episode", "one_line",
            "RunInterrupted", "INTERRUPTED"]

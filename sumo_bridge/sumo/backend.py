@@ -13,6 +13,7 @@ from ..sim.loop import TrafficContext, one_line
 from ..sim.traffic import place_traffic
 from .demand import SumoFiles, sumo_command_extra
 from .ego import bumper_to_cog, push_ego
+from .outputs import end_ego_trip, run_outputs
 from .session import GuiOptions, sumo_command, sumo_session
 
 EGO = "ego"
@@ -30,6 +31,8 @@ class SumoBackend:
     """
 
     name = "sumo"
+    outputs = None  # sumo.outputs.SumoOutputs of the run (its folder's SUMO outputs and sumo.log), or None
+    note = None  # called with each note line (an overridden option of the user's configuration) at start
 
     def __init__(self, api_name: str = "libsumo", gui: "bool | GuiOptions" = False, leader_range_m: float = 200.0,
                  subscriptions: bool | None = None):
@@ -60,6 +63,7 @@ class SumoBackend:
         cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui_opts or False,
                            lateral_resolution_m=sc.sumo_lateral_resolution_m,
                            extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
+        cmd += run_outputs(self, road, cmd)  # the run's folder: the user's outputs, sumo.log; notes
         self._session = sumo_session(cmd, self.api_name,
                                      keep_gui_open=self.gui_opts is not None and not self.gui_opts.close)
         api = self.api = self._session.__enter__()
@@ -332,6 +336,7 @@ class SumoBackend:
     def close(self) -> None:
         if self._session is not None:
             try:
+                end_ego_trip(self)  # the ego's arrival in SUMO's tripinfo output, whatever the end
                 self._session.__exit__(None, None, None)
             finally:
                 self._session = None

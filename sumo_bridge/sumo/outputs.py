@@ -119,6 +119,12 @@ class SumoOutputs:
     tripinfo: Path | None = None
     periods: dict[str, str] = field(default_factory=dict)
 
+    def make_folders(self) -> None:
+        """Create the folders the outputs go to (SUMO does not)."""
+        for p in [self.log, *(f for _n, f in self.files)]:
+            if p is not None:
+                p.parent.mkdir(parents=True, exist_ok=True)
+
 
 def plan_outputs(cfg: Path | None, run_dir: Path, label: str | None = None) -> SumoOutputs:
     """The run's SUMO outputs: those the configuration ``cfg`` names (None: none), moved into
@@ -233,6 +239,41 @@ def additional_output_notes(additional: tuple[Path, ...] | list[Path]) -> list[s
     return notes
 
 
+def run_outputs(backend, road, cmd: list[str]) -> list[str]:
+    """The options a SumoBackend adds to its command line ``cmd`` for its run's folder
+    (``backend.outputs``, a :class:`SumoOutputs`; none if it has none): the outputs moved there and
+    ``sumo.log``. Sets ``backend.notes`` (every overridden option of the user's configuration, the moved
+    outputs, the outputs its additional files write) and hands each to ``backend.note`` if set."""
+    plan = getattr(backend, "outputs", None)
+    if plan is None:
+        return []
+    plan.make_folders()
+    args = list(plan.args)
+    notes = override_notes(road.sumo_config, cmd + args) if road.sumo_config is not None else []
+    notes += list(plan.notes) + additional_output_notes(road.additional_files)
+    backend.notes = notes
+    if getattr(backend, "note", None) is not None:
+        for line in notes:
+            backend.note(line)
+    return args
+
+
+def end_ego_trip(backend, ego_id: str = "ego") -> None:
+    """At the end of a run with SUMO outputs, remove the ego from SUMO through TraCI, so that SUMO writes
+    its arrival (tripinfo, vehroute, ...) at the time the run ended, whatever ended it (SUMO writes only
+    vehicles that arrive; ``vaporized="traci"`` in tripinfo)."""
+    plan = getattr(backend, "outputs", None)
+    api = getattr(backend, "api", None)
+    if plan is None or not plan.files or api is None:
+        return
+    try:
+        import traci.constants as tc
+
+        api.vehicle.remove(ego_id, tc.REMOVE_VAPORIZED)
+    except Exception:  # the ego is gone already (SUMO removed or teleported it): SUMO wrote its trip then
+        pass
+
+
 _WARNING = re.compile(r"^Warning: ", re.M)
 
 
@@ -265,5 +306,6 @@ def annotate_ego_tripinfo(tripinfo: Path, ego_id: str, text: str) -> bool:
     return True
 
 
-__all__ = ["OUTPUT_FILE_OPTIONS", "PERIOD_DEFAULTS", "SumoOutputs", "plan_outputs", "override_notes",
+__all__ = ["OUTPUT_FILE_OPTIONS", "PERIOD_DEFAULTS", "SumoOutputs", "plan_outputs", "override_notes", "run_outputs",
+           "end_ego_trip",
            "additional_output_notes", "count_warnings", "annotate_ego_tripinfo", "config_options", "LOG_NAME"]
