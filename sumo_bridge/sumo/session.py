@@ -58,7 +58,7 @@ def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: "bool | G
         opts = gui if isinstance(gui, GuiOptions) else GuiOptions()
         delay_ms = opts.delay_ms if opts.delay_ms is not None else 1000.0 * float(step_length_s)
         cmd += ["--start", "true", "--quit-on-end", "true" if opts.close else "false",
-                "--delay", repr(float(delay_ms))]
+                "--delay", repr(float(delay_ms)), "--window-size", f"{opts.size_px[0]},{opts.size_px[1]}"]
     return cmd + list(extra or [])
 
 
@@ -66,12 +66,19 @@ def sumo_command(net_file: Path, step_length_s: float, seed: int, gui: "bool | G
 class GuiOptions:
     """How sumo-gui shows a run: ``delay_ms`` between SUMO steps [ms] (None: the step length, so the
     replay runs near real time when SUMO and the loop are faster than that); ``close``: quit sumo-gui at
-    the end (False: the window stays open, the command returns); ``view_m``: the width and height of the
-    view around the ego [m], which the view then follows."""
+    the end (False: the window stays open and the run waits until it is closed); ``view_m``: the view
+    around the ego [m] across its smaller side, which the view then follows; ``size_px``: the window's
+    width and height [pixels].
+
+    sumo-gui's own default window is small (its view about 1000 x 260 pixels): "120 m around the ego"
+    then shows about 450 m across and the ego is a few pixels. In 1200 x 900 (a canvas of about 1190 x 685
+    pixels) the ego of 4.6 m is about 26 x 10 pixels (5.7 pixels per metre), measured under Xvfb
+    (``tests/sumo/test_gui.py``)."""
 
     delay_ms: float | None = None
-    close: bool = False
+    close: bool = True
     view_m: float = 120.0
+    size_px: tuple[int, int] = (1200, 900)
 
 
 def display_available() -> bool:
@@ -146,15 +153,46 @@ def sumo_session(cmd: list[str], backend: str = "libsumo", keep_gui_open: bool =
         err_text = cap.read()
         detail = (err_text.strip().splitlines() or [str(exc).strip() or type(exc).__name__])[0]
         raise UserError(f"{'sumo-gui' if gui else 'SUMO'} failed to start on {cmd[2]}: {detail}") from None
+    proc = _gui_process(api) if gui else None
     try:
         yield api
     finally:
         try:
-            if gui and not keep_gui_open:
-                api.close()
-            elif gui:  # the window stays open (quit-on-end false): do not wait for the user to close it
-                api.close(False)
+            if gui and keep_gui_open:  # quit-on-end false: wait until the user closes the window
+                print("the sumo-gui window stays open: close it to return", file=sys.stderr, flush=True)
+                api.close(True)
             else:
                 api.close()
-        except Exception:
+        except BaseException:
             pass
+        finally:
+            if proc is not None:
+                reap(proc)
+
+
+def _gui_process(api):
+    """The sumo-gui process TraCI started (its connection holds the Popen), or None."""
+    try:
+        return api.getConnection()._process
+    except Exception:
+        return None
+
+
+def reap(proc, timeout_s: float = 5.0) -> None:
+    """Make sure a sumo-gui process is gone: wait for it to quit, then terminate, then kill it, so that no
+    window is left behind when the command returns (a "Simulation ended" dialog would keep it alive)."""
+    import subprocess
+
+    for stop in (None, proc.terminate, proc.kill):
+        if stop is not None:
+            try:
+                stop()
+            except OSError:
+                return
+        try:
+            proc.wait(timeout=timeout_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+        except KeyboardInterrupt:  # Ctrl-C while waiting: stop waiting, still kill it
+            continue
