@@ -21,8 +21,9 @@ API), ``cli``, ``bench``, ``package_data`` (the shipped catalogue, default outpu
 """
 
 _API = ("Scenario", "RunResult", "run", "run_batch", "load_study", "make_scenario", "RunInterrupted")
+_STEP_API = ("Env", "Observation")  # your own controller in Python (docs/step_api.md)
 
-__all__ = [*_API, "__version__"]
+__all__ = [*_API, *_STEP_API, "__version__"]
 
 
 def __getattr__(name: str):
@@ -30,6 +31,10 @@ def __getattr__(name: str):
         from . import api
 
         return getattr(api, name)
+    if name in _STEP_API:
+        from . import env
+
+        return getattr(env, name)
     if name == "__version__":
         from importlib import metadata
 

@@ -54,3 +54,18 @@ def test_readme_api_example_runs_as_written(tmp_path):
     r = _run("\n".join(blocks), tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("stanley: completed")
+
+
+@pytest.mark.slow
+def test_step_api_example_runs_as_written(tmp_path):
+    """docs/step_api.md: the proportional controller through reset()/step() and as a callback."""
+    blocks = _blocks((REPO / "docs" / "step_api.md").read_text())
+    assert len(blocks) == 1
+    assert len([ln for ln in blocks[0].splitlines() if ln.strip() and not ln.lstrip().startswith("#")]) <= 16
+    r = _run(blocks[0], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "python:p-control: completed=True" in r.stdout and "callback: completed=True" in r.stdout
+    run = tmp_path / "runs" / "p"
+    assert {"timeseries.csv", "summary.json", "scenario.json", "sumo.log"} <= {p.name for p in run.iterdir()}
+    df = pd.read_csv(run / "timeseries.csv")
+    assert len(df) == 1001 and df.n_vehicles.iloc[1:].max() == 11 and abs(df.e_y_m.iloc[-1]) < 0.05
