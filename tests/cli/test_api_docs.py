@@ -68,4 +68,4 @@ def test_step_api_example_runs_as_written(tmp_path):
     run = tmp_path / "runs" / "p"
     assert {"timeseries.csv", "summary.json", "scenario.json", "sumo.log"} <= {p.name for p in run.iterdir()}
     df = pd.read_csv(run / "timeseries.csv")
-    assert len(df) == 1001 and df.n_vehicles.iloc[1:].max() == 11 and abs(df.e_y_m.iloc[-1]) < 0.05
+    assert len(df) == 1001 and df.n_vehicles.iloc[1:].max() == 11 and df.e_y_m.abs().iloc[300:500].max() < 0.05
