@@ -341,3 +341,36 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     if sumo == "auto":  # the user's own demand is traffic too
         return "none" if sc.traffic == 0 and not (sc.sumocfg or sc.routes or sc.additional) else "libsumo"
     return sumo
+
+
+def run_network_file(run_dir: Path) -> Path | None:
+    """The network file a run folder drove on: ``scenario.json``'s ``network_file``, else (a folder of an
+    older version) its network resolved again; None for an offline run."""
+    import json
+
+    p = Path(run_dir) / "scenario.json"
+    rec = json.loads(p.read_text()) if p.is_file() else {}
+    if rec.get("network_file"):
+        return Path(rec["network_file"])
+    if "network_file" in rec:  # "": offline
+        return None
+    from .sumo.network import resolve_network
+
+    try:
+        return resolve_network(rec.get("network") or Scenario().network).net_file
+    except Exception:
+        return None
+
+
+def road_polygons(net_file: Path | None) -> list:
+    """The outline polygons (lanes and junctions) of a network file, for map views and animations (none
+    for None)."""
+    if net_file is None:
+        return []
+    from .errors import UserError
+    from .sumo.netshapes import net_shapes
+
+    if not Path(net_file).is_file():
+        raise UserError(f"the run's network {net_file} does not exist any more: the map needs it")
+    s = net_shapes(net_file)
+    return s.outlines() + list(s.junctions)

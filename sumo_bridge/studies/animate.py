@@ -296,5 +296,49 @@ def _write_gif(frames: _Frames, times, path: Path, opts: AnimationOptions, progr
                  optimize=False)
 
 
-__all__ = ["AnimationOptions", "write_animation", "frame_times", "box_outline", "Neighbours", "ffmpeg_exe",
+def read_run(run_dir: Path):
+    """(time series, summary, scenario, neighbours or None) of a run folder; a UserError naming what is
+    missing."""
+    import json
+
+    import pandas as pd
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "timeseries.csv").is_file() or not (run_dir / "summary.json").is_file():
+        raise UserError(f"{run_dir} is not a run folder (timeseries.csv and summary.json): pass the folder "
+                        "`lateral-study run --out` wrote")
+    ts = pd.read_csv(run_dir / "timeseries.csv")
+    if len(ts) < 2:
+        raise UserError(f"{run_dir}/timeseries.csv has fewer than two rows: nothing to draw")
+    summary = json.loads((run_dir / "summary.json").read_text())
+    sc_path = run_dir / "scenario.json"
+    scenario = json.loads(sc_path.read_text()) if sc_path.is_file() else {}
+    nb = run_dir / "neighbours.csv"
+    neighbours = pd.read_csv(nb) if nb.is_file() else None
+    return ts, summary, scenario, neighbours
+
+
+def vehicle_dims(scenario: dict) -> dict:
+    """The ego's length, width and CG-to-front-bumper distance [m] from a run's ``scenario.json`` (its
+    vehicle overrides on the default vehicle)."""
+    from vehiclemodel.params import VehicleParams
+
+    try:
+        v = VehicleParams(**(scenario.get("vehicle") or {}))
+    except (TypeError, ValueError):
+        v = VehicleParams()
+    return {"length_m": v.length_m, "width_m": v.width_m, "cog_to_bumper_m": v.cog_to_bumper_m}
+
+
+def animate_run(run_dir: Path, out: Path, polys, opts: AnimationOptions | None = None, progress=None) -> dict:
+    """``lateral-study animate RUN_DIR``: the animation of a run folder (:func:`write_animation`), with
+    ``polys`` the road's outline polygons. Returns its info and whether traffic was recorded."""
+    ts, summary, scenario, neighbours = read_run(run_dir)
+    info = write_animation(ts, summary, {**scenario, "vehicle": vehicle_dims(scenario)}, polys, out,
+                           opts or AnimationOptions(), neighbours, progress)
+    info["neighbours"] = neighbours is not None
+    return info
+
+
+__all__ = ["AnimationOptions", "read_run", "animate_run", "vehicle_dims", "write_animation", "frame_times", "box_outline", "Neighbours", "ffmpeg_exe",
            "EGO_COLOUR"]

@@ -155,4 +155,13 @@ def run_title(summary: dict) -> str:
     return head + f": FAILED{when}: {summary.get('failure_reason', '')}"
 
 
-__all__ = ["Track", "map_figure", "save_map", "draw_road", "bbox_of", "run_title", "e_y_norm", "mark_failure"]
+def map_run(run_dir: Path, polys, out: Path | None = None) -> Path:
+    """``lateral-study map RUN_DIR``: the map of a run folder (``map.png`` in it unless ``out``)."""
+    from .animate import read_run
+
+    ts, summary, _scenario, _nb = read_run(run_dir)
+    out = Path(out) if out is not None else Path(run_dir) / "map.png"
+    return save_map([Track.of("", ts, summary)], polys, out, run_title(summary))
+
+
+__all__ = ["map_run", "Track", "map_figure", "save_map", "draw_road", "bbox_of", "run_title", "e_y_norm", "mark_failure"]
