@@ -133,11 +133,35 @@ def scenario_files(sc: Scenario) -> SumoFiles:
         if tag and tag not in DEMAND_ROOTS:
             raise UserError(f"{p} is not a SUMO route or additional file (its root element is <{tag}>, expected "
                             "<routes> or <additional>)")
+    for p in routes + additional:
+        _refuse_ego_id(p)
     if sc.ego_depart_s is not None and sc.ego_depart_s < files.begin_s:
         raise UserError(f"--ego-depart {sc.ego_depart_s:g} s is before the simulation's begin "
                         f"({files.begin_s:g} s in {files.config}): the ego cannot enter before SUMO starts")
     return SumoFiles(net=files.net, routes=routes, additional=additional, config=files.config,
                      begin_s=files.begin_s)
+
+
+EGO_ID = "ego"
+"""The SUMO id of the run's ego (``sumo_bridge.sumo.backend.EGO``)."""
+
+_VEHICLE_TAGS = ("vehicle", "trip", "person", "container")
+
+
+def _refuse_ego_id(path: Path) -> None:
+    """A vehicle (or trip, person) of the user's demand with the ego's id would make SUMO refuse the ego
+    ("already exists"): one error naming the file and what to do."""
+    import gzip
+
+    opener = gzip.open if str(path).endswith(".gz") else open
+    try:
+        with opener(path, "rb") as fh:
+            for _ev, el in ET.iterparse(fh, events=("start",)):
+                if el.tag in _VEHICLE_TAGS and el.get("id") == EGO_ID:
+                    raise UserError(f"{path} defines a {el.tag} with id {EGO_ID!r}, the id the run gives its own "
+                                    f"ego in SUMO (SUMO allows one vehicle per id): rename it in that file")
+    except (ET.ParseError, OSError):
+        return  # SUMO reports an unreadable file itself
 
 
 def network_of(sc: Scenario) -> str:

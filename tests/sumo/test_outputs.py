@@ -157,3 +157,16 @@ def test_count_warnings(tmp_path):
     log = tmp_path / "sumo.log"
     log.write_text("Warning: a\nWarning: b\nError: c\n")
     assert count_warnings(log) == 2 and count_warnings(tmp_path / "none.log") == 0
+
+
+def test_a_demand_vehicle_with_the_egos_id_is_one_clear_error(net, tmp_path):
+    from sumo_bridge.errors import UserError
+    from sumo_bridge.sim.scenario import scenario_from_mapping
+    from sumo_bridge.sumo.demand import scenario_files
+
+    cfg = write_scenario(tmp_path / "cfg", net, "")
+    (cfg.parent / "cars.rou.xml").write_text('<routes><route id="r" edges="e0 e1 e2"/>'
+                                             '<vehicle id="ego" route="r" depart="25"/></routes>')
+    sc = scenario_from_mapping({"sumocfg": str(cfg), "route": "e1,e2"})
+    with pytest.raises(UserError, match=r"cars.rou.xml defines a vehicle with id 'ego', the id the run gives"):
+        scenario_files(sc)
