@@ -258,6 +258,28 @@ def run_outputs(backend, road, cmd: list[str]) -> list[str]:
     return args
 
 
+def scenario_notes(sc, run_dir: Path, label: str | None = None) -> list[str]:
+    """The notes a scenario's run will give (:func:`run_outputs`), without starting SUMO or building its
+    road: the options of its ``.sumocfg`` that the run overrides, its outputs moved into ``run_dir``
+    (named ``label`` in the lines), the outputs its additional files write. Empty without a
+    configuration or demand files."""
+    from .demand import scenario_files, sumo_command_extra
+    from .session import sumo_command
+
+    files = scenario_files(sc)
+    if files.config is None and not files.additional:
+        return []
+    notes: list[str] = []
+    plan = plan_outputs(files.config, Path(run_dir), label)
+    if files.config is not None:
+        t_insert = max(files.begin_s, files.begin_s if sc.ego_depart_s is None else sc.ego_depart_s)
+        cmd = sumo_command(files.net or Path("net.xml"), sc.sumo_step_s, sc.seed,
+                           lateral_resolution_m=sc.sumo_lateral_resolution_m,
+                           extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
+        notes += override_notes(files.config, cmd + list(plan.args))
+    return notes + list(plan.notes) + additional_output_notes(files.additional)
+
+
 def end_ego_trip(backend, ego_id: str = "ego") -> None:
     """At the end of a run with SUMO outputs, remove the ego from SUMO through TraCI, so that SUMO writes
     its arrival (tripinfo, vehroute, ...) at the time the run ended, whatever ended it (SUMO writes only
@@ -307,5 +329,5 @@ def annotate_ego_tripinfo(tripinfo: Path, ego_id: str, text: str) -> bool:
 
 
 __all__ = ["OUTPUT_FILE_OPTIONS", "PERIOD_DEFAULTS", "SumoOutputs", "plan_outputs", "override_notes", "run_outputs",
-           "end_ego_trip",
+           "end_ego_trip", "scenario_notes",
            "additional_output_notes", "count_warnings", "annotate_ego_tripinfo", "config_options", "LOG_NAME"]

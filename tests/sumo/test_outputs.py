@@ -121,6 +121,9 @@ def test_a_sumocfg_runs_outputs_go_to_its_folder_with_the_ego_in_tripinfo(net, t
                    "fcd-output: written to"):
         assert needle in text, needle
     assert summ["sumo_notes"] == notes
+    from sumo_bridge.sumo.outputs import scenario_notes
+
+    assert scenario_notes(sc, run.resolve()) == notes  # what `run` and `batch` print before starting
     assert summ["sumo_warnings"] == count_warnings(run / "sumo.log")
     scen = json.loads((run / "scenario.json").read_text())
     assert scen["network"] == str(cfg.parent / "road.net.xml") == scen["network_file"]
