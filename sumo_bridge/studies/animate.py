@@ -130,6 +130,8 @@ class _Frames:
         # the body centre is ahead of the CG by (CG-to-front-bumper - length / 2)
         self.ahead = float(veh.get("cog_to_bumper_m", 0.5 * self.length)) - 0.5 * self.length
         self.neigh = neighbours
+        dt_row = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.01
+        self.trail_every = max(1, int(round(0.05 / max(dt_row, 1e-6))))
         track = Track.of("", ts, summary)
         self.track = track
         self.norm = e_y_norm([track])
@@ -209,11 +211,13 @@ class _Frames:
             self.road.set_verts([self.polys[k] for k in np.flatnonzero(vis)])
         self.ego.set_xy(box_outline(cx, cy, psi, self.length, self.width))
         j0 = max(int(np.searchsorted(self.t, tf - o.trail_s)), 0)
-        pts = np.c_[self.x[j0:i + 1], self.y[j0:i + 1]]
+        # the trail every 0.05 s (a segment per SUMO step would be 500 paths a frame), ending at the ego
+        idx = np.unique(np.r_[np.arange(j0, i + 1, self.trail_every), i])
+        pts = np.c_[self.x[idx], self.y[idx]]
         self.trail_outline.set_data(pts[:, 0], pts[:, 1])
         if len(pts) >= 2:
             self.trail.set_segments(np.stack([pts[:-1], pts[1:]], axis=1))
-            self.trail.set_array(0.5 * (self.e_y[j0:i] + self.e_y[j0 + 1:i + 1]))
+            self.trail.set_array(0.5 * (self.e_y[idx[:-1]] + self.e_y[idx[1:]]))
         else:
             self.trail.set_segments([])
         nb = self.neigh.at(tf)
@@ -273,7 +277,7 @@ def _write_mp4(frames: _Frames, times, path: Path, opts: AnimationOptions, progr
     w, h = opts.size_px
     writer = imageio_ffmpeg.write_frames(str(path), (w, h), fps=opts.fps, codec="libx264", pix_fmt_out="yuv420p",
                                          quality=7, macro_block_size=2, ffmpeg_log_level="error",
-                                         output_params=["-movflags", "+faststart"])
+                                         output_params=["-preset", "veryfast", "-movflags", "+faststart"])
     writer.send(None)
     try:
         for k, tf in enumerate(times):
