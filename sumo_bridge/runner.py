@@ -162,8 +162,9 @@ def run_backend(name: str, setup: RunSetup, out: Path | None = None, gui=False, 
 
 def finish_summary(sc: Scenario, setup: RunSetup, summary: RunSummary, be, controller: str | None = None) -> dict:
     """A run's summary record (:func:`summary_record`) with what SUMO said: ``sumo_warnings`` (the
-    warnings in ``sumo.log``), ``sumo_notes`` (the options of the user's configuration the run overrode);
-    the ego's end in SUMO's tripinfo output. A temporary run folder is removed."""
+    warnings in ``sumo.log``), ``sumo_notes`` (the options of the user's configuration the run overrode),
+    ``sumo_outputs`` (the files SUMO wrote into the run's folder, relative to it); the ego's end in SUMO's
+    tripinfo output. A temporary run folder is removed."""
     summary = summary_record(sc, setup, summary)
     if controller is not None:
         summary["controller"] = controller
@@ -174,6 +175,9 @@ def finish_summary(sc: Scenario, setup: RunSetup, summary: RunSummary, be, contr
 
     summary["sumo_warnings"] = count_warnings(plan.log)
     summary["sumo_notes"] = list(getattr(be, "notes", ()))
+    if not getattr(be, "temp_folder", False):  # the outputs of the user's configuration, in the run's folder
+        root = plan.log.parent
+        summary["sumo_outputs"] = [str(f.relative_to(root)) for _n, f in plan.files if f.is_file()]
     if plan.tripinfo is not None:
         t_abs = getattr(be, "t0", math.nan) + summary.get("t_end_s", math.nan)
         annotate_ego_tripinfo(plan.tripinfo, "ego", f"the ego's run ended at t = {summary.get('t_end_s', math.nan):.2f} s "
@@ -270,7 +274,8 @@ def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = 
     return setup, rows, summary
 
 
-RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv")
+RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv", "sumo.log",
+             "neighbours.csv")
 """The files of a run folder."""
 
 
@@ -393,6 +398,17 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     if sumo == "auto":  # the user's own demand is traffic too
         return "none" if sc.traffic == 0 and not (sc.sumocfg or sc.routes or sc.additional) else "libsumo"
     return sumo
+
+
+def sumo_notes(sc: Scenario, out: Path) -> list[str]:
+    """The notes of a run into the folder ``out`` before it starts: each option of the user's SUMO
+    configuration the run overrides, each of its outputs moved into ``out``, each output its additional files
+    write (``sumo_bridge.sumo.outputs.scenario_notes``)."""
+    if not (sc.sumocfg or sc.additional):
+        return []
+    from .sumo.outputs import scenario_notes
+
+    return scenario_notes(sc, Path(out).resolve())
 
 
 def run_network_file(run_dir: Path) -> Path | None:

@@ -20,16 +20,19 @@ ROOMS = ("sim", "sumo", "studies", "paper")
 # but the package's lazy ``__init__``; ``package_data`` (where the shipped data lives) imports nothing but
 # ``errors``, and every module may import it.
 FORBIDDEN = {
-    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "api"},
-    "sumo": {"studies", "paper", "runner", "cli", "bench", "api"},
-    "studies": {"sumo", "paper", "cli", "bench", "api"},
-    "paper": {"cli", "bench", "api"},
-    "runner": {"studies", "paper", "cli", "bench", "api"},
-    "bench": {"studies", "paper", "cli", "api"},
-    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api", "package_data"},
-    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api"},
+    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "api", "env", "gymenv"},
+    "sumo": {"studies", "paper", "runner", "cli", "bench", "api", "env", "gymenv"},
+    "studies": {"sumo", "paper", "cli", "bench", "api", "env", "gymenv"},
+    "paper": {"cli", "bench", "api", "env", "gymenv"},
+    "runner": {"studies", "paper", "cli", "bench", "api", "env", "gymenv"},
+    "bench": {"studies", "paper", "cli", "api", "env", "gymenv"},
+    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api", "package_data", "env", "gymenv"},
+    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "api", "env", "gymenv"},
     "api": {"paper", "cli", "bench"},
     "cli": {"api"},
+    # the step API (your own controller in Python) sits beside api: it may use every room but paper
+    "env": {"paper", "cli", "bench"},
+    "gymenv": {"paper", "cli", "bench"},
     "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "package_data"},
 }
 

@@ -20,11 +20,12 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from . import (batch, bench, compare, controllers, examples, fair, networks, reproduce, run, table, tune,
-               warmup)
+from . import (animate, batch, bench, compare, controllers, examples, fair, map, networks, reproduce, run, table,
+               tune, warmup)
 from .common import Parser, check_common
 
-COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, controllers, examples)
+COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, map, animate, controllers,
+            examples)
 """The command modules, in the order ``--help`` lists them."""
 
 DASH_VALUE_OPTIONS = ("--route",)

@@ -9,6 +9,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..package_data import check_out_dir
 from .common import add_no_plot, add_out, add_quiet, out_path
+from .gui_options import add_gui_args, resolve_gui
 from .scenario_options import add_scenario_args, scenario_from_args
 
 RUN_EXAMPLES = """\
@@ -48,41 +49,17 @@ def add_arguments(p) -> None:
     p.add_argument("--backend", choices=["libsumo", "traci", "none", "auto"], default=None,
                    help="libsumo (default), traci (socket; the default with --gui), none (offline, no traffic) "
                         "or auto (offline when the scenario has no traffic, else libsumo)")
-    p.add_argument("--gui", action="store_true",
-                   help="watch in sumo-gui (runs through TraCI): the view follows the ego, near real time; the "
-                        "window stays open at the end")
-    p.add_argument("--gui-delay", type=float, dest="gui_delay_ms", metavar="MS",
-                   help="sumo-gui's delay between SUMO steps [ms] (default: the step length, near real time; 0 = "
-                        "as fast as it goes)")
-    p.add_argument("--gui-close", action="store_true", help="close sumo-gui when the run ends")
+    add_gui_args(p)
+    p.add_argument("--record-neighbours", type=float, dest="record_neighbours_m", metavar="M",
+                   help="record the vehicles within M metres of the ego every 0.05 s into neighbours.csv, for "
+                        "lateral-study animate")
     add_no_plot(p, "skip the PNG")
     add_quiet(p)
     p.add_argument("--verbose", action="store_true", help="list every warning of an OSM import (netconvert's)")
 
 
-def resolve_gui(a) -> None:
-    """--gui implies the TraCI backend (libsumo has no GUI); --gui-delay / --gui-close need --gui.
-    ``a.gui`` becomes False or the sumo-gui options."""
-    if not a.gui:
-        if a.gui_delay_ms is not None or a.gui_close:
-            raise UserError("--gui-delay and --gui-close need --gui")
-        a.backend = a.backend or "libsumo"
-        return
-    if a.backend not in (None, "traci"):
-        raise UserError(f"--gui runs through TraCI; --backend {a.backend} has no GUI (drop --backend)")
-    if a.gui_delay_ms is not None and not (a.gui_delay_ms >= 0 and a.gui_delay_ms < 1e6):
-        raise UserError(f"--gui-delay must be a delay in ms >= 0, got {a.gui_delay_ms:g}")
-    from ..sumo.session import GuiOptions, display_available
-
-    if not display_available():  # before anything is built: fail at once
-        raise UserError("--gui needs a display and none is set (DISPLAY is empty): run on a desktop, under "
-                        "xvfb-run, or without --gui")
-    a.backend = "traci"
-    a.gui = GuiOptions(delay_ms=a.gui_delay_ms, close=a.gui_close)
-
-
 def command(a) -> int:
-    from ..runner import RUN_FILES, run_to_dir, scenario_label
+    from ..runner import RUN_FILES, run_to_dir, scenario_label, sumo_notes
     from ..sim.loop import RunInterrupted
 
     resolve_gui(a)
@@ -95,8 +72,13 @@ def command(a) -> int:
     created = not out.exists()
     out = check_out_dir(out, refuse_nonempty=not a.overwrite)
     before = {f for f in RUN_FILES if (out / f).exists()}
+    if a.record_neighbours_m is not None and not a.record_neighbours_m > 0:
+        raise UserError(f"--record-neighbours must be a radius > 0 m, got {a.record_neighbours_m:g}")
+    for line in sumo_notes(sc, out):  # each option of the user's configuration the run overrides, first
+        print(f"note: {line}", file=sys.stderr)
     try:
-        summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
+        summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot,
+                             record_neighbours_m=a.record_neighbours_m)
     except RunInterrupted as exc:
         s = exc.summary
         print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: interrupted at t = {s['t_end_s']:.2f} s")
@@ -107,7 +89,8 @@ def command(a) -> int:
         if created and out.is_dir() and not any(out.iterdir()):  # nothing ran: leave no empty folder
             out.rmdir()
         raise
-    stale = {"lateral_error.png": a.no_plot, "trace.csv": sc.trace_duration_s <= 0}
+    stale = {"lateral_error.png": a.no_plot, "trace.csv": sc.trace_duration_s <= 0,
+             "neighbours.csv": not a.record_neighbours_m}
     for f in before:  # a figure or trace of the run it replaced would mislead
         if stale.get(f):
             (out / f).unlink()
@@ -136,8 +119,25 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
         print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
               f"NOT healthy: {n_off} off-route step{'' if n_off == 1 else 's'}" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
+    print(f"  route: {route_text(summary.get('route_edges') or [])}")
+    if "sumo_warnings" in summary:
+        n = summary["sumo_warnings"]
+        print(f"  SUMO: {n} warning{'' if n == 1 else 's'} in {out}/sumo.log")
+    outputs = summary.get("sumo_outputs") or []
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
-          + (", trace.csv" if sc.trace_duration_s > 0 else ""))
+          + (", trace.csv" if sc.trace_duration_s > 0 else "")
+          + (", sumo.log" if "sumo_warnings" in summary else "")
+          + (", neighbours.csv" if (out / "neighbours.csv").exists() else "")
+          + (f"; SUMO's {', '.join(outputs)}" if outputs else ""))
+
+
+def route_text(edges: list[str], head: int = 8, tail: int = 4) -> str:
+    """The route's edges for the printout: all of them up to 20, else the first and last few (the whole list
+    is in summary.json and scenario.json)."""
+    n = len(edges)
+    if n <= 20:
+        return f"{n} edge{'' if n == 1 else 's'} {','.join(edges)}"
+    return f"{n} edges {','.join(edges[:head])},...,{','.join(edges[-tail:])} (all in summary.json)"
 
 
 def print_import_warnings(network: str) -> None:

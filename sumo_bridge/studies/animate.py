@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from .mapview import E_Y_CMAP, FAIL_COLOUR, ROAD_EDGE, ROAD_FACE, Track, bbox_of, e_y_norm, polys_in
+from .mapview import E_Y_CMAP, FAIL_COLOUR, read_run, ROAD_EDGE, ROAD_FACE, Track, bbox_of, e_y_norm, polys_in
 
 EGO_COLOUR = "#ff2828"
 """The ego's colour (sumo-gui's ego colour of the run, 255/40/40)."""
@@ -298,28 +298,6 @@ def _write_gif(frames: _Frames, times, path: Path, opts: AnimationOptions, progr
             progress(k + 1, len(times))
     imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(round(1000.0 / opts.fps)), loop=0,
                  optimize=False)
-
-
-def read_run(run_dir: Path):
-    """(time series, summary, scenario, neighbours or None) of a run folder; a UserError naming what is
-    missing."""
-    import json
-
-    import pandas as pd
-
-    run_dir = Path(run_dir)
-    if not (run_dir / "timeseries.csv").is_file() or not (run_dir / "summary.json").is_file():
-        raise UserError(f"{run_dir} is not a run folder (timeseries.csv and summary.json): pass the folder "
-                        "`lateral-study run --out` wrote")
-    ts = pd.read_csv(run_dir / "timeseries.csv")
-    if len(ts) < 2:
-        raise UserError(f"{run_dir}/timeseries.csv has fewer than two rows: nothing to draw")
-    summary = json.loads((run_dir / "summary.json").read_text())
-    sc_path = run_dir / "scenario.json"
-    scenario = json.loads(sc_path.read_text()) if sc_path.is_file() else {}
-    nb = run_dir / "neighbours.csv"
-    neighbours = pd.read_csv(nb) if nb.is_file() else None
-    return ts, summary, scenario, neighbours
 
 
 def vehicle_dims(scenario: dict) -> dict:

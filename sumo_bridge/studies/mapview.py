@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UserError
+
 ROAD_FACE = "#d9d9d9"
 ROAD_EDGE = "#bdbdbd"
 FAIL_COLOUR = "#d62728"
@@ -155,13 +157,33 @@ def run_title(summary: dict) -> str:
     return head + f": FAILED{when}: {summary.get('failure_reason', '')}"
 
 
+def read_run(run_dir: Path):
+    """(time series, summary, scenario, neighbours or None) of a run folder; a UserError naming what is
+    missing."""
+    import json
+
+    import pandas as pd
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "timeseries.csv").is_file() or not (run_dir / "summary.json").is_file():
+        raise UserError(f"{run_dir} is not a run folder (timeseries.csv and summary.json): pass the folder "
+                        "`lateral-study run --out` wrote")
+    ts = pd.read_csv(run_dir / "timeseries.csv")
+    if len(ts) < 2:
+        raise UserError(f"{run_dir}/timeseries.csv has fewer than two rows: nothing to draw")
+    summary = json.loads((run_dir / "summary.json").read_text())
+    sc_path = run_dir / "scenario.json"
+    scenario = json.loads(sc_path.read_text()) if sc_path.is_file() else {}
+    nb = run_dir / "neighbours.csv"
+    neighbours = pd.read_csv(nb) if nb.is_file() else None
+    return ts, summary, scenario, neighbours
+
+
 def map_run(run_dir: Path, polys, out: Path | None = None) -> Path:
     """``lateral-study map RUN_DIR``: the map of a run folder (``map.png`` in it unless ``out``)."""
-    from .animate import read_run
-
     ts, summary, _scenario, _nb = read_run(run_dir)
     out = Path(out) if out is not None else Path(run_dir) / "map.png"
     return save_map([Track.of("", ts, summary)], polys, out, run_title(summary))
 
 
-__all__ = ["map_run", "Track", "map_figure", "save_map", "draw_road", "bbox_of", "run_title", "e_y_norm", "mark_failure"]
+__all__ = ["read_run", "map_run", "Track", "map_figure", "save_map", "draw_road", "bbox_of", "run_title", "e_y_norm", "mark_failure"]

@@ -142,7 +142,7 @@ def test_the_view_follows_the_ego_centred_and_large_enough_to_see(on_display, ro
     assert opts.size_px == (1200, 900) and opts.close  # the defaults under test
     be = Shooting("traci", gui=opts)
     rows, summ = run_episode(prepare(sc), be)
-    assert summ["completed"], summ["failure_reason"]
+    assert summ.completed, summ.failure_reason
     assert written == [True], "sumo-gui wrote no screenshot within 60 s"
     box, n_red, (h, w) = _red_box(shot)
     assert w >= 1100 and h >= 600, f"the view is {w} x {h} pixels, not the 1200 x 900 window's"
