@@ -335,6 +335,9 @@ class RunTask:
     rows come back in the result (``rows`` True, for remote workers) or are dropped (``rows`` False: the
     summary alone). ``network_path``: a network file the Dask client did not ship, which every worker must
     have at that path. ``attempt`` counts from 1; a retry is the same task with ``attempt + 1``.
+    ``out_dir``: the run's own folder for what SUMO writes (the outputs of the user's configuration,
+    ``sumo.log``, kept only if it has something in it); ``files``: write them into a temporary folder and
+    return them in the result instead (a remote worker: the client writes them).
     """
 
     run_id: str
@@ -344,6 +347,8 @@ class RunTask:
     ts_path: str | None = None
     rows: bool = True
     network_path: str | None = None
+    out_dir: str | None = None
+    files: bool = False
 
     def retry(self) -> "RunTask":
         """The same task, one attempt later."""
@@ -369,26 +374,49 @@ class TaskResult:
     n_rows: int | None = None
     rows: np.ndarray | None = None
     error: str = ""
+    files: dict[str, bytes] | None = None  # {path in the run's folder: content}, for RunTask.files
 
 
 def execute_task(task: RunTask) -> TaskResult:
     """Run one scenario in *this* process (libsumo: one simulation per process at a time). Never raises:
     an exception is a result of status ``error`` (the caller retries once, then records it)."""
+    import shutil
+    import tempfile
+
     t0 = time.perf_counter()
+    folder = Path(task.out_dir) if task.out_dir else None
+    if task.files:
+        folder = Path(tempfile.mkdtemp(prefix="lateral-study-run-"))
     try:
         sc = task.scenario
-        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo))
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo), out=folder)
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         return TaskResult(task.run_id, "error", time.perf_counter() - t0, worker_name(),
                           error=f"{type(exc).__name__}: {msg}")
+    finally:
+        if folder is not None:
+            _drop_empty(folder)
     res = TaskResult(task.run_id, "ok", summary.get("wall_s", time.perf_counter() - t0), worker_name(),
                      summary=summary, n_rows=int(len(rows)))
+    if task.files and folder is not None:
+        res.files = {str(f.relative_to(folder)): f.read_bytes() for f in sorted(folder.rglob("*")) if f.is_file()}
+        shutil.rmtree(folder, ignore_errors=True)
     if task.ts_path:
         write_timeseries(Path(task.ts_path), rows)
     elif task.rows:
         res.rows = rows
     return res
+
+
+def _drop_empty(folder: Path) -> None:
+    """A batch run's folder keeps only what has something in it: an empty ``sumo.log`` (no warnings) goes,
+    and the folder too when nothing is left."""
+    log = folder / "sumo.log"
+    if log.is_file() and log.stat().st_size == 0:
+        log.unlink()
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
 
 
 def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:

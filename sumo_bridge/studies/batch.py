@@ -48,7 +48,7 @@ from ..package_data import checkout_root
 from ..sim.flat import flat_scenario
 from ..sim.results import (
     RUNS_CONTEXT_COLUMNS, RUNS_ID_COLUMNS, RUNS_METRICS, TIMESERIES_COLUMNS, TIMING_COLUMNS, _jsonable,
-    atomic_write_text, csv_text, write_json, write_timeseries,
+    atomic_write_bytes, atomic_write_text, csv_text, write_json, write_timeseries,
 )
 from ..runner import RunTask, TaskResult, sumo_version
 from .dask_backend import run_dask
@@ -314,7 +314,8 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     b.write_manifest()
     b.write_tables()
     tasks = [RunTask(r.run_id, r.scenario, sumo=sumo, rows=timeseries,
-                     ts_path=str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None)
+                     ts_path=str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None,
+                     out_dir=str(out / "runs" / r.run_id))  # SUMO's outputs and log: each run its own folder
              for r in todo]
 
     def start_bar():
@@ -404,6 +405,8 @@ class _Batch:
         run = self.by_id[task.run_id]
         if result.rows is not None:  # remote worker: the parent writes the time series
             write_timeseries(self.out / "runs" / f"{run.run_id}.csv", result.rows)
+        for rel, data in (result.files or {}).items():  # ... and what its SUMO wrote
+            atomic_write_bytes(self.out / "runs" / run.run_id / rel, data)
         rec = make_record(run, result, attempts)
         write_json(self.out / "runs" / f"{run.run_id}.json", rec)
         self.records[run.run_id] = rec

@@ -125,7 +125,9 @@ def run_task(task: RunTask, blob: NetBlob | None = None) -> TaskResult:
                                 "put it at that path on a filesystem every worker shares")
     p = _helper()
     try:
-        _send(p.stdin, dataclasses.replace(task, scenario=sc, ts_path=None))
+        # the run's folder is the client's: the helper returns what SUMO wrote, the client writes it
+        _send(p.stdin, dataclasses.replace(task, scenario=sc, ts_path=None, out_dir=None,
+                                           files=bool(task.out_dir or task.files)))
         res = _recv(p.stdout)
     except (EOFError, OSError, pickle.UnpicklingError):
         code = p.wait()

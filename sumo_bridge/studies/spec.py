@@ -261,7 +261,7 @@ def load_study(path: Path) -> Study:
         for k, v in p.items():
             if k != "draw":  # a Monte Carlo draw's number is a parameter of the run, not of its scenario
                 mapping = set_flat(mapping, k, v)
-        sc = scenario_from_mapping(mapping, where=f"{f}: {label}")
+        sc = scenario_from_mapping(anchor_paths(mapping, path.parent), where=f"{f}: {label}")
         try:
             flat = flat_scenario(sc)  # resolves the gains too: an unknown gain name fails here
         except UserError as exc:
@@ -277,6 +277,33 @@ def load_study(path: Path) -> Study:
     return Study(path=path, name=meta.get("name", path.stem), description=meta.get("description", ""),
                  doc=doc, text_sha256=hashlib.sha256(text.encode()).hexdigest(),
                  param_keys=tuple(param_keys), runs=tuple(runs), sections=sections)
+
+
+PATH_FIELDS: tuple[str, ...] = ("network", "sumocfg", "routes", "additional")
+"""Scenario fields that name files (``routes`` and ``additional``: comma-separated lists)."""
+
+
+def anchor_paths(mapping: dict, folder: Path) -> dict:
+    """A spec's file names relative to the spec's own folder, as SUMO resolves a ``.sumocfg``'s: a relative
+    path that exists there becomes that absolute path; catalogue names, absolute paths and names that
+    exist only relative to the current folder (how specs were read before) stay as written."""
+    from ..runner import is_catalogue_network
+
+    out = dict(mapping)
+    for key in PATH_FIELDS:
+        value = out.get(key)
+        if not isinstance(value, str) or not value.strip():
+            continue
+        if key in ("network", "sumocfg") and is_catalogue_network(value):
+            continue
+        parts = [p.strip() for p in value.split(",")] if key in ("routes", "additional") else [value]
+        anchored = []
+        for part in parts:
+            p = Path(part).expanduser()
+            near = folder / p
+            anchored.append(str(near.resolve()) if part and not p.is_absolute() and near.exists() else part)
+        out[key] = ",".join(anchored)
+    return out
 
 
 def _check_networks(f: str, runs) -> None:
