@@ -24,7 +24,7 @@ import pandas as pd
 
 from ..sim.plots import subplots
 from .specs import TRACED, WINDOWS
-from .track import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s
+from .track.profiles import DEFAULT_SPEC, s_ref_m, t_of_s_ref_s
 
 STYLE = {"smc": ("tab:gray", "-"), "smc-sat": ("tab:brown", "--"), "st-smc": ("tab:blue", "-"),
          "asmc-dob": ("tab:orange", "--"), "afsmc-dob": ("tab:green", ":"), "stanley": ("tab:red", "-."),
