@@ -154,7 +154,11 @@ def replace_gains(gains, overrides: dict[str, float]):
     names = [f.name for f in dataclasses.fields(gains)]
     unknown = sorted(set(overrides) - set(names))
     if unknown:
-        raise KeyError(f"unknown gain(s) {unknown} for {type(gains).__name__}; valid: {names}")
+        import difflib
+
+        hints = [f"{m[0]!r} for {u!r}" for u in unknown for m in [difflib.get_close_matches(u, names, 1, 0.6)] if m]
+        hint = f" (did you mean {', '.join(hints)}?)" if hints else ""
+        raise KeyError(f"unknown gain(s) {unknown}{hint} for {type(gains).__name__}; valid: {names}")
     typed = {}
     for f in dataclasses.fields(gains):
         if f.name in overrides:

@@ -56,6 +56,21 @@ def networks_dir() -> Path:
                         "reinstall lateral-study") from None
 
 
+@functools.cache
+def docs_dir() -> Path:
+    """The folder of the documentation (``model.md``, ``api.md``, ...): the checkout's ``docs/``, or the
+    installed package ``sumo_bridge.docs`` (the wheel ships it)."""
+    root = checkout_root()
+    if root is not None:
+        return root / "docs"
+    from importlib.resources import files
+
+    try:
+        return Path(str(files("sumo_bridge.docs")))
+    except ModuleNotFoundError:  # pragma: no cover - a broken install
+        raise UserError("the documentation (package sumo_bridge.docs) is not installed; reinstall lateral-study") from None
+
+
 def studies_dir() -> Path:
     """The shipped study specs (``batch traffic_density`` finds ``traffic_density.toml`` here)."""
     return networks_dir() / "studies"

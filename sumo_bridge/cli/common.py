@@ -17,7 +17,36 @@ class Parser(argparse.ArgumentParser):
     def error(self, message):
         if "expected one argument" in message:
             message += " (write a negative number as --option=-1)"
+        message += self._suggestion(message)
         raise UserError(f"{self.prog}: {message}; see {self.prog} --help")
+
+    def _suggestion(self, message: str) -> str:
+        """`` (did you mean ...?)`` for a mistyped command, choice or option."""
+        import re
+
+        from ..errors import did_you_mean, did_you_mean_all
+
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:
+            return did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)) or m.group(2).split(", "))
+        m = re.search(r"unrecognized arguments: (.*)", message)
+        if m:
+            words = [w.split("=", 1)[0] for w in m.group(1).split() if w.startswith("--")]
+            return did_you_mean_all(words, sorted(_long_options(self)))
+        return ""
+
+
+def _long_options(parser) -> set[str]:
+    """Every ``--option`` of a parser and of its sub-commands (argparse reports a mistyped option of a
+    sub-command from the top parser)."""
+    import argparse
+
+    out = {o for o in parser._option_string_actions if o.startswith("--")}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= _long_options(sub)
+    return out
 
 
 def add_out(p, default: str, note: str = "", what: str = "output folder",

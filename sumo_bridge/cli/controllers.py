@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean
 
 
 def add_arguments(p) -> None:
@@ -18,7 +18,8 @@ def command(a) -> int:
 
     names = [a.name] if a.name else list(CONTROLLERS)
     if a.name and a.name not in CONTROLLERS:
-        raise UserError(f"unknown controller {a.name!r}; known: {', '.join(CONTROLLERS)}")
+        raise UserError(f"unknown controller {a.name!r}{did_you_mean(a.name, CONTROLLERS)}; known: "
+                        f"{', '.join(CONTROLLERS)}")
     configs = list(CONFIGS)
     for n in names:
         spec = CONTROLLERS[n]
@@ -32,4 +33,7 @@ def command(a) -> int:
             print(f"  {d.name:<{w}}  {d.unit:<{wu}}  {vals}  {d.meaning or '-'}")
         print()
     print("override with --gain NAME=VALUE (repeatable), a [scenario.gains] table, or gains.NAME in a study's [sweep]")
+    from ..package_data import docs_dir
+
+    print(f"docs/model.md (the sections cited above): {docs_dir() / 'model.md'}")
     return 0

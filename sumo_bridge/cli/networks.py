@@ -1,5 +1,8 @@
 """``lateral-study networks``: list the network catalogue, show a route's geometry, or rebuild the paper
-track."""
+track.
+
+Without an action it lists the catalogue (as ``networks list``).
+"""
 
 from __future__ import annotations
 
@@ -33,15 +36,15 @@ def add_arguments(p) -> None:
 def command(a) -> int:
     from ..sumo import network as netmod
 
-    if not a.net_cmd:
-        raise UserError("networks: expected an action: list, show or build (see lateral-study networks --help)")
-    if a.net_cmd == "list":
+    if a.net_cmd in (None, "list"):  # no action: the catalogue, what a user typing `networks` wants
         for name, e in netmod.catalogue().items():
             print(f"{name:<16} {e.description}")
             print(f"{'':<16} routes: {', '.join(e.routes) or '-'} (or 'auto', or an edge list); "
                   f"path tolerance {e.path_tol_m:g} m")
             print(f"{'':<16} licence: {e.licence or 'not stated'}")
             print(f"{'':<16} source: {e.source or 'not stated'}; net: {e.net_file}")
+        if a.net_cmd is None:
+            print("(networks show NAME --route R: a route's geometry; networks build paper_track: rebuild it)")
         return 0
     if a.net_cmd == "show":
         return _show(a, netmod)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import re
 
+from ..errors import did_you_mean
 from ..package_data import resolve_toml
 from ..sim.fields import FieldSpec, allowed_words, default_words
 from ..sim.scenario import NOISE_CHANNELS, SCENARIO_SPECS
@@ -76,7 +77,8 @@ def parse_noise(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--noise expects CHANNEL=STD, got {text!r}")
     k, v = (x.strip() for x in text.split("=", 1))
     if k not in NOISE_CHANNELS:
-        raise argparse.ArgumentTypeError(f"--noise: unknown channel {k!r}; channels: {', '.join(NOISE_CHANNELS)}")
+        raise argparse.ArgumentTypeError(f"--noise: unknown channel {k!r}{did_you_mean(k, NOISE_CHANNELS)}; channels: "
+                                         f"{', '.join(NOISE_CHANNELS)}")
     return NOISE_CHANNELS[k][0], _number("--noise", k, v)
 
 

@@ -1,4 +1,5 @@
-"""``lateral-study table``: grouped statistics of a batch folder (CSV, markdown, box-plot figure).
+"""``lateral-study table``: grouped statistics of a batch folder or a folder of run folders (CSV, markdown,
+box-plot figure).
 
 Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval of the mean, p95 and max of the
 lateral-error, effort and chattering metrics; optionally a paired comparison of two groups over matched runs.
@@ -13,7 +14,8 @@ from .common import add_no_plot
 
 
 def add_arguments(p) -> None:
-    p.add_argument("dir", type=Path, help="batch folder holding runs.csv")
+    p.add_argument("dir", type=Path, help="batch folder holding runs.csv, or a folder of run folders (lateral-study "
+                                          "run --out DIR/NAME, the step API's Env(out=DIR/NAME))")
     p.add_argument("--by", default="controller", help="comma-separated runs.csv columns (default controller)")
     p.add_argument("--metric", default="max_abs_e_y_m",
                    help="the metric of the box plot and of --paired (default max_abs_e_y_m)")

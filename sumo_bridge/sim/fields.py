@@ -26,7 +26,7 @@ import typing
 from dataclasses import dataclass
 from typing import Callable
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean
 from .results import markdown_table
 
 KINDS = (str, int, float, bool, tuple)
@@ -186,8 +186,8 @@ def check(spec: FieldSpec, value) -> None:
     names = spec.choice_names()
     if names is not None and value not in names:
         if spec.noun:
-            raise UserError(f"unknown {spec.noun} {value!r}; known: {', '.join(names)}")
-        raise UserError(f"{name} must be one of {', '.join(names)}, got {value!r}")
+            raise UserError(f"unknown {spec.noun} {value!r}{did_you_mean(value, names)}; known: {', '.join(names)}")
+        raise UserError(f"{name} must be one of {', '.join(names)}, got {value!r}{did_you_mean(value, names)}")
 
 
 # ------------------------------------------------------------------------------------------ documentation

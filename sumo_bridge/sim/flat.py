@@ -20,7 +20,7 @@ import dataclasses
 
 from vehiclemodel.params import VehicleParams
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean
 from .scenario import SCENARIO_FIELDS, SCENARIO_TABLES, Scenario
 from .setup import controller_gains
 
@@ -70,10 +70,12 @@ def check_flat(key: str, where: str) -> None:
         return
     table, dot, field = key.partition(".")
     if not is_flat(key):
-        raise UserError(f"{where}: unknown key {key!r}; allowed: {', '.join(SCENARIO_FIELDS)}, "
+        raise UserError(f"{where}: unknown key {key!r}{did_you_mean(key, SCENARIO_FIELDS)}; allowed: "
+                        f"{', '.join(SCENARIO_FIELDS)}, "
                         f"vehicle.<field> or gains.<name>")
     if table in ("vehicle", "plant") and field not in VEHICLE_FIELDS:
-        raise UserError(f"{where}: unknown {table} parameter {field!r} in {key!r}; known: "
+        raise UserError(f"{where}: unknown {table} parameter {field!r} in {key!r}"
+                        f"{did_you_mean(field, VEHICLE_FIELDS)}; known: "
                         f"{', '.join(VEHICLE_FIELDS)}")
 
 

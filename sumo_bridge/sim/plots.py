@@ -37,6 +37,22 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], co
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
+def run_title(summ: dict, width: int = 95) -> str:
+    """A run figure's title: ``controller [config] on network``, and for a failed run ``FAILED at t = 12.34
+    s: reason`` on a second line (times to 0.01 s; long lines wrapped to ``width`` characters, so the title
+    fits a 9-inch figure)."""
+    import math
+    import textwrap
+
+    head = f"{summ.get('controller', '')} [{summ.get('config', '')}] on {summ.get('network', '')}"
+    lines = textwrap.wrap(head, width) or [""]
+    if summ and not summ.get("completed", True):
+        ft = summ.get("failure_time_s")
+        when = f" at t = {ft:.2f} s" if isinstance(ft, (int, float)) and math.isfinite(ft) else ""
+        lines += textwrap.wrap(f"FAILED{when}: {summ.get('failure_reason', '')}", width)
+    return "\n".join(lines[:3])
+
+
 def plot_run(run_dir: Path, name: str = "lateral_error.png") -> Path:
     """Lateral errors (e_y and y_L), steering and curvature against time for one run."""
     run_dir = Path(run_dir)
@@ -58,10 +74,7 @@ def plot_run(run_dir: Path, name: str = "lateral_error.png") -> Path:
     ax2.set_ylabel("speed [km/h]", color="tab:red")
     ax[2].set_xlabel("t [s]")
     ax[2].grid(alpha=0.3)
-    title = f"{summ.get('controller', '')} [{summ.get('config', '')}] on {summ.get('network', '')}"
-    if summ and not summ.get("completed", True):
-        title += f" - FAILED at {summ.get('failure_time_s')} s: {summ.get('failure_reason')}"
-    fig.suptitle(title)
+    fig.suptitle(run_title(summ), fontsize=10)
     fig.tight_layout()
     out = run_dir / name
     fig.savefig(out, dpi=110)

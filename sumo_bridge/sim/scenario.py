@@ -20,7 +20,7 @@ from vehiclemodel.dynamics import DIST_KINDS
 from vehiclemodel.params import TYRE_MODELS, ActuatorParams, VehicleParams
 from vehiclemodel.profile import SPEED_PROFILES
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean, did_you_mean_all
 from .fields import FieldSpec, check, check_number, coerce, declare, resolve
 
 if sys.version_info >= (3, 11):
@@ -303,7 +303,7 @@ def _check_tables(sc: Scenario) -> None:
     for table, words, le in (("vehicle", "vehicle {k}", None), ("plant", "plant {k} (a factor)", 10.0)):
         for k, v in getattr(sc, table):
             if k not in known:
-                raise UserError(f"unknown {table} parameter {k!r}; known: {', '.join(known)}")
+                raise UserError(f"unknown {table} parameter {k!r}{did_you_mean(k, known)}; known: {', '.join(known)}")
             check_number(words.format(k=k), v, gt=0.0, le=le)
 
 
@@ -313,7 +313,8 @@ def scenario_from_mapping(d: dict, where: str = "scenario") -> Scenario:
         raise UserError(f"{where}: the scenario must be a table of key = value, got {type(d).__name__}")
     unknown = sorted(set(d) - set(SCENARIO_FIELDS))
     if unknown:
-        raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}")
+        raise UserError(f"{where}: unknown key(s) {unknown}{did_you_mean_all(unknown, SCENARIO_FIELDS)}; allowed: "
+                        f"{', '.join(SCENARIO_FIELDS)}")
     kw = dict(d)
     if has_demand(kw) and "traffic" not in kw:  # the user's demand is the traffic; synthetic only if asked
         kw["traffic"] = 0

@@ -13,8 +13,11 @@ Outputs in ``OUT`` (default ``./lateral-study-out/compare``):
   (flat names, :mod:`sumo_bridge.sim.flat`), the ``--by`` columns, then every summary metric of
   :data:`~sumo_bridge.sim.results.RUNS_METRICS`, read from the run's own summary (never recomputed);
 - ``compare.md``: the same with the main metrics, as a markdown table (also printed);
-- ``figures/<q>_vs_<x>.png`` for q in e_y_m, y_l_m, delta_rad, vx_mps: one line per run against time
-  (``--x t``) or arc length (``--x s``), coloured by the ``--by`` value when given.
+- ``figures/<q>_vs_<x>.png`` for q in e_y_m, y_l_m, delta_rad, vx_mps, ttc_s, leader_gap_m: one line per
+  run against time (``--x t``) or arc length (``--x s``), coloured by the ``--by`` value when given, a
+  cross where a run failed;
+- ``figures/map.png``: the runs' routes on the road network (``map_<network>.png`` per network when they
+  drove on several), a cross where a run failed.
 
 A run's label is its ``--by`` values (``controller=st-smc``), else the fields in which the runs differ, else its
 folder name. Figures are drawn from the saved CSVs only.
@@ -38,16 +41,23 @@ QUANTITIES: tuple[tuple[str, str], ...] = (
     ("y_l_m", "look-ahead error y_L"),
     ("delta_rad", "road-wheel angle delta"),
     ("vx_mps", "speed v_x"),
+    ("ttc_s", "time to collision with the leader"),
+    ("leader_gap_m", "bumper-to-bumper gap to the leader"),
 )
 """The overlaid time-series columns and their titles."""
+
+Y_LIMITS = {"ttc_s": 30.0}
+"""Upper y limit of an overlay whose values can be huge (a TTC of 1000 s says only "no danger")."""
 
 X_AXES = {"t": ("t_s", "t [s]"), "s": ("s_m", "s [m]")}
 
 MD_METRICS: tuple[str, ...] = (
     "completed", "end_reason", "t_end_s", "max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m",
-    "rms_delta_rad", "tv_delta_radps", "collisions",
+    "rms_delta_rad", "tv_delta_radps", "collisions", "min_ttc_s", "min_leader_gap_m", "sumo_coupled",
+    "n_off_route_steps",
 )
-"""The metrics of the markdown table (the CSV has all of RUNS_METRICS)."""
+"""The metrics of the markdown table (the CSV has all of RUNS_METRICS): errors, effort, safety (the least
+TTC and gap to the leader) and the coupling's health."""
 
 
 @dataclass
@@ -243,8 +253,11 @@ def overlay(refs: list[RunRef], x: str, by: list[str], folder: Path) -> list[Pat
             g = groups[key]
             k = within.get(key, 0)
             within[key] = k + 1
-            ax.plot(df[xcol], df[q], lw=0.9, color=colours[g % len(colours)], ls=styles[k % len(styles)],
-                    label=r.label)
+            colour = colours[g % len(colours)]
+            ax.plot(df[xcol], df[q], lw=0.9, color=colour, ls=styles[k % len(styles)], label=r.label)
+            _mark_failure(ax, r, df, xcol, q, colour)
+        if q in Y_LIMITS and ax.get_ylim()[1] > Y_LIMITS[q]:
+            ax.set_ylim(0.0, Y_LIMITS[q])
         ax.set_xlabel(xlabel)
         ax.set_ylabel(f"{q} [{TIMESERIES_UNITS.get(q, '')}]")
         ax.set_title(f"{title}: {len(refs)} run(s)")
@@ -254,6 +267,53 @@ def overlay(refs: list[RunRef], x: str, by: list[str], folder: Path) -> list[Pat
         p = folder / f"{q}_vs_{x}.png"
         fig.savefig(p, dpi=110)
         out.append(p)
+    return out
+
+
+def _mark_failure(ax, r: RunRef, df, xcol: str, q: str, colour) -> None:
+    """A cross at the last sample of a run that did not complete, with its end reason."""
+    if r.summary.get("completed", True) or not len(df):
+        return
+    last = df[[xcol, q]].dropna()
+    if not len(last):
+        return
+    x, y = float(last[xcol].iloc[-1]), float(last[q].iloc[-1])
+    ax.plot([x], [y], marker="X", ms=9, color=colour, mec="k", mew=0.7, ls="none", zorder=5)
+    ax.annotate(str(r.summary.get("end_reason", "failed")), (x, y), xytext=(4, 4), textcoords="offset points",
+                fontsize=7, color=colour)
+
+
+def _network_file(r: RunRef) -> str:
+    """The network file a run drove on (its summary says; a run folder of an older version: resolved)."""
+    f = r.summary.get("network_file")
+    if f is None and r.ts_path.name == "timeseries.csv":
+        from ..runner import run_network_file
+
+        found = run_network_file(r.ts_path.parent)
+        f = str(found) if found else ""
+    return f or ""
+
+
+def map_overlay(refs: list[RunRef], folder: Path) -> list[Path]:
+    """The runs' routes on the road network, one colour per run, a cross where a run failed: ``map.png``
+    (``map_<network>.png`` per network when the runs drove on several; none for offline runs)."""
+    import pandas as pd
+
+    from ..runner import road_polygons
+    from .mapview import Track, save_map
+
+    by_net: dict[str, list[RunRef]] = {}
+    for r in refs:
+        f = _network_file(r)
+        if f:
+            by_net.setdefault(f, []).append(r)
+    out = []
+    for f, group in by_net.items():
+        tracks = [Track.of(r.label, pd.read_csv(r.ts_path, usecols=["t_s", "x_m", "y_m", "e_y_m"]), r.summary)
+                  for r in group]
+        name = "map.png" if len(by_net) == 1 else f"map_{Path(f).name.split('.')[0]}.png"
+        out.append(save_map(tracks, road_polygons(Path(f)), folder / name,
+                            f"{len(group)} run(s) on {Path(f).name}", coloured=False))
     return out
 
 
@@ -276,11 +336,12 @@ def compare(args: list[str], out: Path, by: list[str] | None = None, x: str = "t
     md = markdown(cols, rows, [c for c in cols if c not in RUNS_METRICS and c not in ("label", "source")
                                and (not c.startswith("gains.") or c in label_cols)])
     out = Path(out)
-    for old in (out / "figures").glob("*_vs_*.png"):  # an earlier comparison's figures would mislead
-        old.unlink()
+    for pattern in ("*_vs_*.png", "map*.png"):  # an earlier comparison's figures would mislead
+        for old in (out / "figures").glob(pattern):
+            old.unlink()
     atomic_write_text(out / "compare.csv", csv_text(cols, rows))
     atomic_write_text(out / "compare.md", md)
-    figs = overlay(refs, x, by, out / "figures") if plot else []
+    figs = overlay(refs, x, by, out / "figures") + map_overlay(refs, out / "figures") if plot else []
     return {"runs": refs, "csv": out / "compare.csv", "md": out / "compare.md", "markdown": md, "figures": figs}
 
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean, did_you_mean_all
 from ..sim.flat import TABLES, check_flat, flat_scenario, flatten_tables, is_flat, set_flat
 from ..sim.fields import toml_type_ok, type_word
 from ..sim.scenario import SCENARIO_FIELDS, SCENARIO_SPECS, Scenario, read_toml, scenario_from_mapping
@@ -151,7 +151,8 @@ def _check_keys(where: str, table: dict, flat_ok: bool = False) -> None:
     """Every key a Scenario field (or, with ``flat_ok``, a flat ``vehicle.``/``gains.`` name) of the right type."""
     unknown = [k for k in table if k not in SCENARIO_FIELDS and not (flat_ok and is_flat(k))]
     if unknown:
-        raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}"
+        raise UserError(f"{where}: unknown key(s) {unknown}{did_you_mean_all(unknown, SCENARIO_FIELDS)}; allowed: "
+                        f"{', '.join(SCENARIO_FIELDS)}"
                         + (", vehicle.<field>, gains.<name>" if flat_ok else ""))
     for k, v in table.items():
         if flat_ok:
@@ -190,7 +191,8 @@ def _sweep(f: str, doc: dict) -> dict:
             flat[k] = vals
     for k, vals in flat.items():
         if k not in SCENARIO_FIELDS and not is_flat(k):
-            raise UserError(f"{f}: [sweep]: unknown key {k!r}; allowed: {', '.join(SCENARIO_FIELDS)}, "
+            raise UserError(f"{f}: [sweep]: unknown key {k!r}{did_you_mean(k, SCENARIO_FIELDS)}; allowed: "
+                            f"{', '.join(SCENARIO_FIELDS)}, "
                             "vehicle.<field>, gains.<name>")
         check_flat(k, f"{f}: [sweep]")
         if not isinstance(vals, list) or not vals:

@@ -22,7 +22,7 @@ import math
 from pathlib import Path
 
 from ..errors import UserError
-from ..sim.results import atomic_write_text, csv_text, markdown_table
+from ..sim.results import RUNS_METRICS, atomic_write_text, csv_text, markdown_table
 from .stats import LEVEL, describe, paired
 
 LATERAL_METRICS: tuple[str, ...] = ("max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m")
@@ -36,18 +36,48 @@ DEFAULT_COLUMNS: tuple[str, ...] = ("rms_y_l_m", "max_abs_e_y_m", "rms_delta_fb_
 
 
 def read_runs(d: Path):
-    """``DIR/runs.csv`` as a DataFrame (``completed`` as bool); a missing or empty table is a UserError."""
+    """``DIR/runs.csv`` as a DataFrame (``completed`` as bool); a missing or empty table is a UserError. A
+    folder of run folders (``lateral-study run --out DIR/a``, the step API's ``Env(out=DIR/b)``) without a
+    ``runs.csv`` gives the same table from their own summaries (:func:`run_folders_table`)."""
     import pandas as pd
 
     p = Path(d) / "runs.csv"
+    if not p.exists() and run_folders(Path(d)):
+        return run_folders_table(Path(d))
     if not p.exists():
-        raise UserError(f"{p} does not exist; run `lateral-study batch SPEC --out {d}` first")
+        raise UserError(f"{p} does not exist; run `lateral-study batch SPEC --out {d}` first, or put run "
+                        "folders in it")
     try:
         df = pd.read_csv(p, keep_default_na=True)
     except (OSError, ValueError) as exc:
         raise UserError(f"{p} cannot be read as CSV: {exc}") from None
     if df.empty:
         raise UserError(f"{p} has no runs yet")
+    df["completed"] = df["completed"].astype(str).str.lower().eq("true")
+    return df
+
+
+def run_folders(d: Path) -> list[Path]:
+    """The run folders (``timeseries.csv`` and ``summary.json``) directly inside ``d``, sorted by name."""
+    if not d.is_dir():
+        return []
+    return sorted(c for c in d.iterdir() if (c / "summary.json").is_file() and (c / "timeseries.csv").is_file())
+
+
+def run_folders_table(d: Path):
+    """A runs.csv-like DataFrame of the run folders inside ``d``: ``name`` (the folder's name), the flat
+    scenario fields and every summary metric, as ``compare`` reads them (``completed`` as bool)."""
+    import pandas as pd
+
+    from .compare import resolve
+
+    rows = []
+    for folder in run_folders(d):
+        (ref,) = resolve(str(folder))
+        rows.append({"run_id": folder.name, "name": folder.name, "status": "ok", **ref.flat,
+                     **{m: ref.summary.get(m) for m in RUNS_METRICS}, "controller": ref.summary.get(
+                         "controller", ref.flat.get("controller"))})
+    df = pd.DataFrame(rows)
     df["completed"] = df["completed"].astype(str).str.lower().eq("true")
     return df
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import sumolib
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean
 from ..package_data import networks_dir
 from .osm import import_osm, import_warnings, summarise_warnings, sumo_home
 
@@ -221,7 +221,8 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
                                 source=f"imported from {p} by netconvert", licence="as the OSM extract's",
                                 import_warnings=tuple(import_warnings(net)), **kw)
         return NetworkEntry(name=p.name.split(".")[0], net_file=p.resolve(), kind="net", **kw)
-    raise UserError(f"unknown network {name_or_path!r}; catalogue: {', '.join(cat) or '(empty)'}; "
+    raise UserError(f"unknown network {name_or_path!r}{did_you_mean(name_or_path, cat)}; catalogue: "
+                    f"{', '.join(cat) or '(empty)'}; "
                     "or give a path to a .net.xml, .net.xml.gz or .osm file")
 
 

@@ -232,7 +232,7 @@ def test_non_empty_output_folder_is_refused_without_overwrite(fx):
     lines = r.stderr.splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stderr
     assert lines[0] == (f"error: output folder {fx['out']} is not empty (it holds scenario.json, summary.json, "
-                        "timeseries.csv); pass --overwrite to replace it, or choose another --out")
+                        "sumo.log, ...); pass --overwrite to replace it, or choose another --out")
     assert _snapshot(fx["out"]) == before
 
 

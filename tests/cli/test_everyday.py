@@ -408,7 +408,12 @@ def test_networks_actions_have_their_own_help(capsys):
         helps[action] = capsys.readouterr().out
     assert "--route" in helps["show"] and "--route" not in helps["build"] and "--route" not in helps["list"]
     assert "paper_track" in helps["build"] and len(set(helps.values())) == 3
-    assert main(["networks"]) == 2
+    # without an action: the catalogue, as `networks list` (issue 27: it used to exit 2)
+    assert main(["networks", "list"]) == 0
+    listed = capsys.readouterr().out
+    assert main(["networks"]) == 0
+    bare = capsys.readouterr().out
+    assert bare.startswith(listed) and "paper_track" in listed and "networks show NAME" in bare
 
 
 def test_version(capsys):
