@@ -245,8 +245,8 @@ def run_outputs(backend, road, cmd: list[str]) -> list[str]:
     ``sumo.log``. Sets ``backend.notes`` (every overridden option of the user's configuration, the moved
     outputs, the outputs its additional files write) and hands each to ``backend.note`` if set."""
     plan = getattr(backend, "outputs", None)
-    if plan is None:
-        return []
+    if plan is None:  # no run folder (a backend used on its own): the configuration's outputs are not written
+        return disabled_outputs(road.sumo_config)
     plan.make_folders()
     args = list(plan.args)
     notes = override_notes(road.sumo_config, cmd + args) if road.sumo_config is not None else []
@@ -278,6 +278,16 @@ def scenario_notes(sc, run_dir: Path, label: str | None = None) -> list[str]:
                            extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
         notes += override_notes(files.config, cmd + list(plan.args))
     return notes + list(plan.notes) + additional_output_notes(files.additional)
+
+
+def disabled_outputs(cfg: Path | None) -> list[str]:
+    """Options that switch off every output a configuration names (SUMO writes ``NUL`` nowhere): a SUMO
+    started without a run folder must not write into the configuration's folder (a catalogue scenario's
+    is inside the package)."""
+    if cfg is None:
+        return []
+    opts = config_options(cfg)
+    return [a for name in OUTPUT_FILE_OPTIONS if not _is_disabled(opts.get(name, "")) for a in (f"--{name}", "NUL")]
 
 
 def end_ego_trip(backend, ego_id: str = "ego") -> None:

@@ -162,7 +162,7 @@ def test_unwritable_default_falls_back_to_the_temp_dir(tmp_path, monkeypatch):
 def test_the_generated_module_lists_every_registered_law_once():
     text = kernel_cache.kernel_source()
     names = [n for n, _s in kernel_cache.law_table()]
-    assert names == list(registry.CONTROLLERS)
+    assert names == [*registry.CONTROLLERS, "external"]  # and the step API's law (controllers/external.py)
     for i, name in enumerate(names):
         assert text.count(f"as _law_{i}  # {name};") == 1
         assert f"if law == {i}:" in text

@@ -173,3 +173,20 @@ def test_a_demand_vehicle_with_the_egos_id_is_one_clear_error(net, tmp_path):
     sc = scenario_from_mapping({"sumocfg": str(cfg), "route": "e1,e2"})
     with pytest.raises(UserError, match=r"cars.rou.xml defines a vehicle with id 'ego', the id the run gives"):
         scenario_files(sc)
+
+
+def test_a_sumo_without_a_run_folder_writes_nothing_into_the_configurations_folder(net, tmp_path):
+    """A SumoBackend used on its own (no run folder): the configuration's outputs are switched off (NUL),
+    so nothing lands beside the configuration (for a catalogue scenario: inside the package)."""
+    from sumo_bridge.runner import prepare
+    from sumo_bridge.sim.loop import run_episode
+    from sumo_bridge.sim.scenario import scenario_from_mapping
+    from sumo_bridge.sumo.backend import SumoBackend
+
+    cfg = write_scenario(tmp_path / "cfg", net, '<tripinfo-output value="trips.xml"/>\n    <summary-output '
+                         'value="summary.xml"/>\n')
+    before = sorted(p.name for p in cfg.parent.iterdir())
+    sc = scenario_from_mapping({"sumocfg": str(cfg), "route": "e1,e2", "ego_depart_s": 5.0, "duration_s": 1.0})
+    rows, summ = run_episode(prepare(sc), SumoBackend("libsumo"))
+    assert summ.completed
+    assert sorted(p.name for p in cfg.parent.iterdir()) == before

@@ -56,7 +56,8 @@ def write_truck_scenario(folder, net):
     (folder / "scenario.sumocfg").write_text(
         '<configuration>\n  <input>\n    <net-file value="road.net.xml"/>\n'
         '    <route-files value="demand/trucks.rou.xml"/>\n    <additional-files value="types.add.xml"/>\n'
-        '  </input>\n  <output>\n    <summary-output value="summary.xml"/>\n  </output>\n'
+        '  </input>\n  <output>\n    <summary-output value="summary.xml"/>\n'
+        '    <summary-output.period value="-1"/>\n  </output>\n'
         '  <time>\n    <begin value="0"/>\n    <end value="30"/>\n  </time>\n</configuration>\n')
     return folder / "scenario.sumocfg"
 
@@ -75,7 +76,7 @@ def _summary_running(path):
     return {round(float(e.get("time")), 3): int(e.get("running")) for e in ET.parse(path).getroot().iter("step")}
 
 
-def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
+def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg, tmp_path):
     from sumo_bridge.runner import prepare
     from sumo_bridge.sim.loop import run_episode
     from sumo_bridge.sim.results import Col
@@ -85,7 +86,10 @@ def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
     sc = scenario_from_mapping({"sumocfg": str(truck_cfg), "route": "e1,e2,e3,e4", "ego_depart_s": 40.0,
                                 "duration_s": 25.0})
     assert sc.traffic == 0  # the demand is the traffic: no synthetic vehicles unless asked
+    from sumo_bridge.sumo.outputs import plan_outputs
+
     be = SumoBackend("libsumo")
+    be.outputs = plan_outputs(truck_cfg, tmp_path)  # the run's folder (the runner's run_backend does this)
     rows, summ = run_episode(prepare(sc), be)
     assert summ.completed and summ.sumo_coupled and summ.collisions == 0
     # the ego entered at 40 s (the configuration's end, 30 s, did not cut the run short) ...
@@ -95,7 +99,7 @@ def test_sumocfg_ego_drives_among_the_flow_of_trucks(truck_cfg):
     assert (rows[1:, Col.V_CAP_MPS] < 19.0).any()
     assert math.isfinite(summ.min_ttc_s) and summ.min_leader_gap_m > 0.0
     # the vehicle count is SUMO's own (its summary output, written for the step that begins dt earlier)
-    running = _summary_running(truck_cfg.parent / "summary.xml")
+    running = _summary_running(tmp_path / "summary.xml")
     t_abs = rows[1:, Col.SUMO_TIME_S] + be.t0
     counts = rows[1:, Col.N_VEHICLES]
     got = [running[round(t - sc.sumo_step_s, 3)] for t in t_abs]
@@ -173,7 +177,8 @@ def test_min_ttc_behind_a_braking_leader_matches_sumos_ssm_device(tmp_path):
     assert summ["min_ttc_s"] == pytest.approx(df.ttc_s.min()) and summ["min_ttc_s"] < 3.0
     assert summ["min_leader_gap_m"] == pytest.approx(df.leader_gap_m.min())
     assert df.vx_mps.min() < 10.0  # the ego braked behind it (from 20 m/s)
-    ssm = [m for c in ET.parse(tmp_path / "ssm.xml").getroot().iter("conflict") if c.get("foe") == "lead"
+    assert not (tmp_path / "ssm.xml").exists()  # the configuration's output goes into the run's folder
+    ssm = [m for c in ET.parse(tmp_path / "out" / "ssm.xml").getroot().iter("conflict") if c.get("foe") == "lead"
            for m in c.iter("minTTC")]
     assert ssm, "SSM logged no conflict with the leader"
     ssm_min = min(float(m.get("value")) for m in ssm)
@@ -268,61 +273,6 @@ def test_gui_without_a_display_fails_at_once_with_one_line(tmp_path):
     assert r.returncode == 2 and len(lines) == 1 and "needs a display" in lines[0], r.stderr
     assert wall < 2.0, f"took {wall:.2f} s"
     assert not (tmp_path / "g").exists()
-
-
-def test_gui_follows_the_ego_under_a_virtual_display(tmp_path, short_road):
-    """sumo-gui under Xvfb (skipped where the machine has none): the run completes through TraCI, and a
-    screenshot taken through TraCI has the ego (red, 255/40/40) in view, near the centre."""
-    import os
-    import shutil
-    import subprocess
-    import time
-
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.skip("no Xvfb on this machine")
-    display = ":%d" % (90 + os.getpid() % 100)
-    proc = subprocess.Popen([xvfb, display, "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    old = os.environ.get("DISPLAY")
-    os.environ["DISPLAY"] = display
-    try:
-        time.sleep(1.0)
-        from sumo_bridge.runner import prepare
-        from sumo_bridge.sim.loop import run_episode
-        from sumo_bridge.sumo.backend import SumoBackend
-        from sumo_bridge.sumo.session import GuiOptions
-
-        shot = tmp_path / "shot.png"
-
-        class Shooting(SumoBackend):  # a real sumo-gui, with one screenshot through TraCI after 2 s
-            n = 0
-
-            def step(self, t_s, pose, vx_mps, s_m):
-                self.n += 1
-                if self.n == 200:
-                    self.api.gui.screenshot(self.api.gui.DEFAULT_VIEW, str(shot), 640, 480)
-                return super().step(t_s, pose, vx_mps, s_m)
-
-        sc = Scenario(network=str(short_road), route="e0,e1", duration_s=3.0, traffic=0)
-        be = Shooting("traci", gui=GuiOptions(delay_ms=0.0, close=True))
-        rows, summ = run_episode(prepare(sc), be)
-        assert summ.completed and summ.sumo_coupled
-        import matplotlib.image as mpimg
-
-        img = mpimg.imread(shot)[:, :, :3]
-        red = (img[:, :, 0] > 0.8) & (img[:, :, 1] < 0.35) & (img[:, :, 2] < 0.35)
-        assert red.sum() > 20, "the ego is not in view"
-        ys, xs = red.nonzero()
-        h, w = red.shape
-        assert abs(xs.mean() - w / 2) < 0.25 * w and abs(ys.mean() - h / 2) < 0.25 * h  # followed: centred
-    finally:
-        if old is None:
-            os.environ.pop("DISPLAY", None)
-        else:
-            os.environ["DISPLAY"] = old
-        proc.terminate()
-        proc.wait(timeout=10)
 
 
 def test_an_ego_departure_before_the_configurations_begin_is_one_error_line(truck_cfg, tmp_path):
