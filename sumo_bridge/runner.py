@@ -428,15 +428,16 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     return sumo
 
 
-def sumo_notes(sc: Scenario, out: Path) -> list[str]:
+def sumo_notes(sc: Scenario, out: Path, label: str | None = None) -> list[str]:
     """The notes of a run into the folder ``out`` before it starts: each option of the user's SUMO
-    configuration the run overrides, each of its outputs moved into ``out``, each output its additional files
-    write (``sumo_bridge.sumo.outputs.scenario_notes``)."""
+    configuration the run overrides, each of its outputs moved into ``out`` (named ``label`` in the lines:
+    a batch says ``DIR/runs/<run_id>``), each output its additional files write
+    (``sumo_bridge.sumo.outputs.scenario_notes``)."""
     if not (sc.sumocfg or sc.additional):
         return []
     from .sumo.outputs import scenario_notes
 
-    return scenario_notes(sc, Path(out).resolve())
+    return scenario_notes(sc, Path(out).resolve(), label)
 
 
 def run_network_file(run_dir: Path) -> Path | None:

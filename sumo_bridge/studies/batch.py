@@ -256,6 +256,25 @@ def clear_batch(out: Path) -> None:
             p.unlink()
 
 
+def sumo_config_notes(study: Study, out: Path) -> list[str]:
+    """``note:`` lines, each once for the whole batch: the options of the runs' SUMO configurations that the
+    runs override, and their outputs, which go into each run's own ``DIR/runs/<run_id>/``."""
+    from ..runner import sumo_notes
+
+    lines: list[str] = []
+    seen: set = set()
+    for r in study.runs:
+        key = (r.scenario.sumocfg, r.scenario.additional, r.scenario.sumo_step_s, r.scenario.seed,
+               r.scenario.sumo_lateral_resolution_m)
+        if key in seen or not (r.scenario.sumocfg or r.scenario.additional):
+            continue
+        seen.add(key)
+        for n in sumo_notes(r.scenario, out / "runs" / r.run_id, label=f"{out}/runs/<run_id>"):
+            if f"note: {n}" not in lines:
+                lines.append(f"note: {n}")
+    return lines
+
+
 def check_resumable(study: Study, out: Path) -> None:
     """UserError (one line) unless ``out`` was made by this very spec (its ``spec_hash`` in the
     manifest; a manifest written before the hash existed is compared by its stored spec)."""
@@ -304,7 +323,7 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         what = "a batch (runs.csv or runs/*.json)" if existing_batch(out) else "files"
         raise UserError(f"output folder {out} is not empty (it holds {what}); pass --resume to continue the "
                         "batch, --overwrite to start afresh, or choose another --out")
-    for line in format_identical(study):
+    for line in format_identical(study) + sumo_config_notes(study, out):
         print(line, file=sys.stderr)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     b = _Batch(study, out, resume, timeseries)

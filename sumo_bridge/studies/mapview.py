@@ -104,26 +104,28 @@ def e_y_norm(tracks: list[Track]):
     return Normalize(-m, m)
 
 
-def map_figure(tracks: list[Track], polys, title: str, coloured: bool = True, size_in=(9.0, 7.5)):
+def map_figure(tracks: list[Track], polys, title: str, coloured: bool = True, size_in=None):
     """The map of one run (``coloured``: its route coloured by e_y, with a colour bar) or of several (one
     colour per run, a legend); failure points marked. Returns the matplotlib Figure."""
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
+    box = bbox_of(tracks)
+    if size_in is None:  # as tall as the map is, for a 9-inch width (the colour bar beside it)
+        size_in = (9.0, min(9.0, max(4.0, 7.0 * (box[3] - box[1]) / max(box[2] - box[0], 1e-9) + 1.2)))
     fig = Figure(figsize=size_in, layout="constrained")
     ax = fig.add_subplot()
-    box = bbox_of(tracks)
     draw_road(ax, polys, box)
     if coloured:
         norm = e_y_norm(tracks)
         for t in tracks:
             pts = np.c_[t.x_m, t.y_m]
             seg = np.stack([pts[:-1], pts[1:]], axis=1)
-            ax.plot(t.x_m, t.y_m, color="k", lw=3.6, zorder=2.9, solid_capstyle="round")  # an outline: e_y ~ 0 is pale
-            lc = LineCollection(seg, cmap=E_Y_CMAP, norm=norm, linewidths=2.4, zorder=3)
+            ax.plot(t.x_m, t.y_m, color="k", lw=5.0, zorder=2.9, solid_capstyle="round")  # an outline: e_y ~ 0 is pale
+            lc = LineCollection(seg, cmap=E_Y_CMAP, norm=norm, linewidths=3.6, zorder=3)
             lc.set_array(0.5 * (t.e_y_m[:-1] + t.e_y_m[1:]))
             ax.add_collection(lc)
-        fig.colorbar(lc, ax=ax, shrink=0.8, label="e_y [m] (left of the path > 0)")
+        fig.colorbar(lc, ax=ax, shrink=0.6, label="e_y [m] (left of the path > 0)")
     else:
         for k, t in enumerate(tracks):
             ax.plot(t.x_m, t.y_m, lw=1.6, color=f"C{k % 10}", label=t.label, zorder=3)

@@ -127,6 +127,6 @@ def test_the_map_marks_where_a_run_failed(failed_run, tmp_path):
     summ = json.loads((failed_run / "summary.json").read_text())
     out = map_run(failed_run, _polys(failed_run), tmp_path / "map.png")
     img = mpimg.imread(out)
-    assert img.shape[0] >= 600 and img.shape[1] >= 700
+    assert img.shape[0] >= 400 and img.shape[1] >= 900
     assert _colour_mask(img, FAIL_COLOUR, 0.06).sum() > 30, "no failure marker"
     assert summ["end_reason"] in ("left_road", "spin")

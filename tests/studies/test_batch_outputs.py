@@ -11,7 +11,7 @@ from netgen import straight_net
 
 
 @pytest.mark.slow
-def test_a_two_worker_batch_keeps_every_runs_tripinfo_summary_and_fcd(tmp_path):
+def test_a_two_worker_batch_keeps_every_runs_tripinfo_summary_and_fcd(tmp_path, capsys):
     import sys
 
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "sumo"))
@@ -32,6 +32,8 @@ def test_a_two_worker_batch_keeps_every_runs_tripinfo_summary_and_fcd(tmp_path):
     out = tmp_path / "batch"
     res = run_batch(study, out, workers=2)
     assert res.n_failed == 0 and res.n_runs == 4
+    err = capsys.readouterr().err  # the moved outputs: one note each for the whole batch
+    assert err.count("note: tripinfo-output: written to ") == 1 and f"{out}/runs/<run_id>/trips.xml" in err
     contents = set()
     for r in study.runs:
         folder = out / "runs" / r.run_id
