@@ -170,6 +170,10 @@ class Env:
         backend = run_backend(name, setup, self.out, record_neighbours_m=self.record_neighbours_m)
         self._backend = backend
         self.done, self.result = False, None
+        from vehiclemodel.path import PathCol
+
+        self._ls = float(setup.nom[Nom.LOOKAHEAD_M])
+        self._v_ref = lambda s, at=setup.path.at, c=PathCol.VREF_MPS: at(s, c)
         self._gen = episode(setup, backend, stage_period=self._period)
         return self._advance(None)
 
@@ -244,23 +248,17 @@ class Env:
         return self._last
 
     def _observation(self, p) -> Observation:
-        o, setup = p.obs, self.setup
+        """The named observation of a stage point (built every control period: plain floats, no lookups)."""
+        o = p.obs.tolist()
         ctx = p.traffic
-        from vehiclemodel.path import PathCol
-
-        ls = setup.nom[Nom.LOOKAHEAD_M]
-        want_preview = self.preview is not None
+        e_y, e_psi, s_m = o[Obs.E_Y_M], o[Obs.E_PSI_RAD], o[Obs.S_M]
         return Observation(
-            t_s=float(o[Obs.T_S]), s_m=float(o[Obs.S_M]), e_y_m=float(o[Obs.E_Y_M]),
-            e_psi_rad=float(o[Obs.E_PSI_RAD]), y_l_m=float(o[Obs.E_Y_M] + ls * math.sin(o[Obs.E_PSI_RAD])),
-            kappa_1pm=float(o[Obs.KAPPA_1PM]), dkappa_ds_1pm2=float(o[Obs.DKAPPA_DS_1PM2]),
-            vx_mps=float(o[Obs.VX_MPS]), ax_mps2=float(o[Obs.AX_MPS2]), vy_mps=float(o[Obs.VY_MPS]),
-            r_radps=float(o[Obs.R_RADPS]), delta_rad=float(o[Obs.DELTA_RAD]), s_dot_mps=float(o[Obs.S_DOT_MPS]),
-            v_ref_mps=float(setup.path.at(float(o[Obs.S_M]), PathCol.VREF_MPS)), v_cap_mps=float(p.v_cap_mps),
-            leader_gap_m=float(getattr(ctx, "leader_gap_m", math.nan)), ttc_s=float(getattr(ctx, "ttc_s", math.nan)),
-            preview_x_m=float(o[Obs.PREVIEW_X_M]) if want_preview else math.nan,
-            preview_y_m=float(o[Obs.PREVIEW_Y_M]) if want_preview else math.nan,
-        )
+            o[Obs.T_S], s_m, e_y, e_psi, e_y + self._ls * math.sin(e_psi), o[Obs.KAPPA_1PM],
+            o[Obs.DKAPPA_DS_1PM2], o[Obs.VX_MPS], o[Obs.AX_MPS2], o[Obs.VY_MPS], o[Obs.R_RADPS],
+            o[Obs.DELTA_RAD], o[Obs.S_DOT_MPS], self._v_ref(s_m), float(p.v_cap_mps),
+            getattr(ctx, "leader_gap_m", math.nan), getattr(ctx, "ttc_s", math.nan),
+            o[Obs.PREVIEW_X_M] if self.preview is not None else math.nan,
+            o[Obs.PREVIEW_Y_M] if self.preview is not None else math.nan)
 
     def _finish(self, rows, summary: dict) -> None:
         """The run has ended: its summary header, its folder (with ``out``), the RunResult."""
