@@ -113,6 +113,14 @@ def test_reset_and_step_at_a_coarser_action_period_writes_a_run_folder(tmp_path)
 
     (ref,) = resolve(str(tmp_path / "p"))  # `compare` reads it like any run folder
     assert ref.summary["controller"] == "python:p"
+    from sumo_bridge.studies.table import make_table
+
+    tab = make_table(tmp_path, ["controller"], plot=False)  # `table` on the folder holding the run folder
+    assert "python:p" in tab["markdown"]
+    from sumo_bridge.runner import road_polygons, run_network_file
+    from sumo_bridge.studies.mapview import map_run
+
+    assert map_run(tmp_path / "p", road_polygons(run_network_file(tmp_path / "p"))).is_file()  # and `map`
 
 
 def test_closing_mid_run_keeps_the_rows_as_an_interrupted_run(tmp_path):
