@@ -31,6 +31,7 @@ def test_wheel_ships_the_catalogue_and_every_module(wheel_env, tmp_path):
                 "networks/spreewaldring/network.toml", "networks/studies/traffic_density.toml",
                 "networks/scenarios/example.toml"):
         assert f"sumo_bridge/{rel}" in names, rel
+    assert "sumo_bridge/docs/model.md" in names  # `lateral-study controllers` cites it
     assert not any(n.startswith(("results/", "tests/", "networks/")) for n in names)
     mods = sorted(module_sources())  # every module of the checkout imports from the wheel
     code = ("import importlib, sumo_bridge; from pathlib import Path\n"
@@ -78,7 +79,8 @@ def test_readme_setup_leaves_the_checkout_clean():
     from sumo_bridge.package_data import OUT_ROOT
 
     for rel in (f"{OUT_ROOT}/run/summary.json", f"{OUT_ROOT}/batch/traffic_density/runs.csv",
-                f"{OUT_ROOT}/reproduce/table.csv", f"{OUT_ROOT}/compare/compare.csv"):
+                f"{OUT_ROOT}/reproduce/table.csv", f"{OUT_ROOT}/compare/compare.csv",
+                "lateral_study-0.1.0-py3-none-any.whl"):  # a wheel built in the checkout too
         r = subprocess.run(["git", "-C", str(REPO), "check-ignore", "-q", rel], capture_output=True)
         assert r.returncode == 0, f"{rel} is not git-ignored"
     tracked = subprocess.run(["git", "-C", str(REPO), "ls-files", OUT_ROOT], capture_output=True, text=True)

@@ -176,23 +176,24 @@ def test_gui_run_closes_the_window_and_leaves_no_process(display, road, tmp_path
 def test_gui_keep_open_waits_for_the_window_and_leaves_no_process(display, road, tmp_path):
     """--gui-keep-open: the run ends, the window stays, the command waits; when the window goes (here: its
     process is ended, as closing it does) the command returns with the run written."""
-    p = _cli(["run", "--gui", "--gui-keep-open", "--gui-delay", "0", "--network", str(road), "--route", "e0,e1",
-              "--duration", "2", "--traffic", "0", "--no-plot", "--quiet", "--out", str(tmp_path / "r")], display)
-    deadline = time.monotonic() + 300
-    pids = []
-    while time.monotonic() < deadline and p.poll() is None:
-        if (tmp_path / "r").exists():
-            pids = sumo_gui_pids(display)
-            if pids and (tmp_path / "r" / "sumo.log").exists():
-                break
-        time.sleep(0.2)
-    time.sleep(3.0)  # the run is short; by now it has ended and the command waits for the window
-    assert p.poll() is None, "the command returned although the window was to stay open"
-    pids = sumo_gui_pids(display)
-    assert len(pids) == 1
-    os.kill(pids[0], 15)
-    out, err = p.communicate(timeout=60)
-    assert p.returncode == 0, err
-    assert "stays open" in err and "completed" in out
+    err_file = tmp_path / "stderr.txt"
+    with err_file.open("w") as err_fh:
+        p = subprocess.Popen([sys.executable, "-m", "sumo_bridge.cli", "run", "--gui", "--gui-keep-open",
+                              "--gui-delay", "0", "--network", str(road), "--route", "e0,e1", "--duration", "2",
+                              "--traffic", "0", "--no-plot", "--quiet", "--out", str(tmp_path / "r")],
+                             env={**os.environ, "DISPLAY": display}, stdout=subprocess.PIPE, stderr=err_fh,
+                             text=True)
+        deadline = time.monotonic() + 300  # the run has ended when the command says it waits for the window
+        while "stays open" not in err_file.read_text() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert "stays open" in err_file.read_text(), err_file.read_text()
+        time.sleep(2.0)
+        assert p.poll() is None, "the command returned although the window was to stay open"
+        pids = sumo_gui_pids(display)
+        assert len(pids) == 1
+        os.kill(pids[0], 15)
+        out, _ = p.communicate(timeout=60)
+    assert p.returncode == 0, err_file.read_text()
+    assert "completed" in out
     assert sumo_gui_pids(display) == []
     assert (tmp_path / "r" / "summary.json").is_file()
