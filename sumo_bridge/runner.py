@@ -98,13 +98,17 @@ def make_backend(name: str, gui: bool = False) -> TrafficBackend:
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 stop: threading.Event | None = None, trace: list | None = None, bound=None):
+                 stop: threading.Event | None = None, trace: list | None = None, bound=None, out: Path | None = None,
+                 note=None, record_neighbours_m: float | None = None):
     """Prepare and run; returns (setup, timeseries rows, summary). ``stop`` set (by
     :func:`stop_on_signals`) ends the run after the current SUMO step with
     :class:`~sumo_bridge.sim.loop.RunInterrupted`; ``trace``: a list that receives the control-rate trace
     of the scenario's trace window (:data:`sumo_bridge.sim.loop.TRACE_COLUMNS`). ``backend`` ``auto``:
     offline without traffic (:func:`backend_for`). ``bound``: a cost bound that may stop the run
-    (:class:`sumo_bridge.sim.bounds.CostBound`)."""
+    (:class:`sumo_bridge.sim.bounds.CostBound`). ``out``: the run's folder, where SUMO writes the
+    outputs the user's configuration names and ``sumo.log`` (None: a temporary folder, removed after the
+    run); ``note(line)`` receives each note (an overridden option) at start; ``record_neighbours_m``:
+    record the vehicles within this radius of the ego into ``out/neighbours.csv``."""
     backend = backend_for(sc, backend)
     setup = prepare(sc)
     bar = None
@@ -120,18 +124,72 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.n = i
             bar.refresh()
 
+    be = run_backend(backend if setup.net_file else "none", setup, out, gui=gui, note=note,
+                     record_neighbours_m=record_neighbours_m)
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    should_stop=stop.is_set if stop is not None else None, trace=trace,
-                                    bound=bound)
+        rows, summary = run_episode(setup, be, progress=cb, should_stop=stop.is_set if stop is not None else None,
+                                    trace=trace, bound=bound)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
-        exc.summary = summary_record(sc, setup, exc.summary)
+        exc.summary = finish_summary(sc, setup, exc.summary, be)
         exc.setup = setup
         raise
     finally:
         if bar is not None:
             bar.close()
-    return setup, rows, summary_record(sc, setup, summary)
+    return setup, rows, finish_summary(sc, setup, summary, be)
+
+
+def run_backend(name: str, setup: RunSetup, out: Path | None = None, gui=False, note=None,
+                record_neighbours_m: float | None = None) -> TrafficBackend:
+    """:func:`make_backend` for one run, with its folder ``out`` (None: a temporary one) for what SUMO
+    writes: the outputs of the user's configuration, moved there (``sumo_bridge.sumo.outputs``), and
+    ``sumo.log``; with ``record_neighbours_m``, the traffic around the ego in ``neighbours.csv``."""
+    be = make_backend(name, gui)
+    if name == "none" or not hasattr(be, "outputs"):
+        return be
+    import tempfile
+
+    from .sumo.outputs import plan_outputs
+
+    folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="lateral-study-sumo-"))
+    be.outputs = plan_outputs(setup.road.sumo_config, folder.resolve())
+    be.run_folder, be.temp_folder, be.note = folder, out is None, note
+    if record_neighbours_m:
+        from .sumo.neighbours import NEIGHBOURS_FILE, NeighbourRecorder
+
+        be = NeighbourRecorder(be, record_neighbours_m, folder / NEIGHBOURS_FILE)
+    return be
+
+
+def finish_summary(sc: Scenario, setup: RunSetup, summary: RunSummary, be, controller: str | None = None) -> dict:
+    """A run's summary record (:func:`summary_record`) with what SUMO said: ``sumo_warnings`` (the
+    warnings in ``sumo.log``), ``sumo_notes`` (the options of the user's configuration the run overrode),
+    ``sumo_outputs`` (the files SUMO wrote into the run's folder, relative to it); the ego's end in SUMO's
+    tripinfo output. A temporary run folder is removed."""
+    summary = summary_record(sc, setup, summary)
+    if controller is not None:
+        summary["controller"] = controller
+    plan = getattr(be, "outputs", None)
+    if plan is None:
+        return summary
+    from .sumo.outputs import annotate_ego_tripinfo, count_warnings
+
+    summary["sumo_warnings"] = count_warnings(plan.log)
+    summary["sumo_notes"] = list(getattr(be, "notes", ()))
+    if not getattr(be, "temp_folder", False):  # the outputs of the user's configuration, in the run's folder
+        root = plan.log.parent
+        summary["sumo_outputs"] = [str(f.relative_to(root)) for _n, f in plan.files if f.is_file()]
+    if plan.tripinfo is not None:
+        t_abs = getattr(be, "t0", math.nan) + summary.get("t_end_s", math.nan)
+        annotate_ego_tripinfo(plan.tripinfo, "ego", f"the ego's run ended at t = {summary.get('t_end_s', math.nan):.2f} s "
+                              f"(SUMO time {t_abs:.2f} s): {summary.get('end_reason')}"
+                              + (f" ({summary['failure_reason']})" if summary.get("failure_reason") else "")
+                              + "; removed through TraCI then, so SUMO writes vaporized=\"traci\"")
+    if getattr(be, "temp_folder", False):
+        import shutil
+
+        shutil.rmtree(be.run_folder, ignore_errors=True)
+    return summary
 
 
 @contextlib.contextmanager
@@ -176,6 +234,8 @@ def summary_header(sc: Scenario, setup: RunSetup) -> dict:
         "plant_integrator": sc.resolved_plant_integrator,
         "route_length_m": setup.path.length_m,
         "path_smoothing_max_dev_m": setup.path.info.get("smoothing_max_dev_m", math.nan),
+        "network_file": str(setup.net_file) if setup.net_file else "",
+        "route_edges": list(setup.route_edges),
     }
 
 
@@ -187,24 +247,27 @@ def summary_record(sc: Scenario, setup: RunSetup, summary: RunSummary) -> dict:
 
 
 def run_to_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-               plot: bool = True, check_integration: bool = False) -> dict:
+               plot: bool = True, check_integration: bool = False, note=None,
+               record_neighbours_m: float | None = None) -> dict:
     """Run a scenario into the folder ``out``; returns the summary.
 
     Ctrl-C or SIGTERM during the run writes the time series so far and a summary with ``completed =
     false, end_reason = "interrupted"`` (no figure), then re-raises :class:`~sumo_bridge.sim.loop.RunInterrupted`.
     """
-    return run_into_dir(sc, out, backend, gui, progress, plot, check_integration)[2]
+    return run_into_dir(sc, out, backend, gui, progress, plot, check_integration, note, record_neighbours_m)[2]
 
 
 def run_into_dir(sc: Scenario, out: Path, backend: str = "libsumo", gui: bool = False, progress: bool = False,
-                 plot: bool = True, check_integration: bool = False):
+                 plot: bool = True, check_integration: bool = False, note=None,
+                 record_neighbours_m: float | None = None):
     """:func:`run_to_dir` returning (setup, timeseries rows, summary); ``check_integration``: add
     :func:`integration_check`'s estimate to the summary (a second run with the plant step halved)."""
     out = Path(out)
     trace: list = []
     try:
         with stop_on_signals() as stop:
-            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace)
+            setup, rows, summary = run_scenario(sc, backend, gui, progress, stop=stop, trace=trace, out=out,
+                                                note=note, record_neighbours_m=record_neighbours_m)
             if check_integration:
                 summary = {**summary, **integration_check(sc, rows, backend, stop=stop)}
     except RunInterrupted as exc:
@@ -246,7 +309,8 @@ def integration_check(sc: Scenario, rows, backend: str = "libsumo", stop: thread
             "integration_plant_step_s": sc.resolved_dt_control_s / sc.resolved_plant_substeps}
 
 
-RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv")
+RUN_FILES = ("timeseries.csv", "scenario.json", "summary.json", "lateral_error.png", "trace.csv", "sumo.log",
+             "neighbours.csv")
 """The files of a run folder."""
 
 
@@ -259,8 +323,21 @@ def write_run_files(out: Path, sc: Scenario, setup: RunSetup, rows, summary: dic
         from .sim.results import atomic_write_text, csv_text
 
         atomic_write_text(out / "trace.csv", csv_text(TRACE_COLUMNS, trace or []))
-    write_json(out / "scenario.json", {**sc.asdict(), "gains_resolved": setup.gains_dict()})
+    write_json(out / "scenario.json", scenario_record(sc, setup, summary))
     write_json(out / "summary.json", summary)
+
+
+def scenario_record(sc: Scenario, setup: RunSetup, summary: dict) -> dict:
+    """``scenario.json``: the scenario's fields, the resolved gains, and what it resolved to: the network
+    (for a ``.sumocfg`` run its net-file, which the configuration names), its file and the route's edges."""
+    rec = {**sc.asdict(), "gains_resolved": setup.gains_dict()}
+    if sc.sumocfg and setup.net_file:
+        rec["network"] = str(setup.net_file)
+    if summary.get("controller", sc.controller) != sc.controller:  # a Python controller (the step API)
+        rec["controller"], rec["gains_resolved"] = summary["controller"], {}
+    rec["network_file"] = str(setup.net_file) if setup.net_file else ""
+    rec["route_edges"] = list(setup.route_edges)
+    return rec
 
 
 @contextlib.contextmanager
@@ -295,6 +372,9 @@ class RunTask:
     have at that path. ``attempt`` counts from 1; a retry is the same task with ``attempt + 1``.
     ``cost_bound``: a picklable :class:`sumo_bridge.sim.bounds.CostBound` the run is checked against (the
     tuner's early stopping, ``sumo_bridge.studies.early_stop``), or None.
+    ``out_dir``: the run's own folder for what SUMO writes (the outputs of the user's configuration,
+    ``sumo.log``, kept only if it has something in it); ``files``: write them into a temporary folder and
+    return them in the result instead (a remote worker: the client writes them).
     """
 
     run_id: str
@@ -305,6 +385,8 @@ class RunTask:
     rows: bool = True
     network_path: str | None = None
     cost_bound: object | None = None
+    out_dir: str | None = None
+    files: bool = False
 
     def retry(self) -> "RunTask":
         """The same task, one attempt later."""
@@ -333,27 +415,51 @@ class TaskResult:
     error: str = ""
     task_s: float | None = None
     task_cpu_s: float | None = None
+    files: dict[str, bytes] | None = None  # {path in the run's folder: content}, for RunTask.files
 
 
 def execute_task(task: RunTask) -> TaskResult:
     """Run one scenario in *this* process (libsumo: one simulation per process at a time). Never raises:
     an exception is a result of status ``error`` (the caller retries once, then records it)."""
+    import shutil
+    import tempfile
+
     t0, c0 = time.perf_counter(), time.process_time()
+    folder = Path(task.out_dir) if task.out_dir else None
+    if task.files:
+        folder = Path(tempfile.mkdtemp(prefix="lateral-study-run-"))
     try:
         sc = task.scenario
-        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo), bound=task.cost_bound)
+        _setup, rows, summary = run_scenario(sc, backend=backend_for(sc, task.sumo), out=folder,
+                                             bound=task.cost_bound)
     except Exception as exc:  # the parent retries once, then records status = error
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         return TaskResult(task.run_id, "error", time.perf_counter() - t0, worker_name(),
                           error=f"{type(exc).__name__}: {msg}")
+    finally:
+        if folder is not None:
+            _drop_empty(folder)
     res = TaskResult(task.run_id, "ok", summary.get("wall_s", time.perf_counter() - t0), worker_name(),
                      summary=summary, n_rows=int(len(rows)))
+    if task.files and folder is not None:
+        res.files = {str(f.relative_to(folder)): f.read_bytes() for f in sorted(folder.rglob("*")) if f.is_file()}
+        shutil.rmtree(folder, ignore_errors=True)
     if task.ts_path:
         write_timeseries(Path(task.ts_path), rows)
     elif task.rows:
         res.rows = rows
     res.task_s, res.task_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     return res
+
+
+def _drop_empty(folder: Path) -> None:
+    """A batch run's folder keeps only what has something in it: an empty ``sumo.log`` (no warnings) goes,
+    and the folder too when nothing is left."""
+    log = folder / "sumo.log"
+    if log.is_file() and log.stat().st_size == 0:
+        log.unlink()
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
 
 
 def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
@@ -363,3 +469,48 @@ def backend_for(sc: Scenario, sumo: str = "libsumo") -> str:
     if sumo == "auto":  # the user's own demand is traffic too
         return "none" if sc.traffic == 0 and not (sc.sumocfg or sc.routes or sc.additional) else "libsumo"
     return sumo
+
+
+def sumo_notes(sc: Scenario, out: Path, label: str | None = None) -> list[str]:
+    """The notes of a run into the folder ``out`` before it starts: each option of the user's SUMO
+    configuration the run overrides, each of its outputs moved into ``out`` (named ``label`` in the lines:
+    a batch says ``DIR/runs/<run_id>``), each output its additional files write
+    (``sumo_bridge.sumo.outputs.scenario_notes``)."""
+    if not (sc.sumocfg or sc.additional):
+        return []
+    from .sumo.outputs import scenario_notes
+
+    return scenario_notes(sc, Path(out).resolve(), label)
+
+
+def run_network_file(run_dir: Path) -> Path | None:
+    """The network file a run folder drove on: ``scenario.json``'s ``network_file``, else (a folder of an
+    older version) its network resolved again; None for an offline run."""
+    import json
+
+    p = Path(run_dir) / "scenario.json"
+    rec = json.loads(p.read_text()) if p.is_file() else {}
+    if rec.get("network_file"):
+        return Path(rec["network_file"])
+    if "network_file" in rec:  # "": offline
+        return None
+    from .sumo.network import resolve_network
+
+    try:
+        return resolve_network(rec.get("network") or Scenario().network).net_file
+    except Exception:
+        return None
+
+
+def road_polygons(net_file: Path | None) -> list:
+    """The outline polygons (lanes and junctions) of a network file, for map views and animations (none
+    for None)."""
+    if net_file is None:
+        return []
+    from .errors import UserError
+    from .sumo.netshapes import net_shapes
+
+    if not Path(net_file).is_file():
+        raise UserError(f"the run's network {net_file} does not exist any more: the map needs it")
+    s = net_shapes(net_file)
+    return s.outlines() + list(s.junctions)

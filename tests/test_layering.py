@@ -20,18 +20,21 @@ ROOMS = ("sim", "sumo", "studies", "paper")
 # but the package's lazy ``__init__``; ``package_data`` (where the shipped data lives) imports nothing but
 # ``errors``, and every module may import it.
 FORBIDDEN = {
-    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
-    "sumo": {"studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
-    "studies": {"sumo", "paper", "cli", "bench", "bench_studies", "api"},
-    "paper": {"cli", "bench", "bench_studies", "api"},
-    "runner": {"studies", "paper", "cli", "bench", "bench_studies", "api"},
-    "bench": {"studies", "paper", "cli", "api"},
-    "bench_studies": {"studies", "paper", "cli", "api", "bench"},
-    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "package_data"},
-    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api"},
+    "sim": {"sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "env", "gymenv"},
+    "sumo": {"studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "env", "gymenv"},
+    "studies": {"sumo", "paper", "cli", "bench", "bench_studies", "api", "env", "gymenv"},
+    "paper": {"cli", "bench", "bench_studies", "api", "env", "gymenv"},
+    "runner": {"studies", "paper", "cli", "bench", "bench_studies", "api", "env", "gymenv"},
+    "bench": {"studies", "paper", "cli", "api", "env", "gymenv"},
+    "bench_studies": {"studies", "paper", "cli", "bench", "api", "env", "gymenv"},
+    "errors": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "package_data", "env", "gymenv"},
+    "package_data": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "api", "env", "gymenv"},
     "api": {"paper", "cli", "bench", "bench_studies"},
     "cli": {"api"},
     "__init__": {"sim", "sumo", "studies", "paper", "runner", "cli", "bench", "bench_studies", "package_data"},
+    # the step API (your own controller in Python) sits beside api: it may use every room but paper
+    "env": {"paper", "cli", "bench", "bench_studies"},
+    "gymenv": {"paper", "cli", "bench", "bench_studies"},
 }
 
 

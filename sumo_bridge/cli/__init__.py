@@ -26,11 +26,12 @@ for _k, _v in SINGLE_THREAD_BLAS.items():  # before numpy loads: tiny matrices o
     os.environ.setdefault(_k, _v)
 
 from ..errors import UserError  # noqa: E402
-from . import (batch, bench, compare, controllers, examples, fair, networks, reproduce, run, table, tune,
-               warmup)  # noqa: E402
+from . import (animate, batch, bench, compare, controllers, examples, fair, map, networks, reproduce, run,  # noqa: E402
+               table, tune, warmup)
 from .common import Parser, check_common  # noqa: E402
 
-COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, controllers, examples)
+COMMANDS = (run, bench, warmup, networks, batch, table, tune, fair, reproduce, compare, map, animate, controllers,
+            examples)
 """The command modules, in the order ``--help`` lists them."""
 
 DASH_VALUE_OPTIONS = ("--route",)

@@ -39,6 +39,7 @@ from .kernel_cache import make_advance
 from .planning import RunPlanner
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col, RunSummary
 from .setup import RunSetup
+from .stage import StagePoint, seen_obs
 
 LOOP_ENV = "LATERAL_STUDY_LOOP"
 """``LATERAL_STUDY_LOOP=per-step`` makes an offline run take the per-step loop instead of the compiled
@@ -166,6 +167,8 @@ class _Episode:
         self.t_max_s = self.n_steps * sc.sumo_step_s
         # a law that plans in Python between kernel calls (the MPC): its planner (sim/planning.py)
         self.planner = RunPlanner(setup, self.dt) if setup.spec.planner is not None else None
+        self.stage_obs = np.zeros(N_OBS)
+        self.ctx = NO_TRAFFIC  # the last SUMO step's context, for a stage (the step API)
 
     def prime(self, compiled: bool) -> None:
         """Compile or load the kernel, the row writer and (``compiled``) the offline loop now, on scratch
@@ -208,17 +211,18 @@ class _Episode:
         x = self.x
         return path_pose(self.grid, self.ds, self.closed, x[X.S_M], x[X.E_Y_M], x[X.E_PSI_RAD])
 
-    def segment(self, i: int, v_cap: float) -> tuple[Status, float]:
+    def segment(self, i: int, v_cap: float, stage_period: int = 0):
         """Advance the model over SUMO step i (control periods from t = (i-1) sumo_step_s); returns the
-        kernel's status and the time reached."""
+        kernel's status and the time reached. A generator: with ``stage_period`` > 0 it yields a
+        :class:`~.stage.StagePoint` at every control period k with k % stage_period == 0 (the caller writes
+        the law's memory, then resumes it); without, it never yields."""
         su, t0 = self.setup, (i - 1) * self.setup.scenario.sumo_step_s
         noise = self.no_noise
         if self.noise_rng is not None:
             noise = self.noise_rng.standard_normal((self.n_ctrl, N_NOISE)) * self.noise_std
-        traced = (self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s
-                  and t0 < self.trace_t1)
-        if traced or self.planner is not None:
-            return self._split_segment(t0, v_cap, noise, traced)
+        traced = self.trace is not None and self.trace_t0 <= t0 + su.scenario.sumo_step_s and t0 < self.trace_t1
+        if traced or stage_period or self.planner is not None:
+            return (yield from self._chunked_segment(i, t0, v_cap, noise, stage_period, traced))
         code, k_done = self._advance(t0, self.n_ctrl, v_cap, noise)
         return Status(code), t0 + k_done * self.dt
 
@@ -228,34 +232,47 @@ class _Episode:
                             su.nom, su.gains_arr, self.mem, self.diag, self.obs, self.stats, self.lim, self.work,
                             noise, self.hist)
 
-    def _split_segment(self, t0: float, v_cap: float, noise: np.ndarray,
-                       traced: bool) -> tuple[Status, float]:
+    def _chunked_segment(self, i: int, t0: float, v_cap: float, noise: np.ndarray, stage_period: int,
+                         traced: bool):
         """The same SUMO step in several kernel calls (the per-step envelope and statistics as for one
-        call): one control period at a time when ``traced``, recording the applied command and the
-        road-wheel angle at the control rate; and split where the planner plans (sim/planning.py)."""
+        call): one control period at a time while tracing (recording the applied command and the
+        road-wheel angle at the control rate), split where the planner plans (sim/planning.py), and a stop
+        at every stage point (yielding it)."""
         st, pl = self.stats, self.planner
         p2p, n_steps = st[St.SUM_P2P], st[St.N_STEPS]
         lo, hi = np.inf, -np.inf
-        code, n_done = Status.OK, 0
-        while n_done < self.n_ctrl:
-            k = n_done
-            t = t0 + k * self.dt  # the kernel's own t0 + k dt: the same floating-point times
-            n = 1 if traced else self.n_ctrl - k
+        code, j = Status.OK, 0
+        k0 = (i - 1) * self.n_ctrl  # the control period of the step's first
+        while j < self.n_ctrl:
+            t = t0 + j * self.dt  # the kernel's own t0 + k dt for a single period: the same floating-point times
+            n = 1 if traced else self.n_ctrl - j
             if pl is not None:
-                pl.plan_if_due(self, t, v_cap, noise, k)
+                pl.plan_if_due(self, t, v_cap, noise, j)
                 n = min(n, pl.periods_until_plan())
-            code, done = self._advance(t, n, v_cap, noise[k:k + n] if noise.shape[0] else noise)
+            if stage_period:
+                k = k0 + j
+                if k % stage_period == 0:
+                    yield self.stage_point(k, t, v_cap, noise[j] if noise.shape[0] else None)
+                n = min(n, stage_period - k % stage_period)
+            code, done = self._advance(t, n, v_cap, noise[j:j + n] if noise.shape[0] else noise)
             lo, hi = min(lo, st[St.STEP_MIN]), max(hi, st[St.STEP_MAX])
             if traced and done and self.trace_t0 <= t < self.trace_t1:
                 self.trace.append((t, st[St.LAST_APPLIED], self.x[X.DELTA_RAD]))
-            n_done += done
+            j += done
             if pl is not None:
                 pl.advanced(done)
-            if code != Status.OK or done == 0:
+            if code != Status.OK or done < n:
                 break
         st[St.STEP_MIN], st[St.STEP_MAX] = lo, hi
         st[St.SUM_P2P], st[St.N_STEPS] = p2p + (hi - lo if hi >= lo else 0.0), n_steps + (1 if hi >= lo else 0)
-        return Status(code), t0 + n_done * self.dt
+        return Status(code), t0 + j * self.dt
+
+    def stage_point(self, k: int, t: float, v_cap: float, noise_row) -> StagePoint:
+        """The stage's view of control period k at time t: the observation the law is about to see."""
+        su = self.setup
+        obs = seen_obs(self.stage_obs, self.x, t, self.dt, su.plant, self.grid, self.ds, self.closed, v_cap,
+                       su.nom, noise_row, self.hist, self.stats)
+        return StagePoint(k, t, obs, self.mem, v_cap, self.ctx)
 
     def record_state(self, i: int, t: float):
         """Row i from the model state; the SUMO columns are filled by :meth:`record_traffic`."""
@@ -359,18 +376,19 @@ class _Outcome:
     stopped: dict | None = None
 
 
-def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool) -> bool:
+def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool, stage_period: int = 0) -> bool:
     """Whether a run takes the compiled stretches (:mod:`.episode`): offline (the plain :class:`NullBackend`),
-    no control-rate trace, a law without a Python-side planner between kernel calls, and not switched off
-    by ``LATERAL_STUDY_LOOP=per-step``."""
-    return (type(backend) is NullBackend and not trace and getattr(setup.spec, "planner", None) is None
-            and os.environ.get(LOOP_ENV, "") != "per-step")
+    no control-rate trace, no stage (the step API), a law without a Python-side planner between kernel
+    calls, and not switched off by ``LATERAL_STUDY_LOOP=per-step``."""
+    return (type(backend) is NullBackend and not trace and not stage_period
+            and getattr(setup.spec, "planner", None) is None and os.environ.get(LOOP_ENV, "") != "per-step")
 
 
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
                 progress: Callable[[int, int], None] | None = None,
                 should_stop: Callable[[], bool] | None = None,
-                trace: list | None = None, bound: CostBound | None = None) -> tuple[np.ndarray, RunSummary]:
+                trace: list | None = None, bound: CostBound | None = None,
+                stage: "tuple[Callable[[StagePoint], None], int] | None" = None) -> tuple[np.ndarray, RunSummary]:
     """Run one scenario; returns (timeseries rows, summary). Never raises on a diverging run.
 
     ``should_stop()`` is asked after every SUMO step (the caller's signal handler sets it: Ctrl-C,
@@ -380,12 +398,39 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     (:class:`~sumo_bridge.sim.bounds.CostBound`): every :data:`CHECK_EVERY_STEPS` SUMO steps the run's
     lower bounds are handed to ``bound.hopeless``, and the run ends (``end_reason = "stopped"``) when it
     says so. Offline runs take the compiled stretches (:func:`compiled_path`); ``should_stop`` and
-    ``progress`` are then looked at every :data:`CHECK_EVERY_STEPS` steps."""
+    ``progress`` are then looked at every :data:`CHECK_EVERY_STEPS` steps. ``stage``: (callback, period):
+    ``callback(point)`` runs in Python every ``period`` control periods, before the kernel's law
+    (:mod:`.stage`)."""
+    fn, period = stage if stage is not None else (None, 0)
+    steps = episode(setup, backend, progress, should_stop, trace, bound, period)
+    try:
+        point = next(steps)
+        while True:
+            try:
+                fn(point)
+            except KeyboardInterrupt:  # inside the stage: the loop ends the run as interrupted
+                point = steps.throw(KeyboardInterrupt)
+                continue
+            except BaseException:
+                steps.close()  # SUMO is closed by the loop's finally
+                raise
+            point = steps.send(None)
+    except StopIteration as done:
+        return done.value
+
+
+def episode(setup: RunSetup, backend: TrafficBackend | None = None,
+            progress: Callable[[int, int], None] | None = None,
+            should_stop: Callable[[], bool] | None = None,
+            trace: list | None = None, bound: CostBound | None = None, stage_period: int = 0):
+    """The one co-simulation loop, as a generator (:func:`run_episode` and the step API,
+    ``sumo_bridge.env``, drive it): it yields a :class:`~.stage.StagePoint` every ``stage_period``
+    control periods (never with 0) and returns (timeseries rows, summary)."""
     sc = setup.scenario
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
     ep = _Episode(setup)
-    compiled = compiled_path(setup, backend, ep.trace is not None)
+    compiled = compiled_path(setup, backend, ep.trace is not None, stage_period)
     ep.prime(compiled)
     _start_backend(backend, setup, ep.pose())
     ep.record_state(0, 0.0)
@@ -397,7 +442,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
         if compiled:
             _stretches(ep, out, progress, should_stop, bound)
         else:
-            _per_step(ep, backend, health, out, progress, should_stop, bound)
+            yield from _per_step(ep, backend, health, out, progress, should_stop, bound, stage_period)
     except KeyboardInterrupt:  # Ctrl-C without the caller's handler: keep the rows so far
         out.interrupted = True
     except SystemError as exc:  # a KeyboardInterrupt inside the compiled kernel surfaces as this
@@ -444,13 +489,14 @@ def _check(ep: _Episode, out: _Outcome, i: int, progress, should_stop, bound) ->
 
 
 def _per_step(ep: _Episode, backend: TrafficBackend, health: _Coupling, out: _Outcome, progress, should_stop,
-              bound) -> None:
-    """The loop with the traffic backend: one kernel call and one backend step per SUMO step."""
+              bound, stage_period: int = 0):
+    """The loop with the traffic backend: one kernel call and one backend step per SUMO step (a generator
+    that yields the stage points of :meth:`_Episode.segment`)."""
     ctx = NO_TRAFFIC
     # Tried and measured: integrating step i+1 on a second thread (nogil kernel) while SUMO executes step
     # i made runs 1.6-1.7x *slower* here (2 vCPUs), so the loop stays sequential.
     for i in range(1, ep.n_steps + 1):
-        status, t = ep.segment(i, ctx.v_cap_mps)
+        status, t = yield from ep.segment(i, ctx.v_cap_mps, stage_period)
         out.status, out.i_last = status, i
         pose = ep.record_state(i, t)
         if status != Status.OK:
@@ -463,6 +509,7 @@ def _per_step(ep: _Episode, backend: TrafficBackend, health: _Coupling, out: _Ou
         except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
             ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
         ep.record_traffic(i, ctx)
+        ep.ctx = ctx
         if health.take(ctx, t):
             out.failure_time, out.reason = t, health.reason
             return

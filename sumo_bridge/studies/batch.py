@@ -48,7 +48,7 @@ from ..package_data import checkout_root
 from ..sim.flat import flat_scenario
 from ..sim.results import (
     RUNS_CONTEXT_COLUMNS, RUNS_ID_COLUMNS, RUNS_METRICS, TIMESERIES_COLUMNS, TIMING_COLUMNS, _jsonable,
-    atomic_write_text, csv_text, write_json, write_timeseries,
+    atomic_write_bytes, atomic_write_text, csv_text, write_json, write_timeseries,
 )
 from ..runner import RunTask, TaskResult, sumo_version
 from .dask_backend import run_dask
@@ -256,6 +256,25 @@ def clear_batch(out: Path) -> None:
             p.unlink()
 
 
+def sumo_config_notes(study: Study, out: Path) -> list[str]:
+    """``note:`` lines, each once for the whole batch: the options of the runs' SUMO configurations that the
+    runs override, and their outputs, which go into each run's own ``DIR/runs/<run_id>/``."""
+    from ..runner import sumo_notes
+
+    lines: list[str] = []
+    seen: set = set()
+    for r in study.runs:
+        key = (r.scenario.sumocfg, r.scenario.additional, r.scenario.sumo_step_s, r.scenario.seed,
+               r.scenario.sumo_lateral_resolution_m)
+        if key in seen or not (r.scenario.sumocfg or r.scenario.additional):
+            continue
+        seen.add(key)
+        for n in sumo_notes(r.scenario, out / "runs" / r.run_id, label=f"{out}/runs/<run_id>"):
+            if f"note: {n}" not in lines:
+                lines.append(f"note: {n}")
+    return lines
+
+
 def check_resumable(study: Study, out: Path) -> None:
     """UserError (one line) unless ``out`` was made by this very spec (its ``spec_hash`` in the
     manifest; a manifest written before the hash existed is compared by its stored spec)."""
@@ -304,7 +323,7 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
         what = "a batch (runs.csv or runs/*.json)" if existing_batch(out) else "files"
         raise UserError(f"output folder {out} is not empty (it holds {what}); pass --resume to continue the "
                         "batch, --overwrite to start afresh, or choose another --out")
-    for line in format_identical(study):
+    for line in format_identical(study) + sumo_config_notes(study, out):
         print(line, file=sys.stderr)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     b = _Batch(study, out, resume, timeseries)
@@ -314,7 +333,8 @@ def run_batch(study: Study, out: Path, workers: int | None = None, backend: str 
     b.write_manifest()
     b.write_tables()
     tasks = [RunTask(r.run_id, r.scenario, sumo=sumo, rows=timeseries,
-                     ts_path=str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None)
+                     ts_path=str(out / "runs" / f"{r.run_id}.csv") if (backend == "process" and timeseries) else None,
+                     out_dir=str(out / "runs" / r.run_id))  # SUMO's outputs and log: each run its own folder
              for r in todo]
 
     def start_bar():
@@ -405,6 +425,8 @@ class _Batch:
         run = self.by_id[task.run_id]
         if result.rows is not None:  # remote worker: the parent writes the time series
             write_timeseries(self.out / "runs" / f"{run.run_id}.csv", result.rows)
+        for rel, data in (result.files or {}).items():  # ... and what its SUMO wrote
+            atomic_write_bytes(self.out / "runs" / run.run_id / rel, data)
         rec = make_record(run, result, attempts)
         write_json(self.out / "runs" / f"{run.run_id}.json", rec)
         self.records[run.run_id] = rec

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean, did_you_mean_all
 from ..sim.flat import TABLES, check_flat, flat_scenario, flatten_tables, is_flat, set_flat
 from ..sim.fields import toml_type_ok, type_word
 from ..sim.scenario import SCENARIO_FIELDS, SCENARIO_SPECS, Scenario, read_toml, scenario_from_mapping
@@ -151,7 +151,8 @@ def _check_keys(where: str, table: dict, flat_ok: bool = False) -> None:
     """Every key a Scenario field (or, with ``flat_ok``, a flat ``vehicle.``/``gains.`` name) of the right type."""
     unknown = [k for k in table if k not in SCENARIO_FIELDS and not (flat_ok and is_flat(k))]
     if unknown:
-        raise UserError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(SCENARIO_FIELDS)}"
+        raise UserError(f"{where}: unknown key(s) {unknown}{did_you_mean_all(unknown, SCENARIO_FIELDS)}; allowed: "
+                        f"{', '.join(SCENARIO_FIELDS)}"
                         + (", vehicle.<field>, gains.<name>" if flat_ok else ""))
     for k, v in table.items():
         if flat_ok:
@@ -190,7 +191,8 @@ def _sweep(f: str, doc: dict) -> dict:
             flat[k] = vals
     for k, vals in flat.items():
         if k not in SCENARIO_FIELDS and not is_flat(k):
-            raise UserError(f"{f}: [sweep]: unknown key {k!r}; allowed: {', '.join(SCENARIO_FIELDS)}, "
+            raise UserError(f"{f}: [sweep]: unknown key {k!r}{did_you_mean(k, SCENARIO_FIELDS)}; allowed: "
+                            f"{', '.join(SCENARIO_FIELDS)}, "
                             "vehicle.<field>, gains.<name>")
         check_flat(k, f"{f}: [sweep]")
         if not isinstance(vals, list) or not vals:
@@ -261,7 +263,7 @@ def load_study(path: Path) -> Study:
         for k, v in p.items():
             if k != "draw":  # a Monte Carlo draw's number is a parameter of the run, not of its scenario
                 mapping = set_flat(mapping, k, v)
-        sc = scenario_from_mapping(mapping, where=f"{f}: {label}")
+        sc = scenario_from_mapping(anchor_paths(mapping, path.parent), where=f"{f}: {label}")
         try:
             flat = flat_scenario(sc)  # resolves the gains too: an unknown gain name fails here
         except UserError as exc:
@@ -277,6 +279,33 @@ def load_study(path: Path) -> Study:
     return Study(path=path, name=meta.get("name", path.stem), description=meta.get("description", ""),
                  doc=doc, text_sha256=hashlib.sha256(text.encode()).hexdigest(),
                  param_keys=tuple(param_keys), runs=tuple(runs), sections=sections)
+
+
+PATH_FIELDS: tuple[str, ...] = ("network", "sumocfg", "routes", "additional")
+"""Scenario fields that name files (``routes`` and ``additional``: comma-separated lists)."""
+
+
+def anchor_paths(mapping: dict, folder: Path) -> dict:
+    """A spec's file names relative to the spec's own folder, as SUMO resolves a ``.sumocfg``'s: a relative
+    path that exists there becomes that absolute path; catalogue names, absolute paths and names that
+    exist only relative to the current folder (how specs were read before) stay as written."""
+    from ..runner import is_catalogue_network
+
+    out = dict(mapping)
+    for key in PATH_FIELDS:
+        value = out.get(key)
+        if not isinstance(value, str) or not value.strip():
+            continue
+        if key in ("network", "sumocfg") and is_catalogue_network(value):
+            continue
+        parts = [p.strip() for p in value.split(",")] if key in ("routes", "additional") else [value]
+        anchored = []
+        for part in parts:
+            p = Path(part).expanduser()
+            near = folder / p
+            anchored.append(str(near.resolve()) if part and not p.is_absolute() and near.exists() else part)
+        out[key] = ",".join(anchored)
+    return out
 
 
 def _check_networks(f: str, runs) -> None:
