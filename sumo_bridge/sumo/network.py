@@ -27,6 +27,7 @@ internal junction ("via") lanes between them (sumolib ``withInternal=True``), sm
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import math
 import sys
@@ -41,7 +42,7 @@ from vehiclemodel.path import PathCol, ReferencePath, arc_length_of_points, buil
 
 from ..errors import UserError
 from ..package_data import networks_dir
-from .osm import import_osm, import_warnings, summarise_warnings, sumo_home
+from .osm import cached_net_path, import_osm, import_warnings, summarise_warnings, sumo_home
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -77,7 +78,7 @@ class NetworkEntry:
     min_radius_m: float | None = None
     max_tol_m: float | None = None
     osm_file: Path | None = None
-    kind: str = "catalogue"  # catalogue | net | osm
+    kind: str = "catalogue"  # catalogue | catalogue-osm (an .osm imported on first use) | net | osm
     # named friction profiles: {name: {lane id: mu}}, from the entry's [mu_profiles.NAME] tables
     mu_profiles: dict = field(default_factory=dict)
     # an OSM import's netconvert warnings (osm.import_warnings), all of them
@@ -119,6 +120,9 @@ def load_entry(toml_path: Path) -> NetworkEntry:
                                       int(r.get("lane", 0)), int(r.get("laps", 1)), bool(r.get("closed", False)),
                                       str(r.get("note", "")))
         net_file = _entry_file(toml_path, doc, "net")
+        osm_only = net_file is None and "osm" in doc  # an extract imported on first use (resolve_network)
+        if osm_only:
+            net_file = cached_net_path(_entry_file(toml_path, doc, "osm"))
         if net_file is None:
             raise KeyError("net")
         return NetworkEntry(
@@ -136,6 +140,7 @@ def load_entry(toml_path: Path) -> NetworkEntry:
             mu_profiles={str(k): {str(lid): float(v) for lid, v in t["lanes"].items()}
                          for k, t in doc.get("mu_profiles", {}).items()},
             sumocfg=_entry_file(toml_path, doc, "sumocfg"),
+            kind="catalogue-osm" if osm_only else "catalogue",
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{toml_path}: bad network catalogue entry ({type(exc).__name__}: {exc})") from None
@@ -164,6 +169,9 @@ def resolve_network(name_or_path: str) -> NetworkEntry:
     cat = catalogue()
     if name_or_path in cat:
         e = cat[name_or_path]
+        if e.kind == "catalogue-osm":
+            net = import_osm(e.osm_file)
+            return dataclasses.replace(e, net_file=net, import_warnings=tuple(import_warnings(net)))
         if not e.net_file.is_file():
             raise UserError(f"network {e.name}: its net file {e.net_file} does not exist")
         return e
