@@ -35,8 +35,8 @@ STYLE = {"smc": ("tab:gray", "-"), "smc-sat": ("tab:brown", "--"), "st-smc": ("t
 EXTRA = (("tab:cyan", "--"), ("tab:pink", ":"), ("black", "-."), ("tab:red", ":"))
 
 FIGURE_INDEX = (
-    ("5", "sign SMC, lateral error", "lateral_1_feasible_*.png (smc)"),
-    ("6", "sign SMC, steering", "steering_1_feasible_*.png (smc), chattering.png"),
+    ("5", "sign SMC, steering (the control input)", "steering_1_feasible_*.png (smc), chattering.png"),
+    ("6", "sign SMC, lateral error", "lateral_1_feasible_*.png (smc)"),
     ("7", "SMC with sat, lateral error", "lateral_1_*.png (smc-sat)"),
     ("8", "super-twisting, lateral error", "lateral_1_*.png (st-smc; sharp-turn panel)"),
     ("9-10", "steering of ST, ASMC-DOB, AFSMC-DOB", "steering_1_*.png"),

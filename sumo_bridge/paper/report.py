@@ -24,7 +24,7 @@ REFERENCE_T1_MAX_YL = {"st-smc": 1.2e-4, "asmc-dob": 1.6e-3, "afsmc-dob": 1.6e-3
 def report(out: Path, fair: Path | None = None) -> dict:
     """Figures and report.md from DIR's CSVs only (no simulation)."""
     out = Path(out)
-    if fair is None and (out.parent / "fair_comparison" / "test" / "runs.csv").exists():
+    if fair is None and (out.parent / "fair_comparison" / "verdicts.csv").exists():
         fair = out.parent / "fair_comparison"
     figs = figures.make_figures(out)
     md = write_report(out, figs, fair)
@@ -74,10 +74,14 @@ def _feasibility(out: Path) -> list[str]:
 def _claims(t: Table, fair: Path | None) -> list[str]:
     rows = []
     for k, c in enumerate(claims_table(t, fair), 1):
-        rows.append([k, f"{c['claim']} (Fig. {c['fig']})", c["y_l"], c["e_y"], f"**{c['verdict']}**", c["why"]])
+        where = f"Section {c['sec']}, " if c.get("sec") else ""
+        said = f"\"{c['quote']}\" ({where}Fig. {c['fig']})" if c.get("quote") else f"(Fig. {c['fig']})"
+        rows.append([k, c["claim"], said, c["y_l"], c["e_y"], f"**{c['verdict']}**", c["why"]])
     return ["## Claims\n",
-            "p / r: the paper / realistic configuration, feasible variant. Each verdict is computed from the tables.\n",
-            md_table(["#", "the paper says", "ours (y_L)", "ours (e_y, or more)", "verdict", "why"], rows), ""]
+            "p / r: the paper / realistic configuration, feasible variant. Each verdict is computed from the tables; "
+            "beside it, the paper's sentence, verbatim (\"[...]\" marks a cut).\n",
+            md_table(["#", "claim", "the paper says (verbatim)", "ours (y_L)", "ours (e_y, or more)", "verdict", "why"],
+                     rows), ""]
 
 
 def _mechanism(t: Table, fair: Path | None) -> list[str]:
@@ -95,16 +99,15 @@ def _mechanism(t: Table, fair: Path | None) -> list[str]:
          "estimate the lumped model error, and what separates ASMC-DOB from the conventional SMC and ST is its "
          "switching gain (1e4 against 3, and 2 / 8, in p; 15 against 3 in r). Only in test 3 does the DOB have "
          "something to estimate, and there it does (claim 17)."]
-    if fair is not None and (fair / "ablations" / "runs.csv").exists():
-        import pandas as pd
+    if fair is not None and (fair / "ablations" / "outcomes.csv").exists():
+        from ..studies.fair_report import MC_TEST_PREFIX, read_outcomes
 
-        from ..studies.fair_report import MC_TEST_PREFIX
-
-        a = pd.read_csv(fair / "ablations" / "runs.csv")
-        a = a[~a.test.astype(str).str.startswith(MC_TEST_PREFIX)]  # the named scenarios only
-        piv = a.pivot_table(index="variant", columns="test", values="rms_y_l_m", sort=False)
+        a = read_outcomes(fair / "ablations")
+        a = a[~a.test.astype(str).str.startswith(MC_TEST_PREFIX) & a.completed]  # the named scenarios only
+        piv = a.pivot_table(index="variant", columns="test", values="rms_y_l_m", sort=False, aggfunc="median")
         rows = [[v, *(g(float(piv.loc[v, c])) for c in piv.columns)] for v in piv.index]
-        L += [f"\nThe fair comparison's ablations (results/{fair.name}, tuned gains, rms y_L [m]):\n",
+        L += [f"\nThe fair comparison's ablations (results/{fair.name}, tuned gains, median over the tunings of "
+              "the runs that completed, rms y_L [m]):\n",
               md_table(["variant", *piv.columns], rows),
               "\nSwitching the DOB off (l1 = 0) changes nothing where d = 0 and matters under the disturbance."]
     return L + [""]

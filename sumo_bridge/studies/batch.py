@@ -13,9 +13,13 @@ Layout of a batch folder ``DIR``::
 ``st-smc_traffic=15_seed=0``): ``lateral-study compare DIR/runs/<name>`` finds a run by it or by its id.
 
 Every file is written atomically (temporary file + rename), so a crash or a SIGKILL never leaves a
-half-written one. The parent rewrites ``runs.csv`` after every finished run, so it always holds exactly the
-runs finished so far, in the spec's order; its content depends only on the results, so two batches of the
-same spec (any worker count, either backend, resumed or not) give byte-identical tables.
+half-written one. The parent rewrites ``runs.csv`` as runs finish, so it holds the runs finished so far in
+the spec's order: after each run while a rewrite is cheap, and at most every 20 times the last rewrite's
+duration once it is not (a table of thousands of runs takes seconds to format; rewriting it after every
+run would cost the batch time quadratic in its size), and always at the end. The records
+(``runs/<run_id>.json``) are what ``--resume`` reads, written as each run finishes. The table's content
+depends only on the results, so two batches of the same spec (any worker count, either backend, resumed or
+not) give byte-identical tables.
 
 Faults. A run that diverges is a result (``completed = false``). A worker that dies (SIGKILL, OOM killer,
 segfault in SUMO) loses only the run it was executing: the parent sees the process sentinel, starts a
@@ -56,6 +60,7 @@ from .pool import run_process_pool
 from .spec import Run, Study, format_identical, name_of, param_value, scenario_defaults, spec_hash
 
 MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as crashed
+TABLE_REWRITE_FACTOR = 20.0  # runs.csv is rewritten again no sooner than 20 x its last rewrite's duration
 PACKAGES = ("lateral-study", "eclipse-sumo", "libsumo", "sumolib", "traci", "numpy", "scipy", "pandas",
             "numba", "matplotlib", "tqdm", "dask", "distributed")
 
@@ -369,6 +374,7 @@ class _Batch:
                     self.records[r.run_id] = rec
         self.n_skipped = len(self.records)
         self.ran: list[str] = []
+        self._next_write = 0.0
         self.bar = None
         self.manifest_path = out / "manifest.json"
         self.sessions = []
@@ -393,8 +399,19 @@ class _Batch:
         })
 
     def write_tables(self) -> None:
+        import time
+
+        t0 = time.monotonic()
         atomic_write_text(self.out / "runs.csv", runs_csv_text(self.study, self.records))
         atomic_write_text(self.out / "timing.csv", timing_csv_text(self.study, self.records))
+        t1 = time.monotonic()
+        self._next_write = t1 + TABLE_REWRITE_FACTOR * (t1 - t0)  # the rewrites cost at most 1/20 of the time
+
+    def maybe_write_tables(self) -> None:
+        import time
+
+        if time.monotonic() >= self._next_write:
+            self.write_tables()
 
     def n_failed(self) -> int:
         return sum(1 for rec in self.records.values()
@@ -408,7 +425,7 @@ class _Batch:
         write_json(self.out / "runs" / f"{run.run_id}.json", rec)
         self.records[run.run_id] = rec
         self.ran.append(run.run_id)
-        self.write_tables()
+        self.maybe_write_tables()
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(failed=self.n_failed(), refresh=False)

@@ -1,19 +1,21 @@
 """A fair controller comparison, one command: ``lateral-study fair SPEC --out DIR``.
 
-Stages (each resumable, each deterministic for the spec):
+Stages (each resumable, each deterministic for the spec; ``--stages`` runs a subset, ``--resume``
+continues where an interrupted one stopped):
 
-1. ``DIR/tune/<measure>/``: every controller of ``[tune]`` tuned to the budget of each effort measure
-   (:mod:`sumo_bridge.studies.tune`) on the training scenarios;
-2. ``DIR/test/``: every tuned law on the *held-back* test scenarios (``[[evaluate.test]]``: other roads,
-   speeds, frictions, plants), each without and with the sensor noise of ``[evaluate] noise``, under the
-   gains of every measure;
-3. ``DIR/monte_carlo/``: every tuned law (first measure) on ``[monte_carlo] n`` draws of the sampled
-   parameters, the same draws for every law (paired design);
+1. ``DIR/tune/<measure>/``: every controller of ``[tune]`` tuned at every budget of the measure and with
+   every optimiser seed, each end point polished (:mod:`sumo_bridge.studies.replicates`);
+2. ``DIR/test/``: every end point (differential evolution and polished, each distinct gain set once) on
+   the *held-back*, pre-registered test scenarios (``[[evaluate.test]]``), each without and with the
+   sensor noise of ``[evaluate] noise``;
+3. ``DIR/monte_carlo/``: the polished end points at the measure's reference budget (every seed) on
+   ``[monte_carlo] n`` draws of the sampled parameters, the same draws for every law (paired design);
 4. ``DIR/ablations/``: variants of the tuned laws (``[[ablation]]``: e.g. the DOB off, the fuzzy system
-   off, DOB against DOB-FS at l2 != 0) on the test scenarios and ``[[ablation.scenario]]``;
+   off), with the reference-budget gains of every seed, on the test scenarios and ``[[ablation.scenario]]``;
 5. ``DIR/report.md`` and ``DIR/figures/``, from the tables only.
 
-Stages 2-4 are batches (``runs.csv``, ``manifest.json``, records; time series are not kept). Runs without
+Stages 2-4 are batches (``runs.csv``, ``manifest.json``, records; time series are not kept); each also
+writes ``outcomes.csv``, the columns the report reads (what a results folder commits). Runs without
 traffic are offline (the kernel alone, no SUMO), which the report says.
 """
 
@@ -25,12 +27,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
+from ..sim.results import atomic_write_text
 from ..sim.scenario import NOISE_FIELDS, Scenario, load_scenario_toml, read_toml, scenario_from_mapping
 from ..sim.flat import set_flat
 from .fair_report import MC_TEST_PREFIX
 from .montecarlo import check_sample, draws
 from .spec import Run, Study, run_id_of
-from .tune import TuneSpec, load_tune_spec, run_tune
+from .replicates import run_replicated_tune
+from .tune import TuneSpec, load_tune_spec
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,10 @@ def load_fair_spec(path: Path) -> FairSpec:
         raise UserError(f"{f}: unknown top-level table(s) {unknown}; allowed: [study], [scenario], [tune], "
                         "[evaluate], [monte_carlo], [[ablation]]")
     ev = doc.get("evaluate") or {}
+    bad = sorted(set(ev) - {"proposed", "noise", "test", "test_set_commit"})
+    if bad:
+        raise UserError(f"{f}: [evaluate]: unknown key(s) {bad}; allowed: proposed, noise, test_set_commit, "
+                        "[[evaluate.test]]")
     tests = _named_list(f, "[[evaluate.test]]", ev.get("test", []), tune.base)
     if not tests:
         raise UserError(f"{f}: [[evaluate.test]] must list the held-back test scenarios")
@@ -119,9 +127,27 @@ def load_fair_spec(path: Path) -> FairSpec:
 
 
 # ------------------------------------------------------------------------------------------- run lists
-def tuned_gains(d: Path, measure: str, ctrl: str) -> dict:
-    p = d / "tune" / measure / "gains" / f"{ctrl}.toml"
+def endpoints_table(d: Path, measure: str):
+    """``tune/<measure>/endpoints.csv`` as a DataFrame (with a ``measure`` column)."""
+    import pandas as pd
+
+    p = d / "tune" / measure / "endpoints.csv"
+    if not p.is_file():
+        raise UserError(f"{p} does not exist: run the tune stage first (--stages tune)")
+    return pd.read_csv(p).assign(measure=measure)
+
+
+def endpoint_gains(d: Path, measure: str, row) -> dict:
+    """The exact tuned gains of one end point (its gains file; the CSV's are rounded)."""
+    p = d / "tune" / measure / "gains" / row.controller / f"b{float(row.budget):.6g}_s{int(row.seed)}_{row.kind}.toml"
     return dict(load_scenario_toml(p).gains)
+
+
+def reference_rows(spec: FairSpec, d: Path, measure, ctrl: str):
+    """The polished end points of ``ctrl`` at the measure's reference budget, one per seed."""
+    ep = endpoints_table(d, measure.name)
+    ep = ep[(ep.controller == ctrl) & (ep.kind == "polished")]
+    return ep[ep.budget.astype(float).sub(measure.budget).abs() <= 1e-12 * measure.budget].sort_values("seed")
 
 
 def _scenario(spec: FairSpec, over: dict, ctrl: str, gains: dict, where: str) -> Scenario:
@@ -131,8 +157,8 @@ def _scenario(spec: FairSpec, over: dict, ctrl: str, gains: dict, where: str) ->
 
 
 def _study(spec: FairSpec, name: str, keys: tuple[str, ...], items: list[tuple[dict, Scenario]]) -> Study:
-    """A batch of the stage. A run's id covers its parameters too: two measures whose tuning ended on the
-    same gains give the same scenario, and both rows belong in the table."""
+    """A batch of the stage. A run's id covers its parameters too: two end points (or measures) with the same
+    gains give the same scenario, and both rows belong in the table."""
     import json
 
     runs = []
@@ -145,55 +171,89 @@ def _study(spec: FairSpec, name: str, keys: tuple[str, ...], items: list[tuple[d
 
 
 def test_study(spec: FairSpec, d: Path) -> Study:
+    """Every distinct end point (law, gains) of every measure on every test scenario, noise off and on."""
     items = []
     for m in spec.tune.measures:
-        for c in spec.tune.controllers:
-            g = tuned_gains(d, m.name, c)
+        seen = set()
+        for row in endpoints_table(d, m.name).itertuples(index=False):
+            if (row.controller, row.gains_id) in seen:
+                continue
+            seen.add((row.controller, row.gains_id))
+            g = endpoint_gains(d, m.name, row)
             for tname, over in spec.tests:
                 for noise in ("off", "on"):
                     o = {**over, **(spec.noise if noise == "on" else {})}
-                    items.append(({"measure": m.name, "controller": c, "test": tname, "noise": noise},
-                                  _scenario(spec, o, c, g, f"{spec.path}: test {tname}")))
-    return _study(spec, "test", ("measure", "controller", "test", "noise"), items)
+                    items.append(({"measure": m.name, "controller": row.controller, "gains_id": row.gains_id,
+                                   "test": tname, "noise": noise},
+                                  _scenario(spec, o, row.controller, g, f"{spec.path}: test {tname}")))
+    return _study(spec, "test", ("measure", "controller", "gains_id", "test", "noise"), items)
+
+
+def _mc_overrides(spec: FairSpec) -> list[dict]:
+    out = []
+    for dr in draws(spec.mc_sample, spec.mc_n, spec.mc_seed):
+        over = dict(spec.mc_scenario)
+        for k, v in dr.items():
+            over = set_flat(over, k, v)
+        out.append((dr, over))
+    return out
 
 
 def mc_study(spec: FairSpec, d: Path) -> Study:
+    """The reference-budget polished end points (every seed) of the first measure on the shared draws."""
     m = spec.tune.measures[0]
-    ds = draws(spec.mc_sample, spec.mc_n, spec.mc_seed)
     items = []
+    mc = _mc_overrides(spec)
     for c in spec.tune.controllers:
-        g = tuned_gains(d, m.name, c)
-        for i, dr in enumerate(ds):
-            over = dict(spec.mc_scenario)
-            for k, v in dr.items():
-                over = set_flat(over, k, v)
-            items.append(({"controller": c, "draw": i, **dr}, _scenario(spec, over, c, g, f"{spec.path}: draw {i}")))
-    return _study(spec, "monte_carlo", ("controller", "draw", *spec.mc_sample), items)
+        for row in reference_rows(spec, d, m, c).itertuples(index=False):
+            g = endpoint_gains(d, m.name, row)
+            for i, (dr, over) in enumerate(mc):
+                items.append(({"controller": c, "seed": int(row.seed), "gains_id": row.gains_id, "draw": i, **dr},
+                              _scenario(spec, over, c, g, f"{spec.path}: draw {i}")))
+    return _study(spec, "monte_carlo", ("controller", "seed", "gains_id", "draw", *spec.mc_sample), items)
 
 
 def ablation_study(spec: FairSpec, d: Path) -> Study:
+    """Every [[ablation]] variant with the reference-budget gains of each seed of its ``gains_from`` law."""
     from controllers.registry import CONTROLLERS
 
     m = spec.tune.measures[0]
     scen = list(spec.tests) + list(spec.ablation_scenarios)
-    mc = []  # the Monte Carlo draws, for variants with monte_carlo = true: the same draws as the MC stage
-    if spec.mc_n and any(a.get("monte_carlo") for a in spec.ablations):
-        for i, dr in enumerate(draws(spec.mc_sample, spec.mc_n, spec.mc_seed)):
-            over = dict(spec.mc_scenario)
-            for k, v in dr.items():
-                over = set_flat(over, k, v)
-            mc.append((f"{MC_TEST_PREFIX}{i:03d}", over))
+    mc = [(f"{MC_TEST_PREFIX}{i:03d}", over) for i, (_dr, over) in enumerate(_mc_overrides(spec))] \
+        if spec.mc_n and any(a.get("monte_carlo") for a in spec.ablations) else []
     items = []
     for a in spec.ablations:
         c = a["controller"]
-        src = tuned_gains(d, m.name, a.get("gains_from", c))
         names = {fl.name for fl in dataclasses.fields(CONTROLLERS[c].default_gains(spec.tune.base.get("config",
                                                                                                         "realistic")))}
-        g = {**{k: v for k, v in src.items() if k in names}, **dict(a.get("gains") or {})}
-        for tname, over in scen + (mc if a.get("monte_carlo") else []):
-            items.append(({"variant": a.get("name", c), "test": tname},
-                          _scenario(spec, over, c, g, f"{spec.path}: ablation {a.get('name', c)}")))
-    return _study(spec, "ablations", ("variant", "test"), items)
+        for row in reference_rows(spec, d, m, a.get("gains_from", c)).itertuples(index=False):
+            src = endpoint_gains(d, m.name, row)
+            g = {**{k: v for k, v in src.items() if k in names}, **dict(a.get("gains") or {})}
+            for tname, over in scen + (mc if a.get("monte_carlo") else []):
+                items.append(({"variant": a.get("name", c), "seed": int(row.seed), "test": tname},
+                              _scenario(spec, over, c, g, f"{spec.path}: ablation {a.get('name', c)}")))
+    return _study(spec, "ablations", ("variant", "seed", "test"), items)
+
+
+OUTCOME_METRICS = ("completed", "end_reason", "failure_time_s", "t_end_s", "rms_y_l_m", "max_abs_y_l_m", "rms_e_y_m",
+                   "max_abs_e_y_m", "rms_delta_fb_rate_radps", "rms_delta_rate_radps", "saturated_fraction",
+                   "rate_limited_fraction", "cmd_reversals_per_s")
+"""The columns of a stage's ``outcomes.csv`` after its parameters: what the report reads."""
+
+
+def write_outcomes(study: Study, stage_dir: Path) -> Path:
+    """``outcomes.csv``: the stage's parameters and :data:`OUTCOME_METRICS` of every run, in the spec's order
+    (deterministic; a metric the runs do not have is left out)."""
+    import pandas as pd
+
+    from ..sim.results import csv_text
+
+    runs = pd.read_csv(stage_dir / "runs.csv", keep_default_na=True)
+    cols = [*study.param_keys, *(c for c in OUTCOME_METRICS if c in runs.columns)]
+    rows = runs[cols].astype(object).where(runs[cols].notna(), None).values.tolist()
+    p = stage_dir / "outcomes.csv"
+    atomic_write_text(p, csv_text(cols, rows))
+    return p
 
 
 # ------------------------------------------------------------------------------------------- the pipeline
@@ -212,12 +272,12 @@ def run_fair(spec: FairSpec, out: Path, workers: int | None = None, resume: bool
     res = {}
     if "tune" in stages:
         for m in spec.tune.measures:
-            run_tune(spec.tune, out / "tune", measure=m.name, workers=workers,
-                     resume=(out / "tune" / m.name / "runs.jsonl").exists(), progress=progress)
-    missing = [m.name for m in spec.tune.measures if not (out / "tune" / m.name / "tuned.csv").is_file()]
+            run_replicated_tune(spec.tune, out / "tune", measure=m.name, workers=workers,
+                                resume=(out / "tune" / m.name / "runs.jsonl").exists(), progress=progress)
+    missing = [m.name for m in spec.tune.measures if not _tune_complete(spec, out, m)]
     if missing and set(stages) - {"tune"}:
-        raise UserError(f"{out} holds no tuned gains for measure(s) {', '.join(missing)} "
-                        f"(tune/<measure>/tuned.csv): run the tune stage first (--stages tune)")
+        raise UserError(f"{out} holds no complete tune for measure(s) {', '.join(missing)} "
+                        f"(tune/<measure>/endpoints.csv): run the tune stage first (--stages tune)")
     for stage, build in (("test", test_study), ("monte_carlo", mc_study), ("ablations", ablation_study)):
         if stage not in stages:
             continue
@@ -226,6 +286,8 @@ def run_fair(spec: FairSpec, out: Path, workers: int | None = None, resume: bool
         study = build(spec, out)
         res[stage] = run_batch(study, out / stage, workers=workers, resume=True, progress=progress, argv=argv,
                                sumo="auto", timeseries=False)
+        if not res[stage].interrupted:
+            write_outcomes(study, out / stage)
     if "report" in stages:
         from .fair_report import write_fair_report
 
@@ -233,5 +295,16 @@ def run_fair(spec: FairSpec, out: Path, workers: int | None = None, resume: bool
     return res
 
 
+def _tune_complete(spec: FairSpec, out: Path, m) -> bool:
+    """Every law x budget x seed of the measure has its two end points in ``endpoints.csv``."""
+    import pandas as pd
+
+    p = out / "tune" / m.name / "endpoints.csv"
+    if not p.is_file():
+        return False
+    ep = pd.read_csv(p)
+    return len(ep) == 2 * len(spec.tune.controllers) * len(m.front) * len(spec.tune.replicates)
+
+
 __all__ = ["FairSpec", "load_fair_spec", "run_fair", "STAGES", "test_study", "mc_study", "ablation_study",
-           "MC_TEST_PREFIX"]
+           "MC_TEST_PREFIX", "endpoints_table", "endpoint_gains", "write_outcomes", "OUTCOME_METRICS"]

@@ -174,6 +174,29 @@ def tune_law_budget(spec, m, ctrl: str, budget: float, seeds, pool, journal: dic
     return out, evals
 
 
+def reference_weights(spec, m, pool, journal: dict, d: Path) -> tuple[float, ...]:
+    """w_i = mean_j(R_j) / R_i from the reference law's cost R_i (default gains) on each training scenario
+    under measure ``m`` (its runs go to the journal like any candidate's); () without a reference."""
+    from .tune import _Tuner
+
+    if not spec.reference:
+        return ()
+    t = _Tuner(spec, m, spec.reference, pool, journal, d, None, bounds=())
+    t.evaluate([np.zeros(0)])
+    costs = [journal[t._key({}, i)].get(spec.cost, math.nan) for i in range(len(spec.train))]
+    done = [journal[t._key({}, i)].get("completed") for i in range(len(spec.train))]
+    if not all(done) or not all(c == c and c > 0 for c in costs):
+        names = [n for (n, _o), ok in zip(spec.train, done) if not ok]
+        raise UserError(f"{spec.path}: [tune] reference = {spec.reference!r}: its default gains do not complete "
+                        f"every training scenario ({', '.join(names) or 'zero cost'}): choose another reference law")
+    mean = float(np.mean(costs))
+    w = tuple(mean / c for c in costs)
+    atomic_write_text(d / "weights.csv", csv_text(["scenario", "reference", "reference_cost", "weight"],
+                                                  [[n, spec.reference, c, wi] for (n, _o), c, wi in
+                                                   zip(spec.train, costs, w)]))
+    return w
+
+
 def run_replicated_tune(spec, out: Path, measure: str | None = None, controllers=None, workers: int | None = None,
                         resume: bool = False, progress: bool = True) -> dict:
     """Tune every controller x budget x seed of the spec under one measure into ``out/<measure>/``."""
@@ -199,20 +222,53 @@ def run_replicated_tune(spec, out: Path, measure: str | None = None, controllers
 
         bar = tqdm(unit="cand", desc=f"tune [{m.name}]", file=sys.stderr, mininterval=0.5, dynamic_ncols=True)
     endpoints, evals = [], []
+    session = _start_session(d, workers)
     try:
         with WorkerPool(workers) as pool:
+            spec = dataclasses.replace(spec, weights=reference_weights(spec, m, pool, journal, d))
             for c in ctrls:
-                for b in m.budgets:
+                for b in m.front:
                     if bar is not None:
                         bar.set_postfix_str(f"{c} @ {b:g}", refresh=False)
-                    ep, ev = tune_law_budget(spec, m, c, b, spec.seeds, pool, journal, d, bar)
+                    ep, ev = tune_law_budget(spec, m, c, b, spec.replicates, pool, journal, d, bar)
                     endpoints += ep
                     evals += [{"controller": c, **e} for e in ev]
                     write_outputs(spec, m, d, endpoints, evals)
     finally:
         if bar is not None:
             bar.close()
+        _finish_session(d, session, len(journal))
     return {"dir": d, "measure": m, "endpoints": endpoints}
+
+
+def _now() -> str:
+    from datetime import datetime, timezone
+
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _start_session(d: Path, workers: int) -> dict:
+    """Append this session to ``sessions.json`` (wall time is kept there, never in a table)."""
+    import json
+
+    p = d / "sessions.json"
+    try:
+        doc = json.loads(p.read_text()) if p.exists() else {"sessions": []}
+    except (OSError, ValueError):
+        doc = {"sessions": []}
+    s = {"started_utc": _now(), "workers": workers}
+    doc["sessions"].append(s)
+    atomic_write_text(p, json.dumps(doc, indent=1) + "\n")
+    return s
+
+
+def _finish_session(d: Path, session: dict, n_runs: int) -> None:
+    import json
+
+    p = d / "sessions.json"
+    doc = json.loads(p.read_text())
+    doc["sessions"][-1] = {**session, "finished_utc": _now(), "journal_runs": n_runs}
+    atomic_write_text(p, json.dumps(doc, indent=1) + "\n")
 
 
 # ------------------------------------------------------------------------------------------- outputs

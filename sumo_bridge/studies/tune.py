@@ -3,7 +3,7 @@
 For each controller of the spec's ``[tune]`` table, search its gains (bounds per gain in
 ``[tune.bounds.<controller>]``; every other gain keeps the law's default for the configuration) to minimise
 
-    J(theta) = mean_i [ cost_i + P max(0, max|e_y|_i / e_allowed - 1) + F (1 - completed_i) ]    [m]
+    J(theta) = mean_i [ w_i cost_i + P max(0, max|e_y|_i / e_allowed - 1) + F (1 - completed_i) ]    [m]
              + P max(0, E/B - 1) + P max(0, S/S_max - 1)
 
 over the *training* scenarios i (``[[tune.train]]``, each a set of overrides of ``[scenario]``), where
@@ -15,6 +15,12 @@ optionally with sensor noise on), S the mean saturated fraction and P = 10 m per
 optimum sits on the budget when more effort would help, which is what "tuned to the same control effort"
 means. A candidate outside the law's discrete-time bound (``ControllerSpec.loop_gain`` >= 2 on any
 training scenario) is not simulated; it costs F + P (loop gain / 2).
+
+The weights w_i are 1 unless ``reference = "<law>"`` names a law: then w_i = mean_j(R_j) / R_i with R_i
+that law's cost (default gains) on training scenario i, so that every scenario weighs the same relative to
+what it costs a fixed baseline (a scenario whose errors are ten times larger does not dominate J) and J
+keeps its unit (for the reference law it is the plain mean). Replicated tunings (``seeds``, the measure's
+``budgets``, a Nelder-Mead ``polish_maxfev``) are :mod:`sumo_bridge.studies.replicates`.
 
 The optimiser is scipy's ``differential_evolution`` (seeded, ``updating="deferred"``, no polish), in
 log10 of every gain whose bounds span a factor of 10 or more; the law's default gains (clipped into the
@@ -78,8 +84,13 @@ class Measure:
 
     name: str
     metric: str
-    budget: float
+    budget: float  # the reference budget (the front's middle; what a single tune tunes to)
     noise: tuple = ()  # ((scenario noise field, std), ...) switched on in the training runs
+    budgets: tuple = ()  # the budgets of the law's error-against-effort front (default: (budget,))
+
+    @property
+    def front(self) -> tuple[float, ...]:
+        return self.budgets or (self.budget,)
 
 
 @dataclass(frozen=True)
@@ -98,6 +109,14 @@ class TuneSpec:
     seed: int = 0
     maxiter: int = 12
     popsize: int = 5
+    seeds: tuple = ()  # the optimiser seeds of replicated tunings (default: (seed,))
+    polish_maxfev: int = 0  # evaluations of the Nelder-Mead polish after each DE (0: no polish)
+    reference: str = ""  # a law whose default gains weigh the training scenarios ("": equal weights)
+    weights: tuple = ()  # one per training scenario, from ``reference`` (set when the tune starts)
+
+    @property
+    def replicates(self) -> tuple[int, ...]:
+        return self.seeds or (self.seed,)
 
     def measure(self, name: str | None) -> Measure:
         if name is None:
@@ -111,7 +130,7 @@ class TuneSpec:
 
 # ------------------------------------------------------------------------------------------- the spec
 TUNE_KEYS = ("controllers", "cost", "max_e_y_allowed_m", "failure_cost_m", "max_saturated_fraction", "seed",
-             "maxiter", "popsize", "measure", "bounds", "train")
+             "seeds", "maxiter", "popsize", "polish_maxfev", "reference", "measure", "bounds", "train")
 
 
 def load_tune_spec(path: Path) -> TuneSpec:
@@ -144,13 +163,21 @@ def load_tune_spec(path: Path) -> TuneSpec:
     for k, v in num.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v >= 0 and math.isfinite(v)):
             raise UserError(f"{f}: [tune]: {k} must be a number >= 0, got {v!r}")
-    ints = {k: t[k] for k in ("seed", "maxiter", "popsize") if k in t}
+    ints = {k: t[k] for k in ("seed", "maxiter", "popsize", "polish_maxfev") if k in t}
     for k, v in ints.items():
-        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if k in ("maxiter", "popsize") else 0):
             raise UserError(f"{f}: [tune]: {k} must be a positive integer, got {v!r}")
+    seeds = t.get("seeds", [])
+    if not (isinstance(seeds, list) and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
+            and len(set(seeds)) == len(seeds)):
+        raise UserError(f"{f}: [tune]: seeds must be a list of distinct integers >= 0, got {seeds!r}")
+    ref = t.get("reference", "")
+    if ref and ref not in CONTROLLERS:
+        raise UserError(f"{f}: [tune]: reference must be a controller (its default gains weigh the training "
+                        f"scenarios), got {ref!r}; known: {', '.join(CONTROLLERS)}")
     name = (doc.get("study") or {}).get("name", path.stem)
     return TuneSpec(path, name, dict(base), tuple(ctrls), bounds, train, measures, cost,
-                    **{k: float(v) for k, v in num.items()}, **ints)
+                    **{k: float(v) for k, v in num.items()}, **ints, seeds=tuple(seeds), reference=str(ref))
 
 
 def _train(f: str, train, base: dict) -> tuple:
@@ -172,8 +199,8 @@ def _measures(f: str, ms) -> tuple[Measure, ...]:
         raise UserError(f"{f}: [[tune.measure]] must name at least one effort measure (name, metric, budget)")
     out = []
     for m in ms:
-        if not isinstance(m, dict) or set(m) - {"name", "metric", "budget", "noise"}:
-            raise UserError(f"{f}: [[tune.measure]] takes name, metric, budget and noise, got {m!r}")
+        if not isinstance(m, dict) or set(m) - {"name", "metric", "budget", "budgets", "noise"}:
+            raise UserError(f"{f}: [[tune.measure]] takes name, metric, budget, budgets and noise, got {m!r}")
         metric, budget = m.get("metric"), m.get("budget")
         if metric not in SUMMARY_METRICS:
             raise UserError(f"{f}: [[tune.measure]]: metric must be a summary metric, got {metric!r}")
@@ -182,8 +209,14 @@ def _measures(f: str, ms) -> tuple[Measure, ...]:
         noise = m.get("noise", {})
         if not isinstance(noise, dict) or set(noise) - set(NOISE_FIELDS):
             raise UserError(f"{f}: [[tune.measure]]: noise must be a table of {', '.join(NOISE_FIELDS)}")
+        budgets = m.get("budgets", [])
+        if not (isinstance(budgets, list) and all(isinstance(b, (int, float)) and not isinstance(b, bool) and b > 0
+                                                   for b in budgets)
+                and budgets == sorted(set(budgets)) and (not budgets or budget in budgets)):
+            raise UserError(f"{f}: [[tune.measure]] {m.get('name')}: budgets must be increasing numbers > 0 that "
+                            f"include budget = {budget!r}, got {budgets!r}")
         out.append(Measure(str(m.get("name", metric)), metric, float(budget),
-                           tuple(sorted((k, float(v)) for k, v in noise.items()))))
+                           tuple(sorted((k, float(v)) for k, v in noise.items())), tuple(float(b) for b in budgets)))
     if len({m.name for m in out}) != len(out):
         raise UserError(f"{f}: [[tune.measure]] names must be unique")
     return tuple(out)
@@ -242,11 +275,12 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
                 "skipped": "outside the discrete-time bound"}
     n_failed = sum(1 for s in summaries if not s.get("completed"))
     per = []
-    for s in summaries:
+    weights = spec.weights or (1.0,) * len(summaries)
+    for s, w in zip(summaries, weights):
         c = s.get(spec.cost, math.nan)
         e = s.get("max_abs_e_y_m", math.nan)
         over = max(0.0, e / spec.max_e_y_allowed_m - 1.0) if (e == e and spec.max_e_y_allowed_m > 0) else 0.0
-        per.append((c if c == c else spec.failure_cost_m) + PENALTY_M * over
+        per.append((w * c if c == c else spec.failure_cost_m) + PENALTY_M * over
                    + (0.0 if s.get("completed") else spec.failure_cost_m))
     effort = float(np.mean([s.get(measure.metric, math.nan) for s in summaries]))
     sat = float(np.mean([s.get("saturated_fraction", math.nan) for s in summaries]))
@@ -262,9 +296,10 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
 class _Tuner:
     """One controller under one measure: the candidate cache, the pool, the journal and the log."""
 
-    def __init__(self, spec: TuneSpec, measure: Measure, ctrl: str, pool, journal: dict, out: Path, bar):
+    def __init__(self, spec: TuneSpec, measure: Measure, ctrl: str, pool, journal: dict, out: Path, bar,
+                 bounds=None):
         self.spec, self.measure, self.ctrl, self.pool = spec, measure, ctrl, pool
-        self.bounds = spec.bounds[ctrl]
+        self.bounds = spec.bounds[ctrl] if bounds is None else tuple(bounds)  # () : the default gains only
         self.journal = journal  # run key -> kept summary (this measure, every controller)
         self.journal_path = out / "runs.jsonl"
         self.evals: list[dict] = []
