@@ -261,11 +261,12 @@ def arrays_from_frame(df, law_col: str, a: str, b: str, metric: str, cluster: st
     """
     def cube(sub, reps):
         cells = {}
-        for row in sub.itertuples(index=False):
-            rec = row._asdict()
-            key = (str(rec[cluster]), str(rec[variant]) if variant else "")
-            cells.setdefault(key, {})[str(rec[replicate]) if replicate else ""] = (
-                float(rec[metric]), not bool(rec["completed"]))
+        n = len(sub)
+        cl = sub[cluster].astype(str).tolist()
+        va = sub[variant].astype(str).tolist() if variant else [""] * n
+        rp = sub[replicate].astype(str).tolist() if replicate else [""] * n
+        for c, v, r, m, done in zip(cl, va, rp, sub[metric].tolist(), sub["completed"].tolist()):
+            cells.setdefault((c, v), {})[r] = (float(m), not bool(done))
         return cells
 
     ga, gb = df[df[law_col].astype(str) == a], df[df[law_col].astype(str) == b]

@@ -11,7 +11,12 @@ failure, so it counts, with its large error, and the ``n_failed`` column says ho
 - ``DIR/table_<by>.md`` (a terminal-wide markdown table of the ``--columns`` metrics, also printed),
 - ``DIR/figures/<metric>_<by>.png`` (box plots of ``--metric`` per group),
 - with ``--paired A,B``: ``DIR/paired_<A>_vs_<B>_<metric>.{csv,md}``, the matched comparison of two values
-  of the first ``--by`` column (:func:`sumo_bridge.studies.stats.paired`).
+  of the first ``--by`` column (:func:`sumo_bridge.studies.stats.paired`); with ``--cluster COL`` (and
+  optionally ``--replicate COL``) the clustered comparison of :mod:`sumo_bridge.studies.clusterstats`
+  instead: the runs that share COL (e.g. the test scenario, whose noise variants repeat its road and plant)
+  are one cluster, the geometric-mean ratio has a two-level bootstrap interval (clusters, replicates), the
+  test is the signed-rank test of the cluster log ratios, and failed runs are counted as their own outcome
+  (exact test) instead of entering the ratio.
 
 Figures are drawn from the saved table only, never from inside a run.
 """
@@ -187,9 +192,40 @@ def paired_table(df, col: str, a: str, b: str, metric: str, seed: int = 0, on: l
     return {"a": a, "b": b, "column": col, "metric": metric, "pair_on": key, **res}
 
 
+def clustered_table(df, col: str, a: str, b: str, metric: str, cluster: str, replicate: str | None = None,
+                    on: list[str] | None = None, seed: int = 0) -> dict:
+    """The clustered comparison of ``col == a`` against ``col == b`` (see the module docstring): runs are
+    matched on ``on`` (default: the pair key, without ``replicate``), grouped into clusters by ``cluster``."""
+    from ..sim.results import SUMMARY_METRICS
+    from .clusterstats import compare, failure_verdict, verdict
+
+    _check_columns(df, [col, metric, cluster, *([replicate] if replicate else [])])
+    values = set(df[col].astype(str))
+    for v in (a, b):
+        if v not in values:
+            raise UserError(f"--paired: {col} has no value {v!r}; values: {', '.join(sorted(values))}")
+    df = df.assign(**{col: df[col].astype(str)})
+    key = on if on is not None else pair_key(df, col, a, b, set(SUMMARY_METRICS))
+    variant = [k for k in key if k not in (cluster, replicate)]
+    _check_columns(df, variant)
+    df = df.copy().assign(pair_variant=["|".join(map(str, r)) for r in zip(*(df[v].tolist() for v in variant))]
+                   if variant else "")
+    from .clusterstats import arrays_from_frame
+
+    ya, yb, fa, fb, present, clusters = arrays_from_frame(df, col, a, b, metric, cluster, "pair_variant", replicate)
+    c = compare(ya, yb, fa, fb, present, seed=seed)
+    return {"a": a, "b": b, "column": col, "metric": metric, "cluster": cluster, "replicate": replicate or "",
+            "variant_on": variant, "n_clusters": c.n_clusters, "n_cells": c.n_cells, "ratio": c.ratio,
+            "ratio_ci_lo": c.ci_lo, "ratio_ci_hi": c.ci_hi, "log_ratio_wilcoxon_p": c.p,
+            "replicate_pairs_below_1": c.pairs_below_1, "replicate_pairs": c.n_pairs, "failed_a": c.failed_a,
+            "failed_b": c.failed_b, "runs_a": c.runs_a, "runs_b": c.runs_b, "fail_discordant": c.fail_discordant,
+            "fail_a_more": c.fail_a_more, "fail_exact_p": c.fail_p, "verdict": verdict(c, c.p),
+            "failure_verdict": failure_verdict(c, c.fail_p)}
+
+
 def make_table(d: Path, by: list[str], plot: bool = True, metric: str = "max_abs_e_y_m", columns=None,
                paired_with: tuple[str, str] | None = None, pair_on: list[str] | None = None,
-               seed: int = 0) -> dict:
+               seed: int = 0, cluster: str | None = None, replicate: str | None = None) -> dict:
     """Compute and write the grouped table of batch folder ``d``; returns the paths and the markdown."""
     d = Path(d)
     by = [b.strip() for b in by if b.strip()]
@@ -206,14 +242,19 @@ def make_table(d: Path, by: list[str], plot: bool = True, metric: str = "max_abs
     atomic_write_text(out["md"], md)
     if plot:
         out["png"] = plot_groups(df, by, d / "figures" / f"{metric}_{tag}.png", metric)
+    if replicate and not cluster:
+        raise UserError("--replicate needs --cluster (the replicates are resampled within the clustered comparison)")
     if paired_with:
         a, b = paired_with
-        res = paired_table(df, by[0], a, b, metric, seed=seed, on=pair_on)
+        if cluster:
+            res = clustered_table(df, by[0], a, b, metric, cluster, replicate, on=pair_on, seed=seed)
+        else:
+            res = paired_table(df, by[0], a, b, metric, seed=seed, on=pair_on)
         keys = list(res)
         vals = [";".join(res[k]) if isinstance(res[k], list) else res[k] for k in keys]
         name = f"paired_{a}_vs_{b}_{metric}".replace("/", "_")
         atomic_write_text(d / f"{name}.csv", csv_text(keys, [vals]))
-        pmd = paired_markdown(res)
+        pmd = clustered_markdown(res) if cluster else paired_markdown(res)
         atomic_write_text(d / f"{name}.md", pmd)
         out.update(paired=res, paired_md=pmd, paired_csv=d / f"{name}.csv")
     return out
@@ -224,3 +265,14 @@ def paired_markdown(res: dict) -> str:
             f"(matched on {', '.join(res['pair_on']) or 'row order'}): median ratio {_g(res['median_ratio'])} "
             f"[{LEVEL:.0%} CI {_g(res['ratio_ci_lo'])}, {_g(res['ratio_ci_hi'])}], {res['a']} smaller in "
             f"{_g(100 * res['a_smaller_fraction'])} % of pairs, Wilcoxon signed-rank p = {_g(res['wilcoxon_p'])}\n")
+
+
+def clustered_markdown(res: dict) -> str:
+    rep = f", replicates {res['replicate']} resampled with them" if res["replicate"] else ""
+    return (f"{res['a']} against {res['b']} on {res['metric']}: {res['n_clusters']} clusters ({res['cluster']}"
+            f"{rep}; {res['n_cells']} cells matched on {', '.join(res['variant_on']) or res['cluster']}): "
+            f"geometric-mean ratio {_g(res['ratio'])} [{LEVEL:.0%} CI {_g(res['ratio_ci_lo'])}, "
+            f"{_g(res['ratio_ci_hi'])}], signed-rank p of the cluster log ratios = {_g(res['log_ratio_wilcoxon_p'])} "
+            f"({res['verdict']}); failed runs {res['failed_a']} of {res['runs_a']} against {res['failed_b']} of "
+            f"{res['runs_b']}, exact p = {_g(res['fail_exact_p'])} over {res['fail_discordant']} discordant clusters "
+            f"(failed runs never enter the ratio)\n")
