@@ -158,7 +158,8 @@ def _scenario(spec: FairSpec, over: dict, ctrl: str, gains: dict, where: str) ->
 
 def _study(spec: FairSpec, name: str, keys: tuple[str, ...], items: list[tuple[dict, Scenario]]) -> Study:
     """A batch of the stage. A run's id covers its parameters too: two end points (or measures) with the same
-    gains give the same scenario, and both rows belong in the table."""
+    gains give the same scenario, and both rows belong in the table. (The optimiser seed of a tuning is the
+    parameter ``tune_seed``: ``seed`` is the scenario's own field, the traffic's and the noise's seed.)"""
     import json
 
     runs = []
@@ -208,9 +209,9 @@ def mc_study(spec: FairSpec, d: Path) -> Study:
         for row in reference_rows(spec, d, m, c).itertuples(index=False):
             g = endpoint_gains(d, m.name, row)
             for i, (dr, over) in enumerate(mc):
-                items.append(({"controller": c, "seed": int(row.seed), "gains_id": row.gains_id, "draw": i, **dr},
+                items.append(({"controller": c, "tune_seed": int(row.seed), "gains_id": row.gains_id, "draw": i, **dr},
                               _scenario(spec, over, c, g, f"{spec.path}: draw {i}")))
-    return _study(spec, "monte_carlo", ("controller", "seed", "gains_id", "draw", *spec.mc_sample), items)
+    return _study(spec, "monte_carlo", ("controller", "tune_seed", "gains_id", "draw", *spec.mc_sample), items)
 
 
 def ablation_study(spec: FairSpec, d: Path) -> Study:
@@ -230,9 +231,9 @@ def ablation_study(spec: FairSpec, d: Path) -> Study:
             src = endpoint_gains(d, m.name, row)
             g = {**{k: v for k, v in src.items() if k in names}, **dict(a.get("gains") or {})}
             for tname, over in scen + (mc if a.get("monte_carlo") else []):
-                items.append(({"variant": a.get("name", c), "seed": int(row.seed), "test": tname},
+                items.append(({"variant": a.get("name", c), "tune_seed": int(row.seed), "test": tname},
                               _scenario(spec, over, c, g, f"{spec.path}: ablation {a.get('name', c)}")))
-    return _study(spec, "ablations", ("variant", "seed", "test"), items)
+    return _study(spec, "ablations", ("variant", "tune_seed", "test"), items)
 
 
 OUTCOME_METRICS = ("completed", "end_reason", "failure_time_s", "t_end_s", "rms_y_l_m", "max_abs_y_l_m", "rms_e_y_m",

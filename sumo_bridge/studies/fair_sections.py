@@ -305,8 +305,8 @@ def ablation_section(abl, variants: list[str], proposed: str, mc_prefix: str) ->
 
 def variant_distance(df, proposed: str, variant: str) -> tuple[float, int] | None:
     """(median |variant/proposed - 1|, pairs) over (test, seed) where both completed."""
-    a = df[(df.variant == proposed) & df.completed].set_index(["test", "seed"]).rms_y_l_m
-    b = df[(df.variant == variant) & df.completed].set_index(["test", "seed"]).rms_y_l_m
+    a = df[(df.variant == proposed) & df.completed].set_index(["test", "tune_seed"]).rms_y_l_m
+    b = df[(df.variant == variant) & df.completed].set_index(["test", "tune_seed"]).rms_y_l_m
     both = a.index.intersection(b.index)
     if not len(both):
         return None

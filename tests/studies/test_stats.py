@@ -113,27 +113,19 @@ def test_tuned_gains_at_a_search_bound_are_flagged():
     assert at_bounds("c_1ps=18.2;other=1", bounds) == []  # log10(20/18.2) is 3 % of log10(20)
 
 
-def test_a_law_off_the_effort_budget_is_named_so_and_left_out_of_the_fair_winner(tmp_path):
-    from sumo_bridge.studies.fair_report import _best_verdict, off_budget
+def test_an_ablation_is_compared_with_the_same_seeds_gains():
+    """The distance of an ablation variant from the proposed law pairs each test scenario and seed (the variant
+    runs with that seed's tuned gains), and leaves out pairs where either run failed."""
+    import pandas as pd
 
-    (tmp_path / "tune" / "m").mkdir(parents=True)
-    (tmp_path / "tune" / "m" / "tuned.csv").write_text(
-        "controller,effort_over_budget\na,0.97\nb,2.04\nc,1.08\nd,0.56\n")
-    off = off_budget(tmp_path, "m")
-    assert off == {"b": "effort 204% of budget", "d": "effort 56% of budget"}
-    rk = [{"controller": "b", "median": 0.01}, {"controller": "a", "median": 0.02}]
-    v = _best_verdict("here", rk, off)
-    assert "**a**'s" in v and "b (effort 204% of budget) is lower still" in v
-    assert "lower still" not in _best_verdict("here", rk[1:], off)
-    assert "no law is within 10 %" in _best_verdict("here", rk[:1], off)  # every law off budget
+    from sumo_bridge.studies.fair_report import FUZZY_OFF
+    from sumo_bridge.studies.fair_sections import variant_distance
 
-
-def test_the_fuzzy_off_ablation_is_compared_per_test_scenario(tmp_path):
-    from sumo_bridge.studies.fair_report import FUZZY_OFF, fuzzy_off_ratio
-
-    assert fuzzy_off_ratio(tmp_path) is None  # no ablations
-    (tmp_path / "ablations").mkdir()
-    (tmp_path / "ablations" / "runs.csv").write_text(
-        "variant,test,rms_y_l_m\nafsmc-dob,a,1.0\nafsmc-dob,b,2.0\nafsmc-dob,c,4.0\n"
-        f"\"{FUZZY_OFF}\",a,1.01\n\"{FUZZY_OFF}\",b,2.2\n\"{FUZZY_OFF}\",c,3.98\n")
-    assert abs(fuzzy_off_ratio(tmp_path) - 0.01) < 1e-12  # |ratio - 1| = 0.01, 0.1, 0.005: median 0.01
+    rows = []
+    for seed, (fa, fo) in enumerate([(1.0, 1.01), (2.0, 2.2), (4.0, 3.98)]):
+        rows += [{"variant": "afsmc-dob", "test": "a", "tune_seed": seed, "rms_y_l_m": fa, "completed": True},
+                 {"variant": FUZZY_OFF, "test": "a", "tune_seed": seed, "rms_y_l_m": fo, "completed": True}]
+    rows += [{"variant": "afsmc-dob", "test": "b", "tune_seed": 0, "rms_y_l_m": 1.0, "completed": True},
+             {"variant": FUZZY_OFF, "test": "b", "tune_seed": 0, "rms_y_l_m": 1e-6, "completed": False}]
+    dist, n = variant_distance(pd.DataFrame(rows), "afsmc-dob", FUZZY_OFF)
+    assert n == 3 and abs(dist - 0.01) < 1e-12  # |ratio - 1| = 0.01, 0.1, 0.005: median 0.01; the failure left out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -150,48 +151,121 @@ def test_bad_tune_specs_are_one_line(tmp_path):
         assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_fair_pipeline_quick(tmp_path):
-    """The whole pipeline on a shortened copy of the committed spec: every stage writes its table and the
-    report names a winner for each measure."""
-    src = (REPO / "networks" / "studies" / "fair_comparison.toml").read_text()
-    quick = (src.replace("maxiter = 12", "maxiter = 1").replace("popsize = 5", "popsize = 1")
-             .replace("n = 30", "n = 2").replace("duration_s = 90.0", "duration_s = 4.0")
-             .replace("duration_s = 45.0", "duration_s = 4.0")
-             .replace('controllers = ["afsmc-dob", "asmc-dob", "st-smc", "smc-sat", "smc", "stanley", '
-                      '"pure-pursuit", "lqr"]', 'controllers = ["afsmc-dob", "asmc-dob"]'))
-    spec = tmp_path / "quick.toml"
-    spec.write_text(quick)
-    r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "fair", str(spec), "--out", str(tmp_path / "f"),
-                        "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    for stage in ("test", "monte_carlo", "ablations"):
-        assert (tmp_path / "f" / stage / "runs.csv").is_file(), stage
-    rep = (tmp_path / "f" / "report.md").read_text()
-    assert "## Verdict" in rep and rep.count("the lowest median") >= 2
-    assert "DOB off" in rep and "held-back" in rep
-    # the variants with monte_carlo = true ran on the Monte Carlo draws, paired with afsmc-dob there
-    abl = __import__("pandas").read_csv(tmp_path / "f" / "ablations" / "runs.csv")
-    on_mc = abl[abl.test.str.startswith("mc-draw-")]
-    assert sorted(on_mc.test.unique()) == ["mc-draw-000", "mc-draw-001"] and on_mc.variant.nunique() == 3
-    assert "Paired over the Monte Carlo draws" in rep and "on the Monte Carlo draws" in rep
+QUICK = """
+[study]
+name = "quick"
+description = "A shortened fair comparison."
+[scenario]
+network = "paper_track"
+traffic = 0
+duration_s = 4.0
+[tune]
+controllers = ["afsmc-dob", "asmc-dob"]
+seeds = [1, 2, 3]
+maxiter = 1
+popsize = 1
+polish_maxfev = 6
+reference = "lqr"
+[[tune.measure]]
+name = "feedback"
+metric = "rms_delta_fb_rate_radps"
+budget = 0.015
+budgets = [0.0075, 0.015]
+[tune.bounds.afsmc-dob]
+k1_mps2 = [0.1, 300.0]
+alpha = [0.1, 100.0]
+[tune.bounds.asmc-dob]
+k1_mps2 = [0.1, 300.0]
+alpha = [0.1, 100.0]
+[[tune.train]]
+name = "a"
+uncertainty = 0.15
+[[tune.train]]
+name = "b"
+uncertainty = 0.3
+e_y0_m = 0.3
+[evaluate]
+proposed = "afsmc-dob"
+noise = { noise_e_y_m = 0.02 }
+[[evaluate.test]]
+name = "t1"
+mu = 0.5
+[[evaluate.test]]
+name = "t2"
+network = "bremen_ramp"
+[monte_carlo]
+n = 2
+seed = 7
+[monte_carlo.sample]
+mu = { uniform = [0.5, 1.0] }
+[[ablation]]
+name = "afsmc-dob"
+controller = "afsmc-dob"
+monte_carlo = true
+[[ablation]]
+name = "afsmc-dob, fuzzy off (asmc-dob with its gains)"
+controller = "asmc-dob"
+gains_from = "afsmc-dob"
+monte_carlo = true
+"""
 
 
-def test_committed_fair_comparison_regenerates_from_its_files(tmp_path):
-    """results/fair_comparison/report.md is redrawn, byte for byte, from the committed tables alone (the
-    git-ignored run folders and tune journals left out), and its tuned gains stay within the budget."""
-    import shutil
+def _fair(spec, out, *extra):
+    return subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "fair", str(spec), "--out", str(out),
+                           "--workers", "2", "--quiet", *extra], capture_output=True, text=True, timeout=1200)
 
+
+def test_fair_pipeline_quick_and_resumable_by_stage(tmp_path):
+    """The whole pipeline on a shortened spec: every end point (2 laws x 2 budgets x 3 seeds, DE and
+    polished) on the test set, the reference budget's seeds on the draws and in the ablations, the report;
+    a stage run again with --resume reruns nothing and rewrites the same tables."""
     import pandas as pd
 
-    src = REPO / "results" / "fair_comparison"
+    spec = tmp_path / "quick.toml"
+    spec.write_text(QUICK)
+    r = _fair(spec, tmp_path / "f")
+    assert r.returncode == 0, r.stderr[-2000:]
+    ep = pd.read_csv(tmp_path / "f" / "tune" / "feedback" / "endpoints.csv")
+    assert len(ep) == 2 * 2 * 3 * 2 and set(ep.kind) == {"de", "polished"}
+    assert (ep[ep.kind == "polished"].cost.to_numpy() <= ep[ep.kind == "de"].cost.to_numpy()).all()
+    test = pd.read_csv(tmp_path / "f" / "test" / "outcomes.csv")
+    assert set(test.gains_id) == set(ep.gains_id) and len(test) == 2 * 2 * ep.gains_id.nunique()
+    mc = pd.read_csv(tmp_path / "f" / "monte_carlo" / "outcomes.csv")
+    assert len(mc) == 2 * 3 * 2  # laws x seeds x draws
+    abl = pd.read_csv(tmp_path / "f" / "ablations" / "outcomes.csv")
+    assert set(abl.tune_seed) == {1, 2, 3} and sorted(abl[abl.test.str.startswith("mc-draw-")].test.unique()) == [
+        "mc-draw-000", "mc-draw-001"]
+    rep = (tmp_path / "f" / "report.md").read_text()
+    assert "## Headline" in rep and "matched test-set effort" in rep and "tuning luck" in rep
+    v = pd.read_csv(tmp_path / "f" / "verdicts.csv")
+    assert set(v.section) == {"matched", "monte_carlo"} and set(v.axis) >= {"feedback", "noisy"}
+    before = {p: (tmp_path / "f" / p).read_bytes() for p in ("test/outcomes.csv", "report.md", "verdicts.csv")}
+    (tmp_path / "f" / "report.md").unlink()
+    again = _fair(spec, tmp_path / "f", "--resume", "--stages", "test,report")
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "test: 0 of" not in again.stdout and "recorded" in again.stdout
+    for p, b in before.items():
+        assert (tmp_path / "f" / p).read_bytes() == b, p
+    man = __import__("json").loads((tmp_path / "f" / "test" / "manifest.json").read_text())
+    assert man["sessions"][-1]["to_run"] == 0  # the resumed stage had nothing left to run
+
+
+COMMITTED = REPO / "results" / "fair_comparison"
+
+
+@pytest.mark.xfail(not (COMMITTED / "verdicts.csv").exists(), strict=True,
+                   reason="results/fair_comparison still holds the second edition: it needs regenerating with the "
+                          "third edition's pipeline (the lead runs it from scratch)")
+def test_committed_fair_comparison_regenerates_from_its_files(tmp_path):
+    """results/fair_comparison/report.md and verdicts.csv are redrawn, byte for byte, from the committed tables
+    alone (end points, outcomes; the git-ignored run records, batch tables and tune journals left out)."""
     dst = tmp_path / "fair_comparison"
-    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("runs", "runs.jsonl", "report.md", "figures"))
+    shutil.copytree(COMMITTED, dst, ignore=shutil.ignore_patterns("runs", "runs.jsonl", "runs.csv", "report.md",
+                                                                  "verdicts.csv", "figures"))
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "fair",
                         str(REPO / "networks" / "studies" / "fair_comparison.toml"), "--out", str(dst),
                         "--stages", "report", "--quiet"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert (dst / "report.md").read_text() == (src / "report.md").read_text()
-    assert sorted(p.name for p in (dst / "figures").iterdir()) == sorted(p.name for p in (src / "figures").iterdir())
-    for m in ("feedback", "noisy"):
-        t = pd.read_csv(src / "tune" / m / "tuned.csv")
-        assert len(t) == 8 and t.controller.nunique() == 8
+    for f in ("report.md", "verdicts.csv"):
+        assert (dst / f).read_text() == (COMMITTED / f).read_text(), f
+    assert sorted(p.name for p in (dst / "figures").iterdir()) == sorted(p.name for p in (COMMITTED / "figures").iterdir())
