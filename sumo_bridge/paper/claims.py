@@ -192,7 +192,7 @@ def c_dob_turn(t: Table) -> dict:
                          "reproduced in " + ", ".join(f"{SHORT[c]} ({GAINS_OF[c]})" for c, o in zip(CONFIG_ORDER, ok)
                                                       if o) if any(ok) else "not reproduced"),
                 why="With their larger switching gains (1e4 in p, 15 in r against ST's 2 and 8) they hold y_L to "
-                    "microns / millimetres; at equal effort the ranking is the fair comparison's (claim 20).")
+                    "microns / millimetres; at equal effort the ranking is the fair comparison's (claim 21).")
 
 
 def c_follow_kappa(t: Table) -> dict:
