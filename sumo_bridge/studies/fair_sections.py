@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..sim.results import markdown_table
 from .clusterstats import ALPHA, failure_verdict, verdict
 from .fronts import median_front
 
@@ -26,13 +27,7 @@ def fmt(v, unit: str = "") -> str:
     return str(v)
 
 
-def md(header, rows) -> str:
-    """A markdown table; a ``|`` inside a cell (``max |e_y|``) is escaped."""
-    def esc(c) -> str:
-        return str(c).replace("|", "\\|")
-
-    return "\n".join(["| " + " | ".join(esc(h) for h in header) + " |", "|" + "---|" * len(header)]
-                     + ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows])
+md = markdown_table  # the one markdown writer (sumo_bridge/sim/results.py)
 
 
 def _med(v) -> str:
