@@ -30,7 +30,7 @@ from ..errors import UserError
 from ..sim.results import atomic_write_text
 from ..sim.scenario import NOISE_FIELDS, Scenario, load_scenario_toml, read_toml, scenario_from_mapping
 from ..sim.flat import set_flat
-from .fair_report import MC_TEST_PREFIX
+from .fair_tables import MC_TEST_PREFIX, endpoints_table
 from .montecarlo import check_sample, draws
 from .spec import Run, Study, run_id_of
 from .replicates import run_replicated_tune
@@ -127,16 +127,6 @@ def load_fair_spec(path: Path) -> FairSpec:
 
 
 # ------------------------------------------------------------------------------------------- run lists
-def endpoints_table(d: Path, measure: str):
-    """``tune/<measure>/endpoints.csv`` as a DataFrame (with a ``measure`` column)."""
-    import pandas as pd
-
-    p = d / "tune" / measure / "endpoints.csv"
-    if not p.is_file():
-        raise UserError(f"{p} does not exist: run the tune stage first (--stages tune)")
-    return pd.read_csv(p).assign(measure=measure)
-
-
 def endpoint_gains(d: Path, measure: str, row) -> dict:
     """The exact tuned gains of one end point (its gains file; the CSV's are rounded)."""
     p = d / "tune" / measure / "gains" / row.controller / f"b{float(row.budget):.6g}_s{int(row.seed)}_{row.kind}.toml"
@@ -243,14 +233,14 @@ OUTCOME_METRICS = ("completed", "end_reason", "failure_time_s", "t_end_s", "rms_
 
 
 def write_outcomes(study: Study, stage_dir: Path) -> Path:
-    """``outcomes.csv``: the stage's parameters and :data:`OUTCOME_METRICS` of every run, in the spec's order
+    """``outcomes.csv``: every run's id, the stage's parameters and :data:`OUTCOME_METRICS`, in the spec's order
     (deterministic; a metric the runs do not have is left out)."""
     import pandas as pd
 
     from ..sim.results import csv_text
 
     runs = pd.read_csv(stage_dir / "runs.csv", keep_default_na=True)
-    cols = [*study.param_keys, *(c for c in OUTCOME_METRICS if c in runs.columns)]
+    cols = ["run_id", *study.param_keys, *(c for c in OUTCOME_METRICS if c in runs.columns)]
     rows = runs[cols].astype(object).where(runs[cols].notna(), None).values.tolist()
     p = stage_dir / "outcomes.csv"
     atomic_write_text(p, csv_text(cols, rows))

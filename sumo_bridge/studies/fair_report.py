@@ -13,50 +13,13 @@ import math
 from pathlib import Path
 
 from ..sim.results import atomic_write_text
+from .fair_tables import FUZZY_OFF, MC_TEST_PREFIX, at_bounds, endpoints_table, read_outcomes
 from .fair_sections import (ablation_section, failures_section, fmt, fronts_section, matched_section, mc_section,
                             paper_lines, pair_word, seed_spreads, spread_section, tuning_section)
 
-MC_TEST_PREFIX = "mc-draw-"
-"""The ``test`` name of an ablation run on Monte Carlo draw i: ``mc-draw-000``, ... (``[[ablation]]`` with
-``monte_carlo = true``: the variant on the same draws as the Monte Carlo stage, so it can be paired)."""
-
 METRIC = "rms_y_l_m"
-FUZZY_OFF = "afsmc-dob, fuzzy off (asmc-dob with its gains)"
-"""The fair comparison's ablation variant that removes the fuzzy term and keeps afsmc-dob's tuned gains."""
 HEADLINE = "## Headline"
 """The section the README's comparison section repeats verbatim (a test checks it)."""
-
-AT_BOUND = 0.02
-"""A tuned gain within this share of its search range (log10 range for a log-scaled gain) of a bound is
-flagged: the optimum may lie outside the range searched."""
-
-
-def at_bounds(tuned_gains: str, bounds) -> list[str]:
-    """The gains of ``tuned_gains`` ("name=value;...") that sit at a search bound, as "name (lo|hi)"."""
-    vals = dict(kv.split("=") for kv in tuned_gains.split(";") if kv)
-    out = []
-    for b in bounds:
-        if b.name not in vals:
-            continue
-        lo, hi = b.search_bounds
-        u = b.to_search(float(vals[b.name]))
-        if u - lo <= AT_BOUND * (hi - lo):
-            out.append(f"{b.name} (lower {b.lo:g})")
-        elif hi - u <= AT_BOUND * (hi - lo):
-            out.append(f"{b.name} (upper {b.hi:g})")
-    return out
-
-
-def read_outcomes(stage_dir: Path):
-    """A stage's ``outcomes.csv`` (``completed`` as bool), or None if the stage has not run."""
-    import pandas as pd
-
-    p = Path(stage_dir) / "outcomes.csv"
-    if not p.is_file():
-        return None
-    df = pd.read_csv(p, keep_default_na=True)
-    df["completed"] = df["completed"].astype(str).str.lower().eq("true")
-    return df
 
 
 class Tables:
@@ -64,8 +27,6 @@ class Tables:
 
     def __init__(self, spec, d: Path):
         import pandas as pd
-
-        from .fair import endpoints_table
 
         self.endpoints = pd.concat([endpoints_table(d, m.name) for m in spec.tune.measures], ignore_index=True)
         self.test = read_outcomes(d / "test")
@@ -249,4 +210,4 @@ def _cost(d: Path) -> list[str]:
 
 
 __all__ = ["write_fair_report", "headline_sentences", "at_bounds", "read_outcomes", "MC_TEST_PREFIX", "FUZZY_OFF",
-           "HEADLINE", "METRIC"]
+           "HEADLINE", "METRIC", "endpoints_table"]

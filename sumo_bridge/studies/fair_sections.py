@@ -49,7 +49,7 @@ def _rng(v) -> str:
 def tuning_section(endpoints, measure, laws, bounds: dict) -> list[str]:
     """Per law and budget, over the seeds: training cost (polished), effort share, what the polish gained,
     gains at a search bound, saturation."""
-    from .fair_report import at_bounds
+    from .fair_tables import at_bounds
 
     ep = endpoints[endpoints.measure == measure.name]
     rows = []

@@ -67,15 +67,21 @@ def test_int_and_float_spellings_of_table_entries_give_one_run_id():
             run_id_of(Scenario(**{table: ((key, 2),)})), table
 
 
+FAIR = REPO / "results" / "fair_comparison"
+
+
+@pytest.mark.xfail(not (FAIR / "tune" / "feedback" / "endpoints.csv").exists(), strict=True,
+                   reason="results/fair_comparison still holds the second edition: it needs regenerating with the "
+                          "third edition's pipeline (the lead runs it from scratch)")
 def test_the_committed_fair_comparison_keeps_its_run_ids():
     """The run lists of results/fair_comparison's batches, rebuilt by the current code from the committed
-    spec and tuned gains, have exactly the ids of the committed runs.csv files."""
+    spec and tuned end points, have exactly the ids of the committed outcomes.csv files."""
     from sumo_bridge.studies.fair import ablation_study, load_fair_spec, mc_study, test_study
 
-    d = REPO / "results" / "fair_comparison"
+    d = FAIR
     spec = load_fair_spec(REPO / "networks" / "studies" / "fair_comparison.toml")
     for stage, study in (("test", test_study), ("monte_carlo", mc_study), ("ablations", ablation_study)):
-        committed = pd.read_csv(d / stage / "runs.csv", dtype={"run_id": str}).run_id.tolist()
+        committed = pd.read_csv(d / stage / "outcomes.csv", dtype={"run_id": str}).run_id.tolist()
         ids = [r.run_id for r in study(spec, d).runs]
         assert sorted(ids) == sorted(committed), stage
 
