@@ -112,7 +112,7 @@ TABLE_COLUMNS: tuple[str, ...] = (
     "test", "variant", "config", "controller", "in_paper",
     "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
     "rms_delta_rad", "max_abs_delta_rad", "rms_delta_rate_radps", "tv_delta_radps", "saturated_fraction",
-    "completed", "failure_time_s", "failure_reason", "t_end_s",
+    "rate_limited_fraction", "completed", "failure_time_s", "failure_reason", "t_end_s",
     "max_abs_y_l_50kmh_m", "max_abs_y_l_155kmh_m", "max_abs_e_y_155kmh_m",
     "max_abs_y_l_turn_m", "max_abs_e_y_turn_m", "max_abs_y_l_early_m", "max_abs_y_l_late_m",
     "rms_delta_fb_rate_radps", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "corr_delta_kappa",

@@ -76,6 +76,7 @@ class St(IntEnum):
     SUM_P2P = 23  # sum over SUMO steps of that peak-to-peak [rad]
     N_STEPS = 24  # SUMO steps (kernel calls) summed in SUM_P2P
     HIST_POS = 25  # write position in the measurement-delay ring buffer
+    N_RATE = 26  # control periods whose command asks the rate-limited actuator for its limit rate or more
 
 
 N_ST = len(St)
@@ -287,6 +288,8 @@ def _build_advance(ctrl_step):
                 cmd_c = cmd
             if p[P.ACT_RATE] < 0.5:
                 x[X.DELTA_RAD] = cmd_c
+            elif abs(cmd_c - x[X.DELTA_RAD]) >= p[P.RATE_MAX_RADPS] * p[P.TAU_S]:
+                stats[St.N_RATE] += 1.0  # (cmd - delta) / tau at or beyond the rate limit: the actuator is at it
             _count_applied(stats, cmd_c)
             vx0 = x[X.VX_MPS]
             r0 = x[X.R_RADPS]

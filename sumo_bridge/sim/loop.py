@@ -120,6 +120,8 @@ class _Episode:
         x[X.S_M] = setup.start_s_m
         x[X.E_Y_M] = sc.e_y0_m
         x[X.VX_MPS] = path.at(setup.start_s_m, PathCol.VREF_MPS)
+        if sc.start_state == "steady":
+            self._steady_start(x)
         nom = setup.nom
         self.obs = np.zeros(N_OBS)
         fill_obs(self.obs, x, 0.0, self.dt, setup.plant, self.grid, self.ds, self.closed, math.inf)
@@ -147,6 +149,17 @@ class _Episode:
         self.trace_t0, self.trace_t1 = sc.trace_start_s, sc.trace_start_s + sc.trace_duration_s
         self._traffic_cols = [(int(Col[name.upper()]), name) for name in TRAFFIC_COLUMNS]
         self._prime()
+
+    def _steady_start(self, x: np.ndarray) -> None:
+        """The plant's steady cornering at the start (:func:`vehiclemodel.steady.steady_cornering`)."""
+        from vehiclemodel.steady import steady_cornering
+
+        try:
+            vy, r, delta, epsi = steady_cornering(self.setup.plant, self.grid, self.ds, self.closed, x[X.S_M],
+                                                  x[X.VX_MPS], x[X.E_Y_M])
+        except ValueError as exc:
+            raise UserError(f"start_state = steady: {exc}; start straight instead (start_state = straight)") from None
+        x[X.VY_MPS], x[X.R_RADPS], x[X.DELTA_RAD], x[X.E_PSI_RAD] = vy, r, delta, epsi
 
     def _prime(self) -> None:
         """Compile or load the kernel and the row writer now, on scratch copies (zero control periods), so
@@ -412,6 +425,7 @@ def _summary(setup: RunSetup, ep: _Episode, rows: np.ndarray, status: Status, re
         rms_delta_rate_radps=math.sqrt(stats[St.SUM_DR2] / max(n - 1, 1.0)),
         tv_delta_radps=stats[St.TV_D] / max(t_end, 1e-9),
         saturated_fraction=stats[St.N_SAT] / n,
+        rate_limited_fraction=stats[St.N_RATE] / n,
         rms_delta_fb_rad=math.sqrt(stats[St.SUM_FB2] / n),
         rms_delta_fb_rate_radps=math.sqrt(stats[St.SUM_FBR2] / max(n - 1, 1.0)),
         cmd_reversals_per_s=stats[St.N_REV] / max(t_end, 1e-9),

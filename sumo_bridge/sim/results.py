@@ -88,6 +88,7 @@ class RunSummary:
     rms_delta_rate_radps: float  # rms of d delta / dt [rad/s]
     tv_delta_radps: float  # total variation of delta per second [rad/s]
     saturated_fraction: float  # fraction of control periods at the steering limit [-]
+    rate_limited_fraction: float  # fraction of control periods with the steering at its rate limit [-]
     rms_delta_fb_rad: float  # rms of delta - delta_ff [rad]
     rms_delta_fb_rate_radps: float  # rms of d (delta - delta_ff) / dt [rad/s]
     cmd_reversals_per_s: float  # reversals of the applied command's direction per second [1/s]

@@ -53,6 +53,9 @@ CONFIGS: dict[str, RunConfig] = {
 }
 
 
+START_STATES = ("straight", "steady")
+"""How a run starts (``start_state``): see vehiclemodel/steady.py for steady cornering."""
+
 NOISE_CHANNELS = {"e_y": ("noise_e_y_m", "m"), "e_psi": ("noise_e_psi_rad", "rad"), "r": ("noise_r_radps", "rad/s"),
                   "v_y": ("noise_v_y_mps", "m/s"), "v_x": ("noise_v_x_mps", "m/s")}
 """The measured channels that take sensor noise (``--noise CHANNEL=STD``): channel -> (field, unit), in the
@@ -163,6 +166,11 @@ class Scenario:
              "but neighbours no longer see a partial lane intrusion", unit="m", ge=0.0,
         flag="--sumo-lateral-resolution", metavar="M")
     e_y0_m: float = declare(0.0, "initial lateral offset", unit="m", flag="--e-y0", metavar="M")
+    start_state: str = declare("straight", "the plant at t = 0: straight (lateral velocity, yaw rate and steering "
+                                           "0), or steady (the plant's steady cornering at the start's curvature "
+                                           "and speed, heading along the path's velocity: what tune and fair "
+                                           "studies start in)", choices=START_STATES, flag="--start",
+                               metavar="NAME")
     max_e_y_m: float | None = declare(None, "'left the road' bound on |e_y|", unit="m", gt=0.0,
                                       default_text="half the lane width")
     beta_max_rad: float = declare(0.5, "'spin' bound on |side-slip|", unit="rad", gt=0.0, le=1.5)

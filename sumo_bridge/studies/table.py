@@ -32,7 +32,8 @@ from .stats import LEVEL, describe, paired
 
 LATERAL_METRICS: tuple[str, ...] = ("max_abs_e_y_m", "rms_e_y_m", "max_abs_y_l_m", "rms_y_l_m")
 EFFORT_METRICS: tuple[str, ...] = ("rms_delta_rad", "rms_delta_rate_radps", "rms_delta_fb_rad",
-                                   "rms_delta_fb_rate_radps", "tv_delta_radps", "saturated_fraction")
+                                   "rms_delta_fb_rate_radps", "tv_delta_radps", "saturated_fraction",
+                                   "rate_limited_fraction")
 CHATTER_METRICS: tuple[str, ...] = ("cmd_reversals_per_s", "mean_cmd_p2p_rad")
 SAFETY_METRICS: tuple[str, ...] = ("min_ttc_s", "min_leader_gap_m")  # NaN (no leader) is left out of a group's stats
 TABLE_METRICS: tuple[str, ...] = LATERAL_METRICS + EFFORT_METRICS + CHATTER_METRICS + SAFETY_METRICS

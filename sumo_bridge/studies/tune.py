@@ -56,7 +56,7 @@ from ..sim.scenario import Scenario, read_toml, scenario_from_mapping
 PENALTY_M = 10.0  # P: cost per 100 % over a budget [m]
 KEEP = ("completed", "failure_reason", "rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m",
         "rms_delta_rad", "rms_delta_rate_radps", "rms_delta_fb_rad", "rms_delta_fb_rate_radps", "tv_delta_radps",
-        "saturated_fraction", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "t_end_s", "max_sumo_drift_m",
+        "saturated_fraction", "rate_limited_fraction", "cmd_reversals_per_s", "mean_cmd_p2p_rad", "t_end_s", "max_sumo_drift_m",
         "collisions")
 
 
@@ -154,7 +154,8 @@ def load_tune_spec(path: Path) -> TuneSpec:
     bad = sorted(set(t) - set(TUNE_KEYS))
     if bad:
         raise UserError(f"{f}: [tune]: unknown key(s) {bad}; allowed: {', '.join(TUNE_KEYS)}")
-    base = doc.get("scenario", {})
+    # studies start in steady cornering unless the spec says otherwise (docs/studies.md, fair starts)
+    base = {"start_state": "steady", **doc.get("scenario", {})}
     ctrls = t.get("controllers")
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(c, str) for c in ctrls):
         raise UserError(f"{f}: [tune]: controllers must be a non-empty list of names")
