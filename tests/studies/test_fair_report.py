@@ -145,3 +145,29 @@ def test_the_test_set_is_broad():
     assert all(r in cat for r in roads)
     assert any(cat[r].kind == "catalogue-osm" for r in roads)  # an OpenStreetMap import among them
     assert not {n for n, _ in spec.tests} & {n for n, _ in spec.tune.train}
+
+
+def headline_block(report_text: str) -> list[str]:
+    """The bullet lines of a report's "## Headline" section ([] if it has none)."""
+    lines = report_text.splitlines()
+    if HEADLINE not in lines:
+        return []
+    i = lines.index(HEADLINE) + 1
+    out = []
+    for ln in lines[i:]:
+        if ln.startswith("## "):
+            break
+        if ln.strip():
+            out.append(ln)
+    return out
+
+
+def test_the_readme_repeats_the_committed_reports_headline():
+    """The README's comparison section holds the committed report's headline verbatim, between its markers
+    (both empty while results/fair_comparison predates the third edition)."""
+    readme = (REPO / "README.md").read_text().splitlines()
+    start = next(i for i, ln in enumerate(readme) if ln.startswith("<!-- fair-comparison headline"))
+    end = next(i for i, ln in enumerate(readme) if ln.startswith("<!-- end of the fair-comparison headline"))
+    block = [ln for ln in readme[start + 1:end] if ln.strip()]
+    report = REPO / "results" / "fair_comparison" / "report.md"
+    assert block == headline_block(report.read_text())
