@@ -21,6 +21,8 @@ import numpy as np
 from .dynamics import P, rhs_scalars
 from .path import PathCol, interp_index
 
+RES_TOL = 1e-10  # the derivatives' largest |value| at an accepted steady state [m/s^2, rad/s^2, m/s, rad/s]
+
 
 def steady_cornering(p: np.ndarray, grid: np.ndarray, ds: float, closed: bool, s0: float, vx: float,
                      e_y0: float = 0.0) -> tuple[float, float, float, float]:
@@ -43,12 +45,14 @@ def steady_cornering(p: np.ndarray, grid: np.ndarray, ds: float, closed: bool, s
 
     if rho == 0.0:
         return 0.0, 0.0, 0.0, 0.0
-    sol, _info, ok, msg = fsolve(residual, guess, full_output=True, xtol=1e-13)
-    res = np.abs(residual(sol))
-    if ok != 1 or not np.all(res < 1e-8 * max(1.0, abs(r0) * vx)):
-        raise ValueError(f"no steady cornering at s = {s0:.1f} m (curvature {rho:.4g} 1/m, {vx:.3g} m/s): {msg}")
-    vy, r, delta, epsi = (float(x) for x in sol)
-    return vy, r, delta, epsi
+    msg = ""
+    for start in (guess, np.array([0.0, r0, rho * (lf + lr), 0.0])):  # the linear bicycle's, then a plainer one
+        sol, _info, _ok, msg = fsolve(residual, start, full_output=True, xtol=1e-13)
+        # converged when the derivatives vanish (fsolve may report slow progress at machine precision)
+        if np.max(np.abs(residual(sol))) <= RES_TOL:
+            vy, r, delta, epsi = (float(x) for x in sol)
+            return vy, r, delta, epsi
+    raise ValueError(f"no steady cornering at s = {s0:.1f} m (curvature {rho:.4g} 1/m, {vx:.3g} m/s): {msg.strip()}")
 
 
 __all__ = ["steady_cornering"]

@@ -11,7 +11,8 @@ from vehiclemodel.path import PathCol, circle_path
 from vehiclemodel.steady import steady_cornering
 
 
-@pytest.mark.parametrize("tyre,radius,v", [("dugoff", 32.0, 12.0), ("dugoff", 150.0, 25.0), ("linear-mu", 60.0, 15.0)])
+@pytest.mark.parametrize("tyre,radius,v", [("dugoff", 32.0, 12.0), ("dugoff", 150.0, 25.0), ("linear-mu", 60.0, 15.0),
+                                           ("dugoff", 100.0, 20.0), ("dugoff", 1 / 1.449e-5, 8.33)])
 def test_steady_cornering_is_an_equilibrium_of_the_plant(tyre, radius, v):
     path = circle_path(radius, 2000.0).with_column(PathCol.VREF_MPS, v)
     p = plant_array(VehicleParams(), ActuatorParams(mode="rate"), tyre=tyre)
@@ -26,7 +27,7 @@ def test_steady_cornering_is_an_equilibrium_of_the_plant(tyre, radius, v):
     for k in range(2000):
         rk4_step(x, k * 1e-3, 1e-3, delta, 1e9, p, path.grid, path.ds_m, path.closed, w)
     assert abs(x[X.E_Y_M]) < 1e-6 and abs(x[X.R_RADPS] - r) < 1e-8
-    assert 0.0 < delta < 0.5 and abs(epsi) < 0.1
+    assert 0.0 < delta < 0.5 and abs(epsi) < 0.1  # (a nearly straight road, 69 km radius, included)
 
 
 def test_no_steady_cornering_beyond_the_tyres():
