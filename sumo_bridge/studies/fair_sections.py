@@ -62,11 +62,14 @@ def tuning_section(endpoints, measure, laws, bounds: dict) -> list[str]:
             rows.append([c, fmt(float(b)), len(pol), _rng(pol.objective), _rng(share),
                          f"{int(np.sum(np.abs(share - 1.0) <= AT_BUDGET))} of {len(pol)}",
                          f"{fmt(100 * float(np.median(gain)))} % (max {fmt(100 * float(gain.max()))} %)",
-                         f"{edge} of {len(pol)}", _rng(pol.saturated_fraction), int(pol.n_evals.sum())])
+                         f"{edge} of {len(pol)}", _rng(pol.saturated_fraction),
+                         _rng(pol.rate_limited_fraction) if "rate_limited_fraction" in pol else "n/a",
+                         int(pol.n_evals.sum())])
     return [f"## Tuning: the end points on the training set (measure `{measure.name}`)\n",
             md(["law", "budget", "tunings", "training cost [m]: median [min, max] over seeds",
                 "effort / budget", "within 10 % of the budget", "the polish lowered J by (median)",
-                "tunings with a gain at a search bound", "saturated fraction", "candidates"], rows),
+                "tunings with a gain at a search bound", "saturated fraction", "rate-limited fraction",
+                "candidates"], rows),
             "\nEvery law is tuned once per seed and budget: the differential evolution's end point, then a "
             "bounded Nelder-Mead polish of the same penalised objective J. The cost column is the training "
             "objective of the polished end point without the budget penalties. A gain \"at a search bound\" "
@@ -122,10 +125,12 @@ def fronts_section(points_by_axis: dict, laws, figure: str) -> list[str]:
         for c in laws:
             for r in median_front(pts, c):
                 rows.append([c, fmt(r["budget"]), r["n"], f"{fmt(r['x'])} [{fmt(r['x_min'])}, {fmt(r['x_max'])}]",
-                             f"{fmt(r['y'])} [{fmt(r['y_min'])}, {fmt(r['y_max'])}]", r["failed"]])
+                             f"{fmt(r['y'])} [{fmt(r['y_min'])}, {fmt(r['y_max'])}]", fmt(r["sat"]), fmt(r["rate"]),
+                             r["failed"]])
         L += [f"### Axis `{name}`: {ax.effort} against {ax.error}, sensor noise {ax.noise}\n",
               md(["law", "budget", "tunings", f"test effort {ax.effort}: median [min, max]",
-                  f"test error {ax.error}: median [min, max]", "failed runs"], rows), ""]
+                  f"test error {ax.error}: median [min, max]", "saturated fraction", "rate-limited fraction",
+                  "failed runs"], rows), ""]
     return L
 
 

@@ -61,6 +61,8 @@ def endpoint_points(runs, endpoints, axis: Axis):
             continue
         ok = g[g.completed]
         rows.append({**ep._asdict(), "x": _median(ok[axis.effort]), "y": _median(ok[axis.error]),
+                     "sat": _median(ok["saturated_fraction"]) if "saturated_fraction" in ok else math.nan,
+                     "rate": _median(ok["rate_limited_fraction"]) if "rate_limited_fraction" in ok else math.nan,
                      "n_runs": len(g), "n_failed": int((~g.completed).sum())})
     return pd.DataFrame(rows)
 
@@ -73,7 +75,8 @@ def median_front(points, law: str, kind: str = "polished") -> list[dict]:
         x, y = g.x.to_numpy(float), g.y.to_numpy(float)
         out.append({"budget": float(b), "n": len(g), "x": _median(x), "x_min": float(np.nanmin(x)),
                     "x_max": float(np.nanmax(x)), "y": _median(y), "y_min": float(np.nanmin(y)),
-                    "y_max": float(np.nanmax(y)), "failed": int(g.n_failed.sum())})
+                    "y_max": float(np.nanmax(y)), "sat": _median(g.sat), "rate": _median(g.rate),
+                    "failed": int(g.n_failed.sum())})
     return out
 
 

@@ -135,7 +135,8 @@ def gains_id(ctrl: str, gains: dict) -> str:
 def _endpoint(ctrl: str, budget: float, seed: int, kind: str, b: dict, r: dict, n_evals: int) -> dict:
     return {"controller": ctrl, "budget": float(budget), "seed": int(seed), "kind": kind, "gains": b["gains"],
             "gains_id": gains_id(ctrl, b["gains"]), "cost": b["cost"], "objective": b["objective"],
-            "effort": b["effort"], "saturated_fraction": b["saturated_fraction"], "loop_gain": b["loop_gain"],
+            "effort": b["effort"], "saturated_fraction": b["saturated_fraction"],
+            "rate_limited_fraction": b.get("rate_limited_fraction", math.nan), "loop_gain": b["loop_gain"],
             "n_failed": b["n_failed"], "n_evals": n_evals, "default_cost": r["default_cost"],
             "default_gains": r["default_gains"]}
 
@@ -277,9 +278,10 @@ def _gstr(g: dict) -> str:
 
 
 ENDPOINT_COLS = ("controller", "budget", "seed", "kind", "gains_id", "gains", "cost", "objective", "effort",
-                 "effort_over_budget", "saturated_fraction", "loop_gain", "n_failed", "n_evals")
+                 "effort_over_budget", "saturated_fraction", "rate_limited_fraction", "loop_gain", "n_failed",
+                 "n_evals")
 EVAL_COLS = ("controller", "budget", "seed", "phase", "eval", "gains", "loop_gain", "cost", "objective", "effort",
-             "saturated_fraction", "n_failed", "skipped")
+             "saturated_fraction", "rate_limited_fraction", "n_failed", "skipped")
 
 
 def reference_best(endpoints: list[dict], ctrl: str, budget: float) -> dict | None:
@@ -294,11 +296,13 @@ def write_outputs(spec, m, d: Path, endpoints: list[dict], evals: list[dict]) ->
     from .tune import gains_toml, plot_convergence
 
     rows = [[e["controller"], e["budget"], e["seed"], e["kind"], e["gains_id"], _gstr(e["gains"]), e["cost"],
-             e["objective"], e["effort"], e["effort"] / e["budget"], e["saturated_fraction"], e["loop_gain"],
+             e["objective"], e["effort"], e["effort"] / e["budget"], e["saturated_fraction"],
+             e["rate_limited_fraction"], e["loop_gain"],
              e["n_failed"], e["n_evals"]] for e in endpoints]
     atomic_write_text(d / "endpoints.csv", csv_text(list(ENDPOINT_COLS), rows))
     erows = [[e["controller"], e["budget"], e["seed"], e["phase"], e["eval"], _gstr(e["gains"]), e["loop_gain"],
-              e["cost"], e["objective"], e["effort"], e["saturated_fraction"], e["n_failed"], e["skipped"]]
+              e["cost"], e["objective"], e["effort"], e["saturated_fraction"], e.get("rate_limited_fraction", math.nan),
+              e["n_failed"], e["skipped"]]
              for e in evals]
     atomic_write_text(d / "evaluations.csv", csv_text(list(EVAL_COLS), erows))
     for e in endpoints:

@@ -280,7 +280,8 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
     """J(theta) and its parts from the candidate's training summaries (see the module docstring)."""
     if loop_gain == loop_gain and loop_gain >= 2.0:
         return {"cost": spec.failure_cost_m + PENALTY_M * loop_gain / 2.0, "effort": math.nan,
-                "saturated_fraction": math.nan, "n_failed": len(spec.train), "objective": math.nan,
+                "saturated_fraction": math.nan, "rate_limited_fraction": math.nan, "n_failed": len(spec.train),
+                "objective": math.nan,
                 "skipped": "outside the discrete-time bound"}
     n_failed = sum(1 for s in summaries if not s.get("completed"))
     per = []
@@ -293,11 +294,13 @@ def candidate_cost(spec: TuneSpec, measure: Measure, summaries: list[dict], loop
                    + (0.0 if s.get("completed") else spec.failure_cost_m))
     effort = float(np.mean([s.get(measure.metric, math.nan) for s in summaries]))
     sat = float(np.mean([s.get("saturated_fraction", math.nan) for s in summaries]))
+    rate = float(np.mean([s.get("rate_limited_fraction", math.nan) for s in summaries]))
     objective = float(np.mean(per))
     pen = PENALTY_M * max(0.0, effort / measure.budget - 1.0) if effort == effort else PENALTY_M
     if spec.max_saturated_fraction > 0 and sat == sat:
         pen += PENALTY_M * max(0.0, sat / spec.max_saturated_fraction - 1.0)
-    return {"cost": objective + pen, "effort": effort, "saturated_fraction": sat, "n_failed": n_failed,
+    return {"cost": objective + pen, "effort": effort, "saturated_fraction": sat, "rate_limited_fraction": rate,
+            "n_failed": n_failed,
             "objective": objective, "skipped": ""}
 
 

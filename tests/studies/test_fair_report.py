@@ -75,7 +75,7 @@ def _folder(tmp_path: Path) -> Path:
             for b in (0.005, 0.01, 0.02):
                 for kind in ("de", "polished"):
                     gid = f"{law}-{seed}-{b}-{kind}"
-                    eps.append([law, b, seed, kind, gid, "k=1", 0.01, 0.01, b, 1.0, 0.0, 0.1, 0, 50])
+                    eps.append([law, b, seed, kind, gid, "k=1", 0.01, 0.01, b, 1.0, 0.0, 0.0, 0.1, 0, 50])
                     for k, t in enumerate(TESTS):
                         for noise in ("off", "on"):
                             y = yf * luck * difficulty[k] * (0.01 / b) * rng.lognormal(0, 0.01)
