@@ -60,7 +60,7 @@ def _intro(spec, family: int) -> list[str]:
             f"evolution ({t.maxiter} generations of {t.popsize} x (number of gains)), then a bounded Nelder-Mead "
             f"polish of at most {t.polish_maxfev} evaluations, on the mean training cost `{t.cost}` over "
             f"{len(t.train)} training scenarios (" + ", ".join(n for n, _ in t.train) + ")"
-            + (f", each weighted by the inverse of what the untuned `{t.reference}` (default gains) costs there, "
+            + (f", each weighted by the inverse of what `{t.reference}` with its default gains costs there, "
                "so that no scenario dominates" if t.reference else "")
             + f"; subject to the budget, the law's discrete-time bound, at most {t.max_saturated_fraction:.0%} "
             f"saturated periods and max |e_y| <= {t.max_e_y_allowed_m:g} m.",
