@@ -1,8 +1,9 @@
-"""``lateral-study fair``: a fair comparison in one command: tune every law to one effort budget, evaluate on
-held-back scenarios, Monte Carlo, ablations, report.md.
+"""``lateral-study fair``: a fair comparison in one command: tune every law with several seeds at several
+effort budgets, evaluate every end point on held-back scenarios, Monte Carlo, ablations, report.md.
 
 Fair controller comparison (sumo_bridge/studies/fair.py): the stages tune, test, monte_carlo, ablations and
-report of a spec such as networks/studies/fair_comparison.toml; each stage resumable.
+report of a spec such as networks/studies/fair_comparison.toml; each stage resumable (--resume continues an
+interrupted stage, --stages runs a subset).
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 box-plot figure).
 
 Per group: n, failures, mean, std, median, a seeded bootstrap 95 % interval of the mean, p95 and max of the
-lateral-error, effort and chattering metrics; optionally a paired comparison of two groups over matched runs.
+lateral-error, effort and chattering metrics; optionally a paired comparison of two groups over matched runs
+(--paired), or a clustered one (--paired with --cluster, and --replicate).
 """
 
 from __future__ import annotations
@@ -26,6 +27,12 @@ def add_arguments(p) -> None:
     p.add_argument("--pair-on", dest="pair_on", metavar="COLS",
                    help="columns that match a run of A to one of B (default: every column whose values are "
                         "the same set in both groups, e.g. scenario, draw, seed)")
+    p.add_argument("--cluster", metavar="COL", help="with --paired: the clustered comparison instead; runs that "
+                                                     "share COL (e.g. test: a scenario's noise variants) are one "
+                                                     "cluster; geometric-mean ratio, two-level bootstrap interval, "
+                                                     "signed-rank test of the cluster log ratios, failures apart")
+    p.add_argument("--replicate", metavar="COL", help="with --cluster: the column naming independent replicates "
+                                                       "of each group (e.g. gains_id or tune_seed), resampled too")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default 0)")
     add_no_plot(p, "skip the figure")
 
@@ -44,7 +51,8 @@ def command(a) -> int:
             raise UserError(f"--paired expects A,B (two values of the first --by column), got {a.paired!r}")
         paired = (parts[0], parts[1])
     res = make_table(a.dir, a.by.split(","), plot=not a.no_plot, metric=a.metric, columns=_names(a.columns),
-                     paired_with=paired, pair_on=_names(a.pair_on), seed=a.seed)
+                     paired_with=paired, pair_on=_names(a.pair_on), seed=a.seed, cluster=a.cluster,
+                     replicate=a.replicate)
     print(res["markdown"], end="")
     if paired:
         print(res["paired_md"], end="")

@@ -3,7 +3,9 @@ gains TOML per controller, evaluations.csv, convergence plot.
 
 Equal-effort tuning (sumo_bridge/studies/tune.py): for each controller of the spec's [tune] table, minimise
 the training cost subject to the budget of one effort measure ([[tune.measure]]) and the law's discrete-time
-bound.
+bound. A spec with several seeds ([tune] seeds), budgets ([[tune.measure]] budgets) or a polish
+([tune] polish_maxfev) tunes every controller x budget x seed (sumo_bridge/studies/replicates.py):
+endpoints.csv, a gains TOML per end point.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ def command(a) -> int:
     ctrls = [c.strip() for c in a.controllers.split(",") if c.strip()] if a.controllers else None
     # run_tune refuses a measure's folder that holds a tune unless --resume (several measures share OUT)
     out = check_out_dir(out_path(a, "tune", spec.name))
+    if spec.is_replicated(a.measure):
+        return _replicated(a, spec, out, ctrls)
     res = run_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
                    progress=not a.quiet, early_stop=a.early_stop)
     m = res["measure"]
@@ -46,4 +50,21 @@ def command(a) -> int:
               f"({b['effort'] / m.budget:.0%} of budget), {r['n_evals']} candidates; gains "
               + ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items()))
     print(f"wrote {res['dir']}/gains/*.toml, evaluations.csv, tuned.csv, convergence.png")
+    return 0
+
+
+def _replicated(a, spec, out, ctrls) -> int:
+    from ..studies.replicates import run_replicated_tune
+
+    res = run_replicated_tune(spec, out, measure=a.measure, controllers=ctrls, workers=a.workers, resume=a.resume,
+                              progress=not a.quiet, early_stop=a.early_stop)
+    m = res["measure"]
+    print(f"tuned {len({e['controller'] for e in res['endpoints']})} controller(s) x {len(m.front)} budget(s) x "
+          f"{len(spec.replicates)} seed(s) on {len(spec.train)} training scenario(s), measure {m.name} "
+          f"({m.metric}), each end point polished ({spec.polish_maxfev} evaluations at most)")
+    for e in res["endpoints"]:
+        if e["kind"] == "polished":
+            print(f"  {e['controller']:<13} budget {e['budget']:<8g} seed {e['seed']:<5} J = {e['cost']:.4g} m, "
+                  f"effort {e['effort']:.4g} ({e['effort'] / e['budget']:.0%} of budget)")
+    print(f"wrote {res['dir']}/endpoints.csv, evaluations.csv, gains/<controller>/*.toml, tuned.csv, convergence.png")
     return 0
