@@ -253,8 +253,9 @@ def test_closed_loop_realistic_setting(name):
 def test_closed_loop_rejects_mismatched_disturbance_only_with_dob():
     """Constant d = 0.5 m/s on e_y_dot: on sigma = x2 + c x1 = 0, x1 -> d/c (docs/model.md 3.2); the DOB laws
     estimate d as a first-order filter at l1 and keep y_L at 0 (docs/model.md 3.3-3.5)."""
-    d, c, l1 = 0.5, 5.0, 6.0
+    d, l1 = 0.5, 6.0
     for name in NAMES:
+        c = registry.get(name).gains["realistic"].c_1ps  # each law's own surface slope
         out, _ = run(name, "realistic", dt=1e-3, n_sub=10, t_end=8.0, vx=20.0, rho=0.01, d=d, rate_max=0.7)
         t, yl, dh = out[:, 0], out[:, 2], out[:, 4]
         late = t > 5.0

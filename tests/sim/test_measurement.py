@@ -29,11 +29,16 @@ def _run(duration_s=10.0, **kw):
     return run_episode(setup, NullBackend())
 
 
+# st-smc with the paper's scaled gains (c = 5 1/s), whose command is smooth without noise (the realistic
+# default, the fair comparison's tuned gains, reverses its command 155 times a second here without noise)
+SMOOTH_ST = {"gains": (("c_1ps", 5.0), ("alpha1", 2.0), ("alpha2", 8.0))}
+
+
 def test_noise_is_seeded_and_raises_the_steering_rate():
-    rows0, s0 = _run()
-    rows1, s1 = _run(**NOISE)
-    rows1b, _ = _run(**NOISE)
-    rows2, _ = _run(seed=7, **NOISE)
+    rows0, s0 = _run(**SMOOTH_ST)
+    rows1, s1 = _run(**NOISE, **SMOOTH_ST)
+    rows1b, _ = _run(**NOISE, **SMOOTH_ST)
+    rows2, _ = _run(seed=7, **NOISE, **SMOOTH_ST)
     assert np.array_equal(rows1, rows1b, equal_nan=True)  # same seed: the same draws
     assert not np.array_equal(rows1, rows2, equal_nan=True)  # another seed: other draws
     assert s1.rms_delta_rate_radps > 5 * s0.rms_delta_rate_radps
