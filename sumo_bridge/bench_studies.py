@@ -153,21 +153,28 @@ def tune_figure(work: Path, old: bool, maxiter: int, env_of, law: str = "afsmc-d
 
 
 def fair_run_counts() -> dict:
-    """The shipped fair spec's sizes: tuning candidates (the most DE evaluates: (maxiter + 1) x popsize x
-    gains, per law and measure) and the batch stages' runs (tests without and with noise per law and
-    measure, Monte Carlo draws per law and variant, ablation variants on the tests and their scenarios)."""
+    """The shipped fair spec's sizes (third edition: replicated tunings). Tuning candidates: per law, seed
+    and budget the most differential evolution evaluates, (maxiter + 1) x popsize x gains, plus the
+    Nelder-Mead polish's ``polish_maxfev``; end points: a DE and a polished one per law, seed and budget.
+    Batch runs: every end point on every test without and with noise, the Monte Carlo draws per law and
+    Monte Carlo ablation for each seed at the reference budget, each ablation variant per seed on the tests
+    (and its own scenarios)."""
     from .package_data import studies_dir
     from .sim.scenario import read_toml
 
     doc, _ = read_toml(studies_dir() / "fair_comparison.toml", "fair spec")
     t = doc["tune"]
-    laws, measures = t["controllers"], t["measure"]
-    cands = sum((t["maxiter"] + 1) * t["popsize"] * len(t["bounds"][c]) for c in laws) * len(measures)
+    laws = t["controllers"]
+    seeds = len(t.get("seeds", [t.get("seed", 0)]))
+    budgets = sum(len(m.get("budgets", [m["budget"]])) for m in t["measure"])
+    polish = int(t.get("polish_maxfev", 0))
+    cands = sum(seeds * budgets * ((t["maxiter"] + 1) * t["popsize"] * len(t["bounds"][c]) + polish) for c in laws)
+    endpoints = len(laws) * seeds * budgets * (2 if polish else 1)
     tests = len(doc["evaluate"]["test"]) * 2
     abl = doc.get("ablation", [])
     abl_scen = sum(len(a.get("scenario", [])) for a in abl) if isinstance(abl, list) else 0
-    mc = doc["monte_carlo"]["n"] * (len(laws) + sum(1 for a in abl if a.get("monte_carlo")))
-    runs = tests * len(laws) * len(measures) + mc + len(abl) * tests + abl_scen * len(abl)
+    mc = doc["monte_carlo"]["n"] * seeds * (len(laws) + sum(1 for a in abl if a.get("monte_carlo")))
+    runs = endpoints * tests + mc + seeds * (len(abl) * tests + abl_scen)
     return {"tune_candidates": cands, "train_runs_per_candidate": len(t["train"]), "batch_runs": runs}
 
 

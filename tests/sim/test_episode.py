@@ -44,7 +44,7 @@ def _same(a, b):
         assert da[k] == db[k] or (da[k] != da[k] and db[k] != db[k]), k
 
 
-@pytest.mark.parametrize("law", list(CONTROLLERS))
+@pytest.mark.parametrize("law", [name for name, spec in CONTROLLERS.items() if spec.planner is None])
 def test_compiled_stretches_give_the_per_step_rows_for_every_law(law, monkeypatch):
     """2.55 s (255 SUMO steps: two full stretches and a part) from an offset, with sensor noise and a
     measurement delay, realistic configuration."""
@@ -71,6 +71,10 @@ def test_the_paper_configuration_in_stretches(monkeypatch):
 
 
 def test_a_law_with_a_python_side_planner_keeps_the_per_step_path():
+    """The MPC (every law with a planner: the stretches are for laws the kernel runs alone), a planner
+    attached to a plain law, and a trace window take the per-step loop."""
+    mpc = prepare(Scenario(controller="mpc", traffic=0, duration_s=0.1), path=_path())
+    assert mpc.spec.planner is not None and not compiled_path(mpc, NullBackend(), False)
     sc = Scenario(controller="stanley", traffic=0, duration_s=0.1)
     setup = prepare(sc, path=_path())
     planned = dataclasses.replace(setup, spec=dataclasses.replace(setup.spec))
