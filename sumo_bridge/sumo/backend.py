@@ -15,7 +15,7 @@ from .demand import SumoFiles, sumo_command_extra
 from .ego import KEEP_ROUTE_HINTED, KEEP_ROUTE_ON_ROUTE, bumper_to_cog, from_sumo_angle_deg, push_ego
 from .curvespeed import apply_curve_speeds
 from .lanemap import LaneMap
-from .outputs import end_ego_trip, run_outputs
+from .outputs import end_ego_trip, run_outputs, settle_log
 from .session import GuiOptions, sumo_command, sumo_session
 
 EGO = "ego"
@@ -384,6 +384,7 @@ class SumoBackend:
                 self._session.__exit__(None, None, None)
             finally:
                 self._session = None
+                settle_log(getattr(self, "outputs", None), getattr(self, "t0", None) is not None)
 
 
 class TrafficRefill:

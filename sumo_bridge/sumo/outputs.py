@@ -21,6 +21,7 @@ SUMO-side only, no SUMO running: reads XML and builds command-line options.
 from __future__ import annotations
 
 import math
+import os
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -80,6 +81,9 @@ SYNONYMS: dict[str, str] = {
 """SUMO's synonyms of the options read here -> the option's name."""
 
 LOG_NAME = "sumo.log"
+PARTIAL_LOG_NAME = "sumo.log.partial"
+"""SUMO's log while its run starts: a start that fails (a bad scenario found once SUMO is up, such as traffic
+that does not fit) must not replace the ``sumo.log`` of a result already in the folder."""
 """The run folder's file of SUMO's warnings and errors."""
 
 
@@ -109,8 +113,9 @@ class SumoOutputs:
 
     ``args``: options for SUMO's command line (after the configuration's ``-c``, so they win);
     ``files``: (option, path) of each output the configuration names, in the run's folder; ``notes``: one
-    line per option moved or given a period; ``log``: the run's ``sumo.log``; ``tripinfo``: the tripinfo
-    file (the ego's arrival is written there when the run ends), or None."""
+    line per option moved or given a period; ``log``: the run's ``sumo.log`` (SUMO writes it as
+    ``sumo.log.partial`` until the run has started: :func:`settle_log`); ``tripinfo``: the tripinfo file (the
+    ego's arrival is written there when the run ends), or None."""
 
     args: tuple[str, ...] = ()
     files: tuple[tuple[str, Path], ...] = ()
@@ -134,7 +139,7 @@ def plan_outputs(cfg: Path | None, run_dir: Path, label: str | None = None) -> S
     ``DIR/runs/<run_id>/``)."""
     run_dir = Path(run_dir)
     where = label or str(run_dir)
-    args: list[str] = ["--error-log", str(run_dir / LOG_NAME)]
+    args: list[str] = ["--error-log", str(run_dir / PARTIAL_LOG_NAME)]
     files, notes, periods = [], [], {}
     opts = config_options(cfg) if cfg is not None else {}
     taken: set[Path] = {run_dir / LOG_NAME}
@@ -288,6 +293,21 @@ def disabled_outputs(cfg: Path | None) -> list[str]:
         return []
     opts = config_options(cfg)
     return [a for name in OUTPUT_FILE_OPTIONS if not _is_disabled(opts.get(name, "")) for a in (f"--{name}", "NUL")]
+
+
+def settle_log(plan: SumoOutputs | None, started: bool) -> None:
+    """After SUMO has closed: the run's log becomes ``sumo.log`` if the run started (its ego was inserted),
+    else it is dropped, so an earlier run's ``sumo.log`` in the folder stays as it was."""
+    if plan is None or plan.log is None:
+        return
+    partial = plan.log.with_name(PARTIAL_LOG_NAME)
+    try:
+        if started:
+            os.replace(partial, plan.log)
+        else:
+            partial.unlink()
+    except FileNotFoundError:
+        pass
 
 
 def end_ego_trip(backend, ego_id: str = "ego") -> None:

@@ -34,7 +34,11 @@ def test_docs_api_example_runs_as_written(tmp_path):
     r = _run(blocks[0], tmp_path)
     assert r.returncode == 0, r.stderr
     assert "afsmc-dob: completed=True end_reason=duration" in r.stdout
-    assert "st-smc gains: {'c_1ps': 3.0, 'alpha1': 2.0, 'alpha2': 8.0, 'anti_windup': 1.0}" in r.stdout
+    from controllers.registry import get
+
+    st = get("st-smc").gains["realistic"]  # the override, the other gains the realistic defaults
+    assert (f"st-smc gains: {{'c_1ps': 3.0, 'alpha1': {st.alpha1!r}, 'alpha2': {st.alpha2!r}, "
+            f"'anti_windup': {st.anti_windup!r}}}") in r.stdout
     scen = json.loads((tmp_path / "runs" / "st-soft" / "scenario.json").read_text())
     assert scen["vehicle"] == {"mass_kg": 1600.0} and scen["gains"] == {"c_1ps": 3.0}
     df = pd.read_csv(tmp_path / "runs" / "sweep" / "runs.csv")

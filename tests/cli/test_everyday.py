@@ -21,6 +21,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from controllers import registry
+
 from netgen import straight_net
 from sumo_bridge.cli import build_parser, main
 from sumo_bridge.cli.run import RUN_EXAMPLES
@@ -241,7 +243,8 @@ def test_runs_csv_carries_every_resolved_field_with_flat_names(batch):
             else:
                 assert str(got) == v, k
     assert list(df["vehicle.mass_kg"]) == [1421.0, 1421.0, 1600.0]
-    assert list(df["gains.c_1ps"]) == [5.0, 5.0, 4.0] and (df["vehicle.lf_m"] == 1.2).all()
+    c0 = registry.get("st-smc").gains["realistic"].c_1ps  # the default, then the sweep's override
+    assert list(df["gains.c_1ps"]) == [c0, c0, 4.0] and (df["vehicle.lf_m"] == 1.2).all()
     man = json.loads((out / "manifest.json").read_text())
     assert [r["name"] for r in man["runs"]] == list(df.name) and len(man["spec_hash"]) == 64
 

@@ -99,8 +99,9 @@ def test_a_new_law_is_one_file_and_one_registry_line(tmp_path):
     (copy / "controllers" / "throwaway.py").write_text(THROWAWAY_LAW)
     reg = copy / "controllers" / "registry.py"
     text = reg.read_text()
-    assert text.count('    "lqr",\n)') == 1
-    reg.write_text(text.replace('    "lqr",\n)', '    "lqr",\n    "throwaway",\n)'))
+    last = text[text.index("LAW_MODULES"):].index("\n)")  # the tuple's end: the new line goes last
+    at = text.index("LAW_MODULES") + last
+    reg.write_text(text[:at] + '\n    "throwaway",' + text[at:])
     (copy / "tests" / "test_copy_is_used.py").write_text(textwrap.dedent(f"""\
         from pathlib import Path
         import controllers, sumo_bridge
