@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "sumo_bridge", "controllers", "vehiclemodel", "networks")
+SOURCES = ("pyproject.toml", "README.md", "sumo_bridge", "controllers", "vehiclemodel", "networks", "docs")
 
 
 @dataclass(frozen=True)

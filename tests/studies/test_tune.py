@@ -236,7 +236,8 @@ def test_fair_pipeline_quick_and_resumable_by_stage(tmp_path):
     assert set(test.gains_id) == set(ep.gains_id) and len(test) == 2 * 2 * ep.gains_id.nunique()
     mc = pd.read_csv(tmp_path / "f" / "monte_carlo" / "outcomes.csv")
     assert len(mc) == 3 * 3 * 2  # laws x seeds x draws
-    assert (test.controller == "mpc").sum() == (test.controller == "afsmc-dob").sum() > 0
+    mpc_ids = set(ep[ep.controller == "mpc"].gains_id)  # every MPC end point on the test set, like the others
+    assert mpc_ids and set(test[test.controller == "mpc"].gains_id) == mpc_ids
     abl = pd.read_csv(tmp_path / "f" / "ablations" / "outcomes.csv")
     assert set(abl.tune_seed) == {1, 2, 3} and sorted(abl[abl.test.str.startswith("mc-draw-")].test.unique()) == [
         "mc-draw-000", "mc-draw-001"]
