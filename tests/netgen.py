@@ -194,3 +194,41 @@ def s_bend_net(folder: Path, radius_m: float = 10.0, angle_deg: float = 60.0, st
     right = np.c_[c2[0] + radius_m * np.cos(b), c2[1] + radius_m * np.sin(b)]
     tail = np.c_[right[-1, 0] + np.linspace(0.0, 200.0, 9), np.full(9, right[-1, 1])]
     return write_chain(folder, "sbend", [lead, left, right, tail], speed_mps=speed_mps)
+
+
+def cross_net(folder: Path, junction: str = "traffic_light", arm_m: float = 300.0, speed_mps: float = 13.89,
+              phases: list[tuple[float, str]] | None = None, name: str = "cross",
+              approach_radius_m: float = 0.0) -> Path:
+    """A four-arm crossing: one-way roads W -> J -> E (edges WJ, JE; the main road, priority 2) and N -> J
+    -> S (NJ, JS; priority 1), each arm ``arm_m`` long, one lane, ``speed_mps``. ``junction``:
+    ``traffic_light`` (a signal; ``phases`` [(duration s, state)] its static programme, links 0-1 from NJ
+    (straight, left), 2-3 from WJ (right, straight)) or ``priority`` (NJ yields to WJ: its links are
+    ``m``). ``approach_radius_m`` > 0: WJ comes from the north and ends in a left-turning quarter circle of
+    that radius that meets J heading east, so a stop at its line is in the curve."""
+    folder.mkdir(parents=True, exist_ok=True)
+    nod, edg, tll = (folder / f"{name}.{k}.xml" for k in ("nod", "edg", "tll"))
+    r = approach_radius_m
+    west = (-arm_m, 0.0) if r <= 0 else (-r, r + arm_m - 0.5 * math.pi * r)
+    nod.write_text("<nodes>\n" + "".join(
+        f'  <node id="{k}" x="{x:.1f}" y="{y:.1f}" type="{junction if k == "J" else "priority"}"/>\n'
+        for k, (x, y) in {"W": west, "E": (arm_m, 0.0), "N": (0.0, arm_m), "S": (0.0, -arm_m),
+                          "J": (0.0, 0.0)}.items()) + "</nodes>\n")
+    shape = ""
+    if r > 0:  # straight south, then the quarter circle around (0, r) from (-r, r) to J
+        a = np.linspace(math.pi, 1.5 * math.pi, 46)
+        pts = [west] + list(zip(r * np.cos(a), r + r * np.sin(a)))
+        shape = ' shape="' + " ".join(f"{x:.3f},{y:.3f}" for x, y in pts) + '"'
+    edg.write_text("<edges>\n" + "".join(
+        f'  <edge id="{e}" from="{a}" to="{b}" numLanes="1" speed="{speed_mps}" priority="{p}"'
+        f'{shape if e == "WJ" else ""}/>\n'
+        for e, a, b, p in (("WJ", "W", "J", 2), ("JE", "J", "E", 2), ("NJ", "N", "J", 1), ("JS", "J", "S", 1)))
+        + "</edges>\n")
+    out = folder / f"{name}.net.xml"
+    cmd = [sumolib.checkBinary("netconvert"), "-n", str(nod), "-e", str(edg), "-o", str(out),
+           "--offset.disable-normalization", "true", "--no-turnarounds", "true", "--no-warnings", "true"]
+    if phases:
+        tll.write_text('<tlLogics>\n  <tlLogic id="J" type="static" programID="0" offset="0">\n' + "".join(
+            f'    <phase duration="{d:g}" state="{s}"/>\n' for d, s in phases) + "  </tlLogic>\n</tlLogics>\n")
+        cmd += ["--tllogic-files", str(tll)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return out

@@ -14,6 +14,11 @@ v_ref is the path's speed profile and v_cap a cap set from outside (SUMO's car-f
 leader). On the profile: the feed-forward d v_ref/ds s_dot and a proportional term, clipped to the
 profile's accel/decel limits; below the cap: gain 1/(SUMO step), braking up to the emergency limit.
 
+Low speed (stops and starts at signals and junctions): below 3 m/s (P1)-(P2) blend smoothly into the
+kinematic single-track model, r = v_x tan(delta) / L and v_y = l_r r, which holds alone below 1 m/s
+(:data:`V_KIN_LO_MPS`, :func:`low_speed_weight`), so a standing car does not move whatever its steering; a
+cap of 0 brings v_x to rest in finite time and holds it there (:func:`speed_rate`); v_x never goes negative.
+
 Steering: in ``direct`` actuator mode delta is a held state set by the loop each control period; in
 ``rate`` mode delta_dot = clip((delta_cmd - delta)/tau, +-rate_max) (docs/model.md 4.1, errata E6).
 
@@ -69,6 +74,22 @@ P = single_track_layout("P", (
 N_P = len(P)
 
 DIST_KINDS = ("none", "sine", "steps")
+
+V_KIN_LO_MPS = 1.0
+V_KIN_HI_MPS = 3.0
+"""Low speed: below V_KIN_HI_MPS the lateral dynamics (P1)-(P2) blend into the kinematic single-track model
+(no tyre slip: r = v_x tan(delta) / L, v_y = l_r r) with the weight :func:`low_speed_weight`, fully kinematic
+below V_KIN_LO_MPS [m/s]. The slip angles of (P1)-(P2) are 0/0 at standstill (they divide by v_x; the
+``V_FLOOR_MPS`` floor makes a standing car with the wheels turned slide and yaw as if it rolled at 1 m/s,
+measured with pure pursuit: 0.12 m and 0.06 rad during a 24 s stop in a 40 m curve), while a rolling car's
+tyres do not slip
+at walking pace. Above V_KIN_HI_MPS nothing changes (the weight is exactly 1)."""
+TAU_KIN_S = 0.02
+"""Time constant with which v_y and r relax to their kinematic values inside the blend band [s]."""
+
+V_HOLD_MPS = 0.01
+"""Below this speed a stop (cap 0) brakes at the constant KV_CAP_1PS V_HOLD_MPS (1 m/s^2 at a 0.01 s SUMO
+step) and so reaches standstill within a step, where the brake holds the car (:func:`speed_rate`) [m/s]."""
 
 
 def plant_array(
@@ -147,6 +168,19 @@ def disturbance_mps(t, p):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def low_speed_weight(vx):
+    """w(v_x) in [0, 1]: 0 below V_KIN_LO_MPS (kinematic), 1 from V_KIN_HI_MPS on (dynamic), a smoothstep
+    3u^2 - 2u^3, u = (v_x - V_KIN_LO_MPS) / (V_KIN_HI_MPS - V_KIN_LO_MPS), in between (C1: no jump in the
+    derivatives it weighs)."""
+    if vx >= V_KIN_HI_MPS:
+        return 1.0
+    if vx <= V_KIN_LO_MPS:
+        return 0.0
+    u = (vx - V_KIN_LO_MPS) / (V_KIN_HI_MPS - V_KIN_LO_MPS)
+    return u * u * (3.0 - 2.0 * u)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def lateral_forces(x, p, mu):
     """Axle lateral forces (F_yf, F_yr) [N] of the plant at state x."""
     vx = max(x[X.VX_MPS], p[P.V_FLOOR_MPS])
@@ -178,12 +212,20 @@ def speed_rate(vx, s_dot, v_cap, p, grid, i, j, f):
     On the profile: its feed-forward d v_ref/ds s_dot plus a proportional term, clipped to the profile's
     accel/decel limits. Below a car-following cap: the cap is SUMO's speed for the end of the current
     SUMO step, so the gain is 1 / SUMO step and braking may reach the emergency limit (a gentle
-    profile-rate approach ran into slower leaders). (i, j, f) is the path interpolation at s."""
+    profile-rate approach ran into slower leaders). A cap of 0 (a stop: at a red light, behind a stopped
+    leader) is reached in finite time, the deceleration at least KV_CAP_1PS V_HOLD_MPS below V_HOLD_MPS, and
+    then held: v_x stays exactly 0 (the exponential approach would decay for ever, into subnormal numbers
+    that made the kernel 40 % slower during a long stop, measured). (i, j, f) is the path interpolation at
+    s."""
     vref = grid[PathCol.VREF_MPS, i] + f * (grid[PathCol.VREF_MPS, j] - grid[PathCol.VREF_MPS, i])
     if vref <= v_cap:
         dv_ds = grid[PathCol.DVREF_DS_1PS, i] + f * (grid[PathCol.DVREF_DS_1PS, j] - grid[PathCol.DVREF_DS_1PS, i])
         ax = dv_ds * s_dot + p[P.KV_1PS] * (vref - vx)
         return min(max(ax, -p[P.A_DEC_MPS2]), p[P.A_ACC_MPS2])
+    if v_cap <= 0.0:  # a stop (SUMO's stop speed 0): the car comes to rest in finite time, then the brake holds it
+        if vx <= 0.0:
+            return 0.0
+        return max(-p[P.KV_CAP_1PS] * max(vx, V_HOLD_MPS), -p[P.A_EMERG_MPS2])
     ax = p[P.KV_CAP_1PS] * (v_cap - vx)
     return min(max(ax, -p[P.A_EMERG_MPS2]), p[P.A_ACC_MPS2])
 
@@ -207,6 +249,11 @@ def rhs_scalars(s, ey, epsi, vy, r, vx, delta, t, delta_cmd, v_cap, p, grid, ds,
     m = p[P.MASS_KG]
     dvy = (fyf * cd + fyr) / m - vx * r  # (P1)
     dr = (p[P.LF_M] * fyf * cd - p[P.LR_M] * fyr) / p[P.IZ_KGM2]  # (P2)
+    if vx < V_KIN_HI_MPS:  # low speed: towards the kinematic single-track model (V_KIN_LO_MPS)
+        w = low_speed_weight(vx)
+        r_kin = vx * math.tan(delta) / (p[P.LF_M] + p[P.LR_M])
+        dvy = w * dvy + (1.0 - w) * (p[P.LR_M] * r_kin - vy) / TAU_KIN_S
+        dr = w * dr + (1.0 - w) * (r_kin - r) / TAU_KIN_S
     ce = math.cos(epsi)
     se = math.sin(epsi)
     s_dot = (vx * ce - vy * se) / (1.0 - rho * ey)  # (P3)
@@ -252,8 +299,12 @@ def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     x[X.E_PSI_RAD] = ep + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + e[2])
     x[X.VY_MPS] = vy + w * (a[3] + 2.0 * b[3] + 2.0 * c[3] + e[3])
     x[X.R_RADPS] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
-    x[X.VX_MPS] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
+    x[X.VX_MPS] = max(vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5]), 0.0)  # the plant never reverses
     x[X.DELTA_RAD] = dl + w * (a[6] + 2.0 * b[6] + 2.0 * c[6] + e[6])
+    if x[X.VX_MPS] <= V_KIN_LO_MPS:  # kinematic: v_y and r are the algebraic functions of v_x and delta
+        r_kin = x[X.VX_MPS] * math.tan(x[X.DELTA_RAD]) / (p[P.LF_M] + p[P.LR_M])
+        x[X.R_RADPS] = r_kin
+        x[X.VY_MPS] = p[P.LR_M] * r_kin
 
 
 def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.ndarray, path) -> np.ndarray:
@@ -263,4 +314,5 @@ def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.nd
     return dx
 
 
-__all__ = ["X", "P", "N_X", "N_P", "plant_array", "plant_rhs", "rk4_step", "rhs_vector", "G_MPS2"]
+__all__ = ["X", "P", "N_X", "N_P", "plant_array", "plant_rhs", "rk4_step", "rhs_vector", "G_MPS2",
+           "low_speed_weight", "V_KIN_LO_MPS", "V_KIN_HI_MPS"]

@@ -23,7 +23,7 @@ from numba import njit
 
 from controllers.base import N_DIAG, Diag, Nom, Obs
 from controllers.blocks import feedforward_steer_rad
-from vehiclemodel.dynamics import N_X, P, X, disturbance_mps, rk4_step, speed_rate
+from vehiclemodel.dynamics import N_X, P, X, disturbance_mps, low_speed_weight, rk4_step, speed_rate
 from vehiclemodel.path import PathCol, interp_index, path_interp, path_pose
 
 from .results import Col
@@ -273,7 +273,16 @@ def _build_advance(ctrl_step):
                 seen = hist[w]
             for q in range(N_DIAG):
                 diag[q] = np.nan
+            # low speed (issue 25, vehiclemodel.dynamics.low_speed_weight): below 3 m/s the law's integrators,
+            # adaptation and observer run at w dt, and its command blends into the path's kinematic steering
+            # atan(L kappa), which alone steers below 1 m/s: there the plant is kinematic and a law's model (a
+            # steering that moves the car sideways at any speed) no longer holds; a standing car's integrator
+            # wound up to 0.37 rad and ST-SMC left the road at the start (measured). Exactly 1 above 3 m/s.
+            w_low = low_speed_weight(seen[Obs.VX_MPS])
+            seen[Obs.DT_S] = dt * w_low
             cmd = ctrl_step(seen, nom, gains, mem, diag)
+            if w_low < 1.0:
+                cmd = w_low * cmd + (1.0 - w_low) * math.atan((nom[Nom.LF_M] + nom[Nom.LR_M]) * seen[Obs.KAPPA_1PM])
             stats[St.LAST_CMD] = cmd
             if not math.isfinite(cmd):
                 return Status.NONFINITE_COMMAND, k

@@ -27,6 +27,7 @@ from .kernel import FAILURE_REASONS, N_LIM, N_NOISE, Lim, St, Status, fill_obs, 
 from .kernel_cache import make_advance
 from .results import TIMESERIES_COLUMNS, TRAFFIC_COLUMNS, Col, RunSummary
 from .setup import RunSetup
+from .violations import RuleTally
 
 NOISE_STREAM = 0x5E2501
 """Second seed word of the sensor-noise generator (its own stream: the traffic's draws are unchanged)."""
@@ -47,6 +48,9 @@ class TrafficContext:
     ``fatal``: the run cannot go on (the ego is gone). Safety: ``leader_gap_m`` the bumper-to-bumper gap
     to the leader (``gap_front_m`` is SUMO's, after the ego's minGap), ``ttc_s`` the time to collision
     with it while closing in (NaN otherwise); ``n_vehicles``: vehicles in SUMO's network, the ego included.
+    Traffic rules (``sumo_bridge.sumo.rules``): ``next_link_m`` / ``next_link_state`` the next junction link
+    that may make the ego stop (distance to its stop line, state code), ``red_light_violation`` /
+    ``right_of_way_violation`` what the ego violated on this step ("" if nothing).
     """
 
     sumo_time_s: float = math.nan
@@ -63,6 +67,10 @@ class TrafficContext:
     leader_gap_m: float = math.nan
     ttc_s: float = math.nan
     n_vehicles: float = math.nan
+    next_link_m: float = math.nan
+    next_link_state: float = math.nan
+    red_light_violation: str = ""
+    right_of_way_violation: str = ""
 
 
 NO_TRAFFIC = TrafficContext()
@@ -306,6 +314,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     status = Status.OK
     i_last = 0
     health = _Coupling(sc.on_sumo_fault)
+    rules = RuleTally("none" if backend.name == "null" else ("ignored" if sc.ignore_traffic_rules else "obeyed"))
     failure_time = math.nan
     reason = ""
     interrupted = False
@@ -326,6 +335,7 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
             except Exception as exc:  # a SUMO-side error mid-run ends the run, it does not lose it
                 ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
             ep.record_traffic(i, ctx)
+            rules.take(ctx, t)
             if health.take(ctx, t):
                 failure_time, reason = t, health.reason
                 break
@@ -350,6 +360,8 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     if trace is not None and ep.trace is not None:
         trace.extend(ep.trace)
     summary = _summary(setup, ep, rows, status, reason, failure_time, health, backend)
+    for name, value in rules.summary_fields().items():
+        setattr(summary, name, value)
     if interrupted:
         summary.end_reason = "interrupted"
     summary.wall_s = time.perf_counter() - wall0

@@ -19,6 +19,7 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
     "delta_cmd_min_rad", "delta_cmd_max_rad", "delta_ff_rad",
     "sigma", "d_true", "d_hat", "theta_norm", "mu", "v_ref_mps", "v_cap_mps",
     "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m", "leader_gap_m", "ttc_s", "n_vehicles",
+    "next_link_m", "next_link_state",
 )
 """One row per SUMO step. ``delta_cmd_rad`` is the law's last (unclipped) command of the step;
 ``delta_cmd_min_rad`` / ``delta_cmd_max_rad`` the envelope of the applied (clipped) command over the step's
@@ -31,14 +32,18 @@ e_y_dot and its estimate), ``theta_norm`` [m/s^2]; NaN where a law or an offline
 minGap to the leader's back), ``leader_gap_m`` the bumper-to-bumper gap (gap_front_m + minGap),
 ``ttc_s`` the time to collision leader_gap_m / (v_ego - v_leader) while the ego closes in (NaN when it
 does not, or without a leader); ``n_vehicles`` the vehicles in SUMO's network after the step (the ego
-included). NaN where a law or an offline run has no such value."""
+included). The next junction link that may make the ego stop (a signal, a yield or stop sign; within the
+look-ahead of ``sumo_bridge.sumo.rules``): ``next_link_m`` the driving distance from the front bumper to its
+stop line, ``next_link_state`` its state (``sumo_bridge.sumo.rules.STATE_CODES``: 0 priority or green, 1
+yield, 2 stop sign, 3 yellow, 4 red). NaN where a law or an offline run has no such value."""
 
 _SUFFIX_UNITS = (("_radps", "rad/s"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_1pm", "1/m"), ("_rad", "rad"),
                  ("_m", "m"), ("_s", "s"))
 TIMESERIES_UNITS: dict[str, str] = {
     c: next((u for suf, u in _SUFFIX_UNITS if c.endswith(suf)), "")
     for c in TIMESERIES_COLUMNS
-} | {"sigma": "m/s", "d_true": "m/s", "d_hat": "m/s", "theta_norm": "m/s^2", "mu": "-", "n_vehicles": "-"}
+} | {"sigma": "m/s", "d_true": "m/s", "d_hat": "m/s", "theta_norm": "m/s^2", "mu": "-", "n_vehicles": "-",
+                                                                    "next_link_state": "-"}
 """The unit of every time-series column (from its name's suffix; the four diagnostics as documented
 above; ``mu`` is dimensionless)."""
 
@@ -47,7 +52,7 @@ Col = IntEnum("Col", [(c.upper(), i) for i, c in enumerate(TIMESERIES_COLUMNS)])
 kernel writes a row by column name, so inserting a column cannot shift the others."""
 
 TRAFFIC_COLUMNS: tuple[str, ...] = ("sumo_time_s", "sumo_x_m", "sumo_y_m", "sumo_drift_m", "gap_front_m",
-                                    "leader_gap_m", "ttc_s", "n_vehicles")
+                                    "leader_gap_m", "ttc_s", "n_vehicles", "next_link_m", "next_link_state")
 """The columns filled from a step's :class:`~sumo_bridge.sim.loop.TrafficContext` (same names)."""
 
 @dataclass(slots=True)
@@ -71,6 +76,13 @@ class RunSummary:
     Safety (per SUMO step, over the run): ``min_ttc_s`` the least time to collision with the ego's leader
     (NaN/null if the ego never closed in on one), ``min_leader_gap_m`` the least bumper-to-bumper gap to it
     (NaN/null without a leader); the time-series columns ``ttc_s`` and ``leader_gap_m``.
+
+    Traffic rules (``sumo_bridge.sumo.rules``, checked every SUMO step from SUMO's link states):
+    ``traffic_rules`` is ``obeyed`` (the ego stops for signals and yields), ``ignored``
+    (``ignore_traffic_rules``: a closed-track study) or ``none`` (an offline run, no SUMO);
+    ``red_light_violations`` counts the stop lines the ego crossed at red, ``right_of_way_violations`` the
+    links without priority it entered while SUMO reported them closed, each with its first time (NaN if
+    none) and ``traffic_violations`` the first of each kind in words.
     """
 
     completed: bool  # the run drove its duration or its whole open route
@@ -107,6 +119,12 @@ class RunSummary:
     min_leader_gap_m: float  # least bumper-to-bumper gap to the leader [m] (NaN without a leader)
     n_control_steps: int  # control periods simulated
     warnings: str  # the set-up's warnings, "; "-separated
+    traffic_rules: str = "none"  # obeyed | ignored (ignore_traffic_rules) | none (offline)
+    red_light_violations: int = 0  # stop lines crossed at red
+    first_red_light_violation_s: float = math.nan  # the first of them [s] (NaN if none)
+    right_of_way_violations: int = 0  # links without priority entered while SUMO reported them closed
+    first_right_of_way_violation_s: float = math.nan  # the first of them [s] (NaN if none)
+    traffic_violations: str = ""  # the first violation of each kind, in words, "; "-separated
     wall_s: float = math.nan  # wall-clock time of the whole run [s]
     wall_loop_s: float = math.nan  # wall-clock time from SUMO's start on [s]
 

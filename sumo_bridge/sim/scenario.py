@@ -197,6 +197,11 @@ class Scenario:
     # the run's t_s = 0 from then on; the demand runs from SUMO's begin, so the road has filled by then
     ego_depart_s: float | None = declare(None, "SUMO time at which the ego enters its route", unit="s", ge=0.0,
                                          default_text="SUMO's begin", flag="--ego-depart", metavar="S")
+    # closed tracks: the ego drives its speed profile whatever the signals; the violations are still counted
+    ignore_traffic_rules: bool = declare(False, "the ego ignores traffic signals and right of way (studies on "
+                                                "closed tracks); the red-light and right-of-way violations are "
+                                                "still checked every SUMO step and reported",
+                                         flag="--ignore-traffic-rules")
 
     def __post_init__(self) -> None:
         for name, spec in SCENARIO_SPECS.items():  # values, not spellings: mu = 1 is mu = 1.0

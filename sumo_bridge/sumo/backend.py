@@ -13,6 +13,7 @@ from ..sim.loop import TrafficContext, one_line
 from ..sim.traffic import place_traffic
 from .demand import SumoFiles, sumo_command_extra
 from .ego import bumper_to_cog, push_ego
+from .rules import TrafficRules
 from .session import GuiOptions, sumo_command, sumo_session
 
 EGO = "ego"
@@ -95,6 +96,9 @@ class SumoBackend:
                         departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
+        # issue 25: signals and right of way (sumo/rules.py); the links it reads must be on the ego's SUMO route
+        self.rules = TrafficRules(api, EGO, setup, self.d_bumper, obey=not sc.ignore_traffic_rules)
+        self.alone = self.alone and not self.rules.active
         x, y, psi = pose0
         push_ego(api, EGO, x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), self.d_bumper, "")
         api.simulationStep()
@@ -258,11 +262,12 @@ class SumoBackend:
         if n:
             fault = fault or "collision with traffic"
         bumper_gap, ttc = self._safety(gap, v_lead, vx_mps)
-        return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
-                              sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
-                              collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
-                              fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
-                              n_vehicles=float(api.vehicle.getIDCount()))
+        ctx = TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
+                             sumo_drift_m=math.hypot(sx - x, sy - y), v_cap_mps=v_cap, gap_front_m=gap,
+                             collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
+                             fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
+                             n_vehicles=float(api.vehicle.getIDCount()))
+        return self.rules.apply(ctx, s_m, vx_mps)  # issue 25: the signals' and junctions' cap, the check
 
     def _safety(self, gap_m: float, v_lead_mps: float, vx_mps: float) -> tuple[float, float]:
         """(bumper-to-bumper gap to the leader [m], time to collision [s]) after a step.
@@ -296,7 +301,8 @@ class SumoBackend:
             v_follow = math.inf
         # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
         # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
-        return (v_follow if v_follow < vx_mps else math.inf), gap, v_lead
+        # (<=: a stopped ego behind a stopped leader, follow speed 0, is held at rest, issue 25)
+        return (v_follow if v_follow <= vx_mps else math.inf), gap, v_lead
 
     def _ego_collisions(self) -> int:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))
