@@ -88,13 +88,40 @@ def check_network(sc: Scenario) -> None:
     check(sc)
 
 
-def make_backend(name: str, gui: bool = False) -> TrafficBackend:
-    """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline)."""
+def make_backend(name: str, gui: bool = False, stop: threading.Event | None = None,
+                 warmup_progress=None) -> TrafficBackend:
+    """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline). ``stop``: the run's stop flag,
+    which SUMO's warm-up before the ego departs also reads; ``warmup_progress``: its progress line
+    (``sumo_bridge.sumo.warmup.Progress``)."""
     if name == "none":
         return NullBackend()
     from .sumo.backend import SumoBackend
 
-    return SumoBackend(api_name=name, gui=gui)
+    be = SumoBackend(api_name=name, gui=gui)
+    be.should_stop = stop.is_set if stop is not None else None
+    be.warmup_progress = warmup_progress
+    return be
+
+
+def warmup_line(sumo_time_s: float, depart_s: float, n_vehicles: int, wall_s: float, note: str) -> None:
+    """The warm-up's progress line on stderr (``sumo_bridge.sumo.warmup.Progress``): on a terminal rewritten in
+    place at most twice a second, elsewhere (a log) only its last state."""
+    tty = sys.stderr.isatty()
+    if not note and (not tty or wall_s - _WARMUP_SHOWN[0] < 0.5):
+        return
+    _WARMUP_SHOWN[0] = 0.0 if note else wall_s
+    if note == "cached":
+        text = f"warm-up: SUMO's state at {sumo_time_s:g} s taken from the cache"
+    elif note == "start":
+        text = f"warm-up: SUMO from {sumo_time_s:g} s to the ego's departure at {depart_s:g} s ..."
+    else:
+        text = (f"warm-up: SUMO time {sumo_time_s:.0f} / {depart_s:g} s, {n_vehicles} vehicles, {wall_s:.1f} s"
+                + (f" ({note})" if note else ""))
+    newline = note and (note != "start" or not tty)
+    print(("\r" if tty else "") + text.ljust(72), end="\n" if newline else "", file=sys.stderr, flush=True)
+
+
+_WARMUP_SHOWN = [0.0]  # wall time of the warm-up line last shown
 
 
 def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, progress: bool = False,
@@ -112,16 +139,19 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
         from tqdm import tqdm
 
         n = int(round(sc.duration_s / sc.sumo_step_s))
-        bar = tqdm(total=n, unit="step", desc=f"{sc.controller} [{sc.config}]", file=sys.stderr,
-                   leave=False, mininterval=0.5, disable=None)
 
-        def cb(i, n_steps):
+        def cb(i, n_steps):  # the bar from the first step on: the warm-up's line comes before it
+            nonlocal bar
+            if bar is None:
+                bar = tqdm(total=n, unit="step", desc=f"{sc.controller} [{sc.config}]", file=sys.stderr,
+                           leave=False, mininterval=0.5, disable=None)
             bar.n = i
             bar.refresh()
 
     try:
-        rows, summary = run_episode(setup, make_backend(backend if setup.net_file else "none", gui), progress=cb,
-                                    should_stop=stop.is_set if stop is not None else None, trace=trace)
+        be = make_backend(backend if setup.net_file else "none", gui, stop, warmup_line if progress else None)
+        rows, summary = run_episode(setup, be, progress=cb, should_stop=stop.is_set if stop is not None else None,
+                                    trace=trace)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up
         exc.summary = summary_record(sc, setup, exc.summary)
         exc.setup = setup

@@ -91,7 +91,22 @@ def attach_dash_values(argv: list[str]) -> list[str]:
     return out
 
 
+def _exit_now(code: int) -> None:
+    """End the process at once with ``code``, after flushing the standard streams: a Ctrl-C should end the
+    program promptly, and the interpreter's teardown of numba's loaded kernel alone takes 0.75 s (measured).
+    Every result file is complete by now (written atomically and fsynced) and SUMO is closed."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv_given = argv
     argv = attach_dash_values(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     if not argv:
@@ -108,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
+        if argv_given is None:  # the program itself (not a caller's main([...])): end now
+            _exit_now(130)
         return 130
     except BrokenPipeError:  # e.g. `lateral-study controllers | head`
         import os

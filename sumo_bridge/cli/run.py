@@ -99,7 +99,9 @@ def command(a) -> int:
         summary = run_to_dir(sc, out, backend=a.backend, gui=a.gui, progress=not a.quiet, plot=not a.no_plot)
     except RunInterrupted as exc:
         s = exc.summary
-        print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: interrupted at t = {s['t_end_s']:.2f} s")
+        where = s["failure_reason"].split(": ", 1)[1] if "warm-up" in s.get("failure_reason", "") else \
+            f"interrupted at t = {s['t_end_s']:.2f} s"
+        print(f"{sc.controller} [{sc.config}] on {scenario_label(sc)}: {where}")
         print(f"  wrote {out}/timeseries.csv ({len(exc.rows)} rows), summary.json (completed: false, "
               "end_reason: interrupted)")
         raise
@@ -136,8 +138,26 @@ def _print_summary(sc, summary: dict, out: Path, no_plot: bool) -> None:
         print("  SUMO coupling: " + ("healthy (the ego on its route every step)" if summary["sumo_coupled"] else
               f"NOT healthy: {n_off} off-route step{'' if n_off == 1 else 's'}" + (f" from t = {summary['first_off_route_time_s']:.2f} s"
                                                        if n_off else "") + f"; {summary['sumo_faults']}"))
+    if summary.get("traffic_rules", "none") != "none":
+        print("  " + traffic_rules_line(summary))
     print(f"  wrote {out}/timeseries.csv, summary.json" + ("" if no_plot else ", lateral_error.png")
           + (", trace.csv" if sc.trace_duration_s > 0 else ""))
+
+
+def traffic_rules_line(summary: dict) -> str:
+    """The run's traffic-rule line: obeyed or ignored, and its red-light and right-of-way violations."""
+    def count(n: int, what: str, first) -> str:
+        return f"{n} {what} violation{'' if n == 1 else 's'}" + (f" from t = {first:.2f} s" if n else "")
+
+    n_red, n_row = summary["red_light_violations"], summary["right_of_way_violations"]
+    counts = (count(n_red, "red-light", summary["first_red_light_violation_s"]) + ", "
+              + count(n_row, "right-of-way", summary["first_right_of_way_violation_s"]))
+    if summary["traffic_rules"] == "ignored":
+        head = "traffic rules: IGNORED (ignore_traffic_rules, a closed-track study)"
+    else:
+        head = "traffic rules: obeyed (signals and right of way)" + ("" if n_red + n_row == 0 else ", NOT kept")
+    detail = f"; {summary['traffic_violations']}" if summary.get("traffic_violations") else ""
+    return f"{head}: {counts}{detail}"
 
 
 def print_import_warnings(network: str) -> None:

@@ -306,10 +306,13 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
     ep = _Episode(setup)
-    _start_backend(backend, setup, ep.pose())
-    ctx = NO_TRAFFIC
     ep.record_state(0, 0.0)
-    ep.record_traffic(0, ctx)
+    ep.record_traffic(0, NO_TRAFFIC)
+    try:
+        _start_backend(backend, setup, ep.pose())
+    except KeyboardInterrupt as exc:  # Ctrl-C while SUMO warms up, before the ego departs (sumo/warmup.py)
+        raise _interrupted_at_start(setup, ep, backend, exc, wall0) from None
+    ctx = NO_TRAFFIC
     loop0 = time.perf_counter()  # SUMO is up: from here on it is the per-step cost
     status = Status.OK
     i_last = 0
@@ -372,6 +375,21 @@ def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
 
 
 INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
+
+
+def _interrupted_at_start(setup: RunSetup, ep: _Episode, backend: TrafficBackend, exc: BaseException,
+                          wall0: float) -> "RunInterrupted":
+    """The RunInterrupted of a run stopped while its traffic side started (SUMO's warm-up before the ego's
+    departure): the t = 0 row and a summary that says where it stopped."""
+    backend.close()
+    reason = f"{INTERRUPTED}: {exc}" if str(exc) else INTERRUPTED
+    summary = _summary(setup, ep, ep.rows[:1], Status.OK, reason, 0.0, _Coupling(setup.scenario.on_sumo_fault),
+                       backend)
+    summary.end_reason = "interrupted"
+    if backend.name != "null":
+        summary.traffic_rules = "ignored" if setup.scenario.ignore_traffic_rules else "obeyed"
+    summary.wall_s = summary.wall_loop_s = time.perf_counter() - wall0
+    return RunInterrupted(ep.rows[:1], summary)
 
 
 class RunInterrupted(KeyboardInterrupt):

@@ -197,6 +197,12 @@ class Scenario:
     # the run's t_s = 0 from then on; the demand runs from SUMO's begin, so the road has filled by then
     ego_depart_s: float | None = declare(None, "SUMO time at which the ego enters its route", unit="s", ge=0.0,
                                          default_text="SUMO's begin", flag="--ego-depart", metavar="S")
+    # the demand before ego_depart_s runs at this step and is handed over as SUMO's saved state (sumo/warmup.py)
+    warmup_step_s: float | None = declare(None, "SUMO step of the warm-up before the ego departs (ego_depart_s), "
+                                                "handed over to the run as SUMO's saved state and cached; "
+                                                "sumo_step_s: the run's own SUMO at its step (slow, exact)",
+                                          unit="s", gt=0.0, default_text="the configuration's step-length, "
+                                          "else SUMO's 1 s", flag="--warmup-step", metavar="S")
     # closed tracks: the ego drives its speed profile whatever the signals; the violations are still counted
     ignore_traffic_rules: bool = declare(False, "the ego ignores traffic signals and right of way (studies on "
                                                 "closed tracks); the red-light and right-of-way violations are "
@@ -279,6 +285,11 @@ def cross_field_rules(sc: Scenario) -> None:
     if sc.sumo_step_s < SUMO_TIME_RES_S or abs(ms - round(ms)) > 1e-6 * ms:
         raise UserError(f"sumo_step_s must be a positive multiple of SUMO's time resolution "
                         f"{SUMO_TIME_RES_S:g} s, got {sc.sumo_step_s!r}")
+    if sc.warmup_step_s is not None:
+        ws = sc.warmup_step_s / SUMO_TIME_RES_S
+        if abs(ws - round(ws)) > 1e-6 * ws or sc.warmup_step_s < sc.sumo_step_s - 1e-12:
+            raise UserError(f"warmup_step_s must be a multiple of SUMO's time resolution {SUMO_TIME_RES_S:g} s "
+                            f"and at least sumo_step_s {sc.sumo_step_s:g} s, got {sc.warmup_step_s!r}")
     if sc.duration_s < sc.sumo_step_s:
         raise UserError(f"duration_s {sc.duration_s:g} s is shorter than one SUMO step {sc.sumo_step_s:g} s")
     if sc.duration_s / sc.sumo_step_s > MAX_SUMO_STEPS:

@@ -15,6 +15,7 @@ from .demand import SumoFiles, sumo_command_extra
 from .ego import bumper_to_cog, push_ego
 from .rules import TrafficRules
 from .session import GuiOptions, sumo_command, sumo_session
+from .warmup import Warmup, config_step_s
 
 EGO = "ego"
 EGO_TYPE = "ego_type"
@@ -31,6 +32,8 @@ class SumoBackend:
     """
 
     name = "sumo"
+    should_stop = None  # () -> bool: the run's stop flag (Ctrl-C, SIGTERM), read between warm-up chunks
+    warmup_progress = None  # sumo.warmup.Progress: the warm-up's progress line, or None
 
     def __init__(self, api_name: str = "libsumo", gui: "bool | GuiOptions" = False, leader_range_m: float = 200.0,
                  subscriptions: bool | None = None):
@@ -61,12 +64,16 @@ class SumoBackend:
         cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui_opts or False,
                            lateral_resolution_m=sc.sumo_lateral_resolution_m,
                            extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
+        # issue 25: the demand's time before the ego departs, fast and interruptible (sumo/warmup.py)
+        self.warmup = Warmup(cmd, road.begin_s, t_insert, sc.sumo_step_s,
+                             sc.warmup_step_s or config_step_s(road.sumo_config), road.sumo_config,
+                             self.warmup_progress, self.should_stop)
+        cmd = cmd + self.warmup.load_options()
         self._session = sumo_session(cmd, self.api_name,
                                      keep_gui_open=self.gui_opts is not None and not self.gui_opts.close)
         api = self.api = self._session.__enter__()
         self.setup = setup
-        if t_insert > api.simulation.getTime() + 1e-9:
-            api.simulationStep(t_insert)
+        self.warmup.finish(api)  # (the rest) up to t_insert at the run's step, in chunks
         self.d_bumper = setup.vehicle.cog_to_bumper_m
         edges = list(setup.route_edges)
         api.route.add(ROUTE, edges)
