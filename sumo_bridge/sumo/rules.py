@@ -253,12 +253,12 @@ class TrafficRules:
                 gap = brake_gap_m(v, self.stop_decel, self.step_s)
                 if key in held or ln.dist_m >= gap:  # SUMO's canBrakeBeforeStopLine: stop JM_STOPLINE_GAP before
                     offset = held.get(key, max(POSITION_EPS_M, min(JM_STOPLINE_GAP_M, ln.dist_m - gap)))
-                    cap = self._stop_at(key, v, ln.dist_m, offset)
+                    cap = self._stop_at(key, v, ln.dist_m, offset, self.stop_decel)
                     break
                 continue  # too close to stop: drive on (SUMO's drivers do)
             if not ln.has_prio and not ln.is_open:
                 if key in held or ln.dist_m >= brake_gap_m(v, self.decel, self.step_s):  # SUMO's couldBrakeForMinor
-                    cap = self._stop_at(key, v, ln.dist_m, POSITION_EPS_M)
+                    cap = self._stop_at(key, v, ln.dist_m, POSITION_EPS_M, self.decel)
                     break
                 continue  # committed
         if (first is not None and not first.has_prio) or s_b < self._foes_until_s:
@@ -281,13 +281,14 @@ class TrafficRules:
                 continue  # still approaching: the link's isOpen decides
             key = f"foe {foe}"
             if key in held or ego_d >= brake_gap_m(v, self.decel, self.step_s):
-                cap = min(cap, self._stop_at(key, v, ego_d, POSITION_EPS_M))
+                cap = min(cap, self._stop_at(key, v, ego_d, POSITION_EPS_M, self.decel))
         return cap
 
-    def _stop_at(self, key: str, v: float, dist_m: float, offset_m: float) -> float:
+    def _stop_at(self, key: str, v: float, dist_m: float, offset_m: float, decel_mps2: float) -> float:
         """The cap [m/s] that stops the ego ``offset_m`` before a point ``dist_m`` ahead (a stop line, a
         conflict point) on SUMO's stopping course (:meth:`_stop_speed`), remembering the point once the ego
-        brakes for it (the stop speed below its speed)."""
+        brakes for it (the stop speed below its speed). While the point itself can be reached braking at
+        ``decel_mps2`` (SUMO's brake gap within ``dist_m``), the ego brakes no harder than that."""
         # SUMO's Euler course drives each step at its end speed; the plant approaches a cap exponentially
         # (time constant 1 / KV_CAP_1PS, one SUMO step: vehiclemodel.dynamics.speed_rate) and covers about
         # (v_k - v_k+1) step / 2 more per step, v step / 2 over a stop from v: aim that much short of SUMO's
@@ -297,6 +298,11 @@ class TrafficRules:
         vs = self._stop_speed(v, dist_m - offset_m - 0.5 * v * self.step_s)
         if vs >= v:
             return vs
+        # A stop decided with the point barely beyond the brake gap (a foe that entered the junction while the
+        # ego drove off, measured: 7.2 m/s^2 for one step) would make the aimed course, offset_m + v step / 2
+        # shorter, ask for more than the decel: brake at the decel and give up (part of) the margin instead
+        if dist_m >= brake_gap_m(v, decel_mps2, self.step_s):
+            vs = max(vs, v - decel_mps2 * self.step_s)
         self._stopping[key] = offset_m
         return max(v + (vs - v) / self.reach, 0.0)
 

@@ -120,8 +120,11 @@ class _Watch(SumoBackend):
 def test_on_a_link_without_priority_the_ego_yields_to_an_approaching_foe(priority_net, ignore):
     net, foe = priority_net
     be = _Watch()
-    rows, s = _run(Scenario(network=str(net), route="NJ,JS", routes=str(foe), duration_s=30.0,
+    # traffic=0: only the foe (a Scenario built here keeps the synthetic traffic's default of 20 beside
+    # routes; one of those on NJ would lead the ego and make it brake whatever the rules)
+    rows, s = _run(Scenario(network=str(net), route="NJ,JS", routes=str(foe), duration_s=30.0, traffic=0,
                             ignore_traffic_rules=ignore), be)
+    assert be.leader_ids == set()
     t, v = rows[:, Col.T_S], rows[:, Col.VX_MPS]
     on_junction = [tt for tt, lane in be.foe_at if lane.startswith(":J")]
     assert on_junction, "the foe never crossed J (so the test tests nothing)"
