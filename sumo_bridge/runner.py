@@ -88,18 +88,22 @@ def check_network(sc: Scenario) -> None:
     check(sc)
 
 
-def make_backend(name: str, gui: bool = False, stop: threading.Event | None = None,
-                 warmup_progress=None) -> TrafficBackend:
-    """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline). ``stop``: the run's stop flag,
-    which SUMO's warm-up before the ego departs also reads; ``warmup_progress``: its progress line
-    (``sumo_bridge.sumo.warmup.Progress``)."""
+def make_backend(name: str, gui: bool = False) -> TrafficBackend:
+    """``libsumo``, ``traci`` (a socket; also for ``gui``) or ``none`` (offline)."""
     if name == "none":
         return NullBackend()
     from .sumo.backend import SumoBackend
 
-    be = SumoBackend(api_name=name, gui=gui)
-    be.should_stop = stop.is_set if stop is not None else None
-    be.warmup_progress = warmup_progress
+    return SumoBackend(api_name=name, gui=gui)
+
+
+def attach_warmup(be: TrafficBackend, stop: threading.Event | None, progress) -> TrafficBackend:
+    """``be`` with the run's stop flag ``stop``, which SUMO's warm-up before the ego departs also reads
+    between its chunks, and the warm-up's progress line ``progress`` (``sumo_bridge.sumo.warmup.Progress``);
+    a backend without a warm-up (offline) ignores both."""
+    if hasattr(be, "warmup_progress"):
+        be.should_stop = stop.is_set if stop is not None else None
+        be.warmup_progress = progress
     return be
 
 
@@ -149,7 +153,8 @@ def run_scenario(sc: Scenario, backend: str = "libsumo", gui: bool = False, prog
             bar.refresh()
 
     try:
-        be = make_backend(backend if setup.net_file else "none", gui, stop, warmup_line if progress else None)
+        be = attach_warmup(make_backend(backend if setup.net_file else "none", gui), stop,
+                           warmup_line if progress else None)
         rows, summary = run_episode(setup, be, progress=cb, should_stop=stop.is_set if stop is not None else None,
                                     trace=trace)
     except RunInterrupted as exc:  # the same header on the partial summary, then on up

@@ -22,7 +22,8 @@ def _setup():
 def test_the_metrics_are_the_fields_of_run_summary():
     assert SUMMARY_METRICS == tuple(f.name for f in dataclasses.fields(RunSummary))
     assert RUNS_METRICS == tuple(m for m in SUMMARY_METRICS if not m.startswith("wall"))
-    assert len(SUMMARY_METRICS) == 36 and len(set(SUMMARY_METRICS)) == 36
+    # 36 + the traffic rules (issue 25): traffic_rules, the two counts with their first times, traffic_violations
+    assert len(SUMMARY_METRICS) == 42 and len(set(SUMMARY_METRICS)) == 42
 
 
 def test_a_run_fills_every_metric_and_the_record_keeps_the_order(tmp_path):

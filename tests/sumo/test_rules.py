@@ -156,3 +156,38 @@ def test_a_route_without_signals_or_junction_conflicts_reads_no_links(tmp_path):
     rows, s = _run(Scenario(network=str(net), route="e0,e1,e2", duration_s=5.0, traffic=0))
     assert np.isnan(rows[:, Col.NEXT_LINK_STATE]).all() and np.isnan(rows[:, Col.NEXT_LINK_M]).all()
     assert s.traffic_rules == "obeyed" and s.red_light_violations == 0
+
+
+@pytest.fixture(scope="module")
+def curve_signal_net(tmp_path_factory):
+    """The signalised crossing with WJ ending in a 40 m left-hand curve: the ego stops at the red in it."""
+    return cross_net(tmp_path_factory.mktemp("curve"), phases=PHASES, approach_radius_m=40.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["st-smc", "afsmc-dob"])
+def test_a_law_at_rest_steers_the_kinematic_curve_and_drives_off_on_the_path(curve_signal_net, controller):
+    """Low speed (docs/model.md 1.2, Low speed): below 1 m/s the applied command is the path's kinematic
+    steering atan(L kappa) (the law's integrators and observers stand still with the car), so the wheels
+    stay on the curve while the ego waits at the red in it, and the law takes over again as it drives off:
+    the lateral error stays what it is at speed."""
+    from vehiclemodel.dynamics import V_KIN_LO_MPS
+    from vehiclemodel.params import VehicleParams
+
+    rows, s = _run(Scenario(network=str(curve_signal_net), route="WJ,JE", duration_s=45.0, traffic=0,
+                            controller=controller, config="realistic"))
+    v = rows[:, Col.VX_MPS]
+    assert s.completed and s.red_light_violations == 0 and s.right_of_way_violations == 0
+    slow = v < V_KIN_LO_MPS
+    assert slow.sum() > 1000 and (v == 0.0).sum() > 1000  # it waited (more than 10 s) in the curve
+    kappa = rows[slow, Col.KAPPA_1PM]
+    assert np.abs(kappa).min() > 0.9 / 40.0  # (in the curve, not past it)
+    L = VehicleParams().lf_m + VehicleParams().lr_m
+    np.testing.assert_allclose(rows[slow, Col.DELTA_CMD_RAD], np.arctan(L * kappa), atol=1e-4)
+    # at rest the pose does not move, and after the start the error is as small as on the way in
+    rest = v == 0.0
+    assert np.ptp(rows[rest, Col.E_Y_M]) == 0.0 and np.ptp(rows[rest, Col.S_M]) == 0.0
+    i_go = np.nonzero(rest)[0][-1]
+    e_in = np.abs(rows[:i_go, Col.E_Y_M]).max()
+    assert np.abs(rows[i_go:, Col.E_Y_M]).max() < max(2.0 * e_in, 0.05)
+    assert s.max_abs_e_y_m < 0.3

@@ -98,7 +98,7 @@ def test_a_second_run_takes_the_cached_state_and_drives_the_same_run(scenario_di
     seen = []
     out = []
     for k in range(2):
-        be = runner.make_backend("libsumo", warmup_progress=lambda *a: seen.append(a))
+        be = runner.attach_warmup(runner.make_backend("libsumo"), None, lambda *a: seen.append(a))
         rows, s = run_episode(runner.prepare(sc), be)
         assert s.completed
         out.append(tmp_path / f"ts{k}.csv")
