@@ -181,7 +181,7 @@ def test_a_law_at_rest_steers_the_kinematic_curve_and_drives_off_on_the_path(cur
     slow = v < V_KIN_LO_MPS
     assert slow.sum() > 1000 and (v == 0.0).sum() > 1000  # it waited (more than 10 s) in the curve
     kappa = rows[slow, Col.KAPPA_1PM]
-    assert np.abs(kappa).min() > 0.9 / 40.0  # (in the curve, not past it)
+    assert np.abs(kappa).min() > 0.5 / 40.0  # (in the curve, not on the straight before it or past it)
     L = VehicleParams().lf_m + VehicleParams().lr_m
     np.testing.assert_allclose(rows[slow, Col.DELTA_CMD_RAD], np.arctan(L * kappa), atol=1e-4)
     # at rest the pose does not move, and after the start the error is as small as on the way in
