@@ -191,3 +191,18 @@ def test_a_law_at_rest_steers_the_kinematic_curve_and_drives_off_on_the_path(cur
     e_in = np.abs(rows[:i_go, Col.E_Y_M]).max()
     assert np.abs(rows[i_go:, Col.E_Y_M]).max() < max(2.0 * e_in, 0.05)
     assert s.max_abs_e_y_m < 0.3
+
+
+@pytest.mark.slow
+def test_at_a_stop_sign_the_ego_halts_before_it_drives_on(tmp_path):
+    """NJ has a stop sign (``s``) and no foe comes: SUMO reports the link closed until the ego has halted
+    (its waiting time, below SUMO's 0.1 m/s halting speed, MSLink::opened), so the ego comes to a halt
+    before the line and then crosses, with no violation."""
+    net = cross_net(tmp_path, junction="priority_stop")
+    rows, s = _run(Scenario(network=str(net), route="NJ,JS", duration_s=30.0, traffic=0))
+    v, state = rows[:, Col.VX_MPS], rows[:, Col.NEXT_LINK_STATE]
+    assert (state == STATE_CODES["stop"]).any()
+    i = int(np.argmin(v))
+    assert v[i] < 0.1 and rows[i, Col.NEXT_LINK_STATE] == STATE_CODES["stop"] and rows[i, Col.NEXT_LINK_M] < 1.0
+    assert np.isnan(rows[-1, Col.NEXT_LINK_M]) and rows[-1, Col.S_M] > rows[i, Col.S_M] + 20.0  # then through J
+    assert s.completed and s.right_of_way_violations == 0 and s.red_light_violations == 0
