@@ -29,7 +29,8 @@ REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "networks" / "studies" / "traffic_density.toml"
 # legitimately empty for a completed, coupled run: no failure time, no first off-route time (text metrics
 # such as failure_reason are "")
-MAY_BE_EMPTY = {"failure_time_s", "first_off_route_time_s", "min_ttc_s", "min_leader_gap_m"}  # NaN: none happened, no leader
+MAY_BE_EMPTY = {"failure_time_s", "first_off_route_time_s", "min_ttc_s", "min_leader_gap_m",  # NaN: none happened,
+                "first_red_light_violation_s", "first_right_of_way_violation_s"}  # no leader, no violation
 
 SPEC = """\
 [study]
