@@ -25,6 +25,9 @@ class TrafficContext:
     ``fatal``: the run cannot go on (the ego is gone). Safety: ``leader_gap_m`` the bumper-to-bumper gap
     to the leader (``gap_front_m`` is SUMO's, after the ego's minGap), ``ttc_s`` the time to collision
     with it while closing in (NaN otherwise); ``n_vehicles``: vehicles in SUMO's network, the ego included.
+    Traffic rules (``sumo_bridge.sumo.rules``): ``next_link_m`` / ``next_link_state`` the next junction link
+    that may make the ego stop (distance to its stop line, state code), ``red_light_violation`` /
+    ``right_of_way_violation`` what the ego violated on this step ("" if nothing).
     """
 
     sumo_time_s: float = math.nan
@@ -41,6 +44,10 @@ class TrafficContext:
     leader_gap_m: float = math.nan
     ttc_s: float = math.nan
     n_vehicles: float = math.nan
+    next_link_m: float = math.nan
+    next_link_state: float = math.nan
+    red_light_violation: str = ""
+    right_of_way_violation: str = ""
 
 
 NO_TRAFFIC = TrafficContext()

@@ -38,6 +38,7 @@ from .model_side import ModelSide
 from .results import Col, RunSummary
 from .setup import RunSetup
 from .stage import StagePoint
+from .violations import RuleTally
 
 LOOP_ENV = "LATERAL_STUDY_LOOP"
 """``LATERAL_STUDY_LOOP=per-step`` makes an offline run take the per-step loop instead of the compiled
@@ -125,6 +126,7 @@ class _Outcome:
     reason: str = ""
     interrupted: bool = False
     stopped: dict | None = None
+    rules: RuleTally | None = None  # the red-light and right-of-way violations SUMO's link states show
 
 
 def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool, stage_period: int = 0) -> bool:
@@ -183,12 +185,16 @@ def episode(setup: RunSetup, backend: TrafficBackend | None = None,
     ep = ModelSide(setup)
     compiled = compiled_path(setup, backend, ep.trace is not None, stage_period)
     ep.prime(compiled)
-    _start_backend(backend, setup, ep.pose())
     ep.record_state(0, 0.0)
     ep.record_traffic(0, NO_TRAFFIC)
+    try:
+        _start_backend(backend, setup, ep.pose())
+    except KeyboardInterrupt as exc:  # Ctrl-C while SUMO warms up, before the ego departs (sumo/warmup.py)
+        raise _interrupted_at_start(setup, ep, backend, exc, wall0) from None
     loop0 = time.perf_counter()  # SUMO is up: from here on it is the per-step cost
     health = _Coupling(sc.on_sumo_fault)
-    out = _Outcome()
+    out = _Outcome(rules=RuleTally("none" if backend.name == "null" else
+                                   ("ignored" if sc.ignore_traffic_rules else "obeyed")))
     try:
         if compiled:
             _stretches(ep, out, progress, should_stop, bound)
@@ -210,6 +216,8 @@ def episode(setup: RunSetup, backend: TrafficBackend | None = None,
     if trace is not None and ep.trace is not None:
         trace.extend(ep.trace)
     summary = _summary(setup, ep, rows, out.status, out.reason, out.failure_time, health, backend)
+    for name, value in out.rules.summary_fields().items():
+        setattr(summary, name, value)
     if out.interrupted:
         summary.end_reason = "interrupted"
     elif out.stopped is not None:
@@ -261,6 +269,7 @@ def _per_step(ep: ModelSide, backend: TrafficBackend, health: _Coupling, out: _O
             ctx = TrafficContext(fault=f"SUMO error: {one_line(exc)}", fatal=True)
         ep.record_traffic(i, ctx)
         ep.ctx = ctx
+        out.rules.take(ctx, t)
         if health.take(ctx, t):
             out.failure_time, out.reason = t, health.reason
             return
@@ -300,6 +309,21 @@ def _as_stopped(summary: RunSummary, lower: dict) -> None:
 
 
 INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
+
+
+def _interrupted_at_start(setup: RunSetup, ep: ModelSide, backend: TrafficBackend, exc: BaseException,
+                          wall0: float) -> "RunInterrupted":
+    """The RunInterrupted of a run stopped while its traffic side started (SUMO's warm-up before the ego's
+    departure): the t = 0 row and a summary that says where it stopped."""
+    backend.close()
+    reason = f"{INTERRUPTED}: {exc}" if str(exc) else INTERRUPTED
+    summary = _summary(setup, ep, ep.rows[:1], Status.OK, reason, 0.0, _Coupling(setup.scenario.on_sumo_fault),
+                       backend)
+    summary.end_reason = "interrupted"
+    if backend.name != "null":
+        summary.traffic_rules = "ignored" if setup.scenario.ignore_traffic_rules else "obeyed"
+    summary.wall_s = summary.wall_loop_s = time.perf_counter() - wall0
+    return RunInterrupted(ep.rows[:1], summary)
 
 
 class RunInterrupted(KeyboardInterrupt):

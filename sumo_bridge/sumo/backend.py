@@ -16,7 +16,9 @@ from .ego import KEEP_ROUTE_HINTED, KEEP_ROUTE_ON_ROUTE, bumper_to_cog, from_sum
 from .curvespeed import apply_curve_speeds
 from .lanemap import LaneMap
 from .outputs import end_ego_trip, run_outputs, settle_log
+from .rules import TrafficRules
 from .session import GuiOptions, sumo_command, sumo_session
+from .warmup import Warmup, config_step_s
 
 EGO = "ego"
 EGO_TYPE = "ego_type"
@@ -35,6 +37,8 @@ class SumoBackend:
     name = "sumo"
     outputs = None  # sumo.outputs.SumoOutputs of the run (its folder's SUMO outputs and sumo.log), or None
     note = None  # called with each note line (an overridden option of the user's configuration) at start
+    should_stop = None  # () -> bool: the run's stop flag (Ctrl-C, SIGTERM), read between warm-up chunks
+    warmup_progress = None  # sumo.warmup.Progress: the warm-up's progress line, or None
 
     def __init__(self, api_name: str = "libsumo", gui: "bool | GuiOptions" = False, leader_range_m: float = 200.0,
                  subscriptions: bool | None = None):
@@ -65,13 +69,16 @@ class SumoBackend:
         cmd = sumo_command(setup.net_file, sc.sumo_step_s, sc.seed, gui=self.gui_opts or False,
                            lateral_resolution_m=sc.sumo_lateral_resolution_m,
                            extra=sumo_command_extra(files, t_insert + sc.duration_s + 60.0))
-        cmd += run_outputs(self, road, cmd)  # the run's folder: the user's outputs, sumo.log; notes
+        # issue 25: the demand's time before the ego departs, fast and interruptible (sumo/warmup.py)
+        self.warmup = Warmup(cmd, road.begin_s, t_insert, sc.sumo_step_s,
+                             sc.warmup_step_s or config_step_s(road.sumo_config), road.sumo_config,
+                             self.warmup_progress, self.should_stop)
+        cmd = cmd + run_outputs(self, road, cmd) + self.warmup.load_options()  # the run's folder: outputs, sumo.log
         self._session = sumo_session(cmd, self.api_name,
                                      keep_gui_open=self.gui_opts is not None and not self.gui_opts.close)
         api = self.api = self._session.__enter__()
         self.setup = setup
-        if t_insert > api.simulation.getTime() + 1e-9:
-            api.simulationStep(t_insert)
+        self.warmup.finish(api)  # (the rest) up to t_insert at the run's step, in chunks
         self.d_bumper = setup.vehicle.cog_to_bumper_m
         edges = list(setup.route_edges)
         api.route.add(ROUTE, edges)
@@ -105,6 +112,9 @@ class SumoBackend:
                         departLane=str(lane_index(setup.lane_ids[0]) if setup.lane_ids else 0))
         api.vehicle.setSpeedMode(EGO, 0)
         api.vehicle.setLaneChangeMode(EGO, 0)
+        # issue 25: signals and right of way (sumo/rules.py); the links it reads must be on the ego's SUMO route
+        self.rules = TrafficRules(api, EGO, setup, self.d_bumper, obey=not sc.ignore_traffic_rules)
+        self.alone = self.alone and not self.rules.active
         x, y, psi = pose0
         self._lat = 0.0  # the ego's lateral offset from its SUMO lane centre after the last step [m]
         self._write(x, y, psi, setup.path.at(setup.start_s_m, PathCol.VREF_MPS), setup.start_s_m)
@@ -296,11 +306,12 @@ class SumoBackend:
         if n:
             fault = fault or "collision with traffic"
         bumper_gap, ttc = self._safety(gap, v_lead, vx_mps)
-        return TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
-                              sumo_drift_m=drift, v_cap_mps=v_cap, gap_front_m=gap,
-                              collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
-                              fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
-                              n_vehicles=float(api.vehicle.getIDCount()))
+        ctx = TrafficContext(sumo_time_s=t_sumo - self.t0, sumo_x_m=sx, sumo_y_m=sy,
+                             sumo_drift_m=drift, v_cap_mps=v_cap, gap_front_m=gap,
+                             collisions=n, sumo_lane_pos_m=lane_pos, off_route=off_route, fault=fault,
+                             fatal=fatal, leader_gap_m=bumper_gap, ttc_s=ttc,
+                             n_vehicles=float(api.vehicle.getIDCount()))
+        return self.rules.apply(ctx, s_m, vx_mps)  # issue 25: the signals' and junctions' cap, the check
 
     def _trust(self, accepted: bool) -> bool:
         """Whether this step's traffic view (leader, gap, TTC, collisions) is the ego's: only when the
@@ -342,7 +353,8 @@ class SumoBackend:
             v_follow = math.inf
         # SUMO's follow speed is also bounded by the ego type's acceleration over one step; only its
         # braking part is a constraint for the ego (our own profile sets how fast it accelerates)
-        return (v_follow if v_follow < vx_mps else math.inf), gap, v_lead
+        # (<=: a stopped ego behind a stopped leader, follow speed 0, is held at rest, issue 25)
+        return (v_follow if v_follow <= vx_mps else math.inf), gap, v_lead
 
     def _ego_collisions(self) -> int:
         return sum(1 for c in self.api.simulation.getCollisions() if EGO in (c.collider, c.victim))

@@ -24,7 +24,7 @@ def test_the_metrics_are_the_fields_of_run_summary():
     # the wall-clock times (the run's, and the MPC planner's per solve) stay out of runs.csv
     assert set(WALL_METRICS) == {m for m in SUMMARY_METRICS if m.startswith("wall") or m.startswith("mpc_solve_")}
     assert RUNS_METRICS == tuple(m for m in SUMMARY_METRICS if m not in WALL_METRICS)
-    assert len(SUMMARY_METRICS) == 41 and len(set(SUMMARY_METRICS)) == 41  # rate_limited_fraction: 41
+    assert len(SUMMARY_METRICS) == 47 and len(set(SUMMARY_METRICS)) == 47  # + the traffic rules (issue 25): 47
 
 
 def test_a_run_fills_every_metric_and_the_record_keeps_the_order(tmp_path):
