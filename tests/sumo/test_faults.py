@@ -27,7 +27,7 @@ from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.dynamics import P
 
 REPO = Path(__file__).resolve().parents[2]
-FILES = ("timeseries.csv", "summary.json", "scenario.json")
+FILES = ("timeseries.csv", "summary.json", "scenario.json", "sumo.log")
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,10 @@ def test_run_killed_mid_write_leaves_earlier_result_intact(net, tmp_path):
     for f in FILES:
         assert (out / f).read_bytes() == before[f], f
     leftovers = [p.name for p in out.iterdir() if p.name not in FILES]
-    assert all(n.startswith(".timeseries.csv.") and n.endswith(".tmp") for n in leftovers), leftovers
+    # what a killed process cannot clean up: its temporary time series, and the log its SUMO was writing
+    # beside sumo.log (outputs.settle_log renames it only when the run closes SUMO)
+    assert all((n.startswith(".timeseries.csv.") and n.endswith(".tmp")) or n == "sumo.log.partial"
+               for n in leftovers), leftovers
 
 
 @pytest.mark.slow
@@ -323,7 +326,9 @@ def test_libsumo_on_a_garbled_network_dies_quickly_rather_than_hangs(net, tmp_pa
 # ---------------------------------------------------------------------------------------- determinism
 @pytest.mark.slow
 def test_paper_track_with_traffic_is_byte_identical_across_runs(tmp_path):
-    sc = Scenario(network="paper_track", duration_s=10.0, traffic=40, seed=5)
+    # seed 1: a car within SUMO's leader search from the start (on the paper track's short curved edges that
+    # search reaches only a few edges ahead: README, Traffic), so the traffic is there and seen
+    sc = Scenario(network="paper_track", duration_s=10.0, traffic=40, seed=1)
     run_to_dir(sc, tmp_path / "a", plot=False)
     run_to_dir(sc, tmp_path / "b", plot=False)
     a = (tmp_path / "a" / "timeseries.csv").read_bytes()

@@ -82,7 +82,9 @@ def test_plan_moves_outputs_into_the_run_folder_with_the_users_names(tmp_path):
     args = list(plan.args)
     assert args[args.index("--summary-output.period") + 1] == PERIOD_DEFAULTS["summary-output"][1]
     assert "--device.fcd.period" not in args  # the configuration's own period stays
-    assert args[args.index("--error-log") + 1] == str(run / "sumo.log")
+    # SUMO writes its log beside sumo.log until the run has started (outputs.settle_log), so a start that
+    # fails leaves an earlier run's sumo.log as it was
+    assert args[args.index("--error-log") + 1] == str(run / "sumo.log.partial") and plan.log == run / "sumo.log"
     assert plan.tripinfo == run / "out" / "t.xml" and len(plan.notes) == 3
 
 

@@ -15,10 +15,10 @@ from sumo_bridge.sim.loop import run_episode
 from sumo_bridge.sim.results import Col
 from sumo_bridge.sim.scenario import Scenario
 from sumo_bridge.sumo.backend import BG_TYPE, EGO, SumoBackend
-from sumo_bridge.sumo.ego import push_ego
+from sumo_bridge.sumo.ego import KEEP_ROUTE_HINTED, push_ego
 
 T_BAD = 3.0  # the mis-mapped step [s]
-AHEAD_M = 42.0  # where SUMO is told the ego is on that step: on top of the car ahead
+AHEAD_M = 42.0  # where SUMO is told the ego is on that step without a leader in sight (the test then fails)
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,8 @@ def net(tmp_path_factory):
 
 
 class MisMapped(SumoBackend):
-    """A 12 m/s car 60 m ahead of the 20 m/s ego. On the step at T_BAD the pose goes into SUMO 42 m
-    ahead of where the ego is (SUMO then has the ego overlapping that car: a leader with a gap below
+    """A 12 m/s car 60 m ahead of the 20 m/s ego. On the step at T_BAD the pose goes into SUMO on top of
+    that car, ahead of where the ego is (SUMO then has the ego overlapping that car: a leader with a gap below
     zero, a collision), as a moveToXY that matched the wrong point of a lane would; every other step is
     written as usual. ``raw`` keeps what SUMO itself reported on each step."""
 
@@ -47,8 +47,12 @@ class MisMapped(SumoBackend):
     def _write(self, x, y, psi, vx_mps, s_m):
         k = super()._write(x, y, psi, vx_mps, s_m)
         if abs(self._t - T_BAD) < 1e-6:
-            push_ego(self.api, EGO, x + AHEAD_M, y, psi, vx_mps, self.d_bumper, *self.lanes.hint(k),
-                     self.keep_route, self.match_m)
+            # on top of the car ahead wherever car following has put it by now (the ego follows it from the
+            # start): SUMO's gap to it, the ego's minGap and half the car
+            lead = self.api.vehicle.getLeader(EGO, 200.0)
+            ahead = lead[1] + self.ego_min_gap_m + 2.5 if lead else AHEAD_M
+            push_ego(self.api, EGO, x + ahead, y, psi, vx_mps, self.d_bumper, *self.lanes.hint(k),
+                     KEEP_ROUTE_HINTED, self.match_m)
         return k
 
     def step(self, t_s, pose, vx_mps, s_m):
@@ -78,8 +82,8 @@ def test_a_mis_mapped_step_and_the_next_ignore_the_leader_sumo_reports(net):
     for ctx in (bad, after):
         assert math.isnan(ctx.gap_front_m) and math.isnan(ctx.leader_gap_m) and math.isnan(ctx.ttc_s)
         assert ctx.v_cap_mps == math.inf and ctx.collisions == 0
-    assert summ["collisions"] == 0 and summ["n_off_route_steps"] == 1 and summ["sumo_coupled"] is False
-    assert summ["min_leader_gap_m"] > 0.0
+    assert summ.collisions == 0 and summ.n_off_route_steps == 1 and summ.sumo_coupled is False
+    assert summ.min_leader_gap_m > 0.0
     # the steps around it see the real leader, about 60 m ahead (the TTC of an ego closing in at 8 m/s)
     t = rows[:, Col.T_S]
     for tt in (T_BAD - 0.01, T_BAD + 0.02):

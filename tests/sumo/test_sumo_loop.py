@@ -108,7 +108,7 @@ def _cli(*args):
     (["run", "--mu", "0"], "mu must be > 0"),
     (["run", "--network", "/nonexistent/x.net.xml"], "does not exist"),
     (["run", "--gain", "zzz=1"], "unknown gain"),
-    (["run", "--route", "e000,nonexistent_edge"], "nonexistent_edge"),
+    (["run", "--route", "e000a,nonexistent_edge"], "nonexistent_edge"),
 ])
 @pytest.mark.slow
 def test_cli_bad_input_one_line_exit_2(args, needle, tmp_path):
