@@ -165,7 +165,7 @@ CASES = [
     ("toml-mass-zero", ["run", "--scenario", "{mass_zero.toml}"], "mass_kg must be > 0"),
     ("toml-inertia-negative", ["run", "--scenario", "{inertia_neg.toml}"], "yaw_inertia_kgm2 must be > 0"),
     ("gui-with-libsumo", ["run", *S, "--gui", "--backend", "libsumo"], "--gui runs through TraCI"),
-    ("gui-delay-without-gui", ["run", *S, "--gui-delay", "5"], "need --gui"),
+    ("gui-delay-without-gui", ["run", *S, "--gui-delay", "5"], "needs --gui"),
     # --- an output folder that cannot be written (root ignores permission bits: use a regular file)
     ("out-is-file", ["run", *S, "--duration", "1", "--out", "{afile}"], "not a folder"),
     ("out-under-file", ["run", *S, "--duration", "1", "--out", "{afile}/sub"], "cannot create output folder"),

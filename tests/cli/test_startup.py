@@ -54,5 +54,9 @@ def test_warmup_on_a_warm_cache_only_loads(tmp_path):
     assert r.returncode == 0, r.stderr
     from controllers.registry import CONTROLLERS
 
-    assert f"simulation kernel, {len(CONTROLLERS)} controller laws: loaded" in r.stdout, r.stdout
+    from controllers import external
+
+    n_laws = len(CONTROLLERS) + 1  # every registered law and the step API's (its command from Python)
+    assert external.SPEC.name not in CONTROLLERS
+    assert f"simulation kernel, {n_laws} controller laws: loaded" in r.stdout, r.stdout
     assert "warm-up done" in r.stdout
