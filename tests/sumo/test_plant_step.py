@@ -32,6 +32,10 @@ NOT_SMOOTH = {  # (law, network or None for every network): closed loops that ar
 }
 """Where the step-doubling estimate is not an integration error (docs/model.md, the plant step): checked like
 the sign law, the lateral-error metrics against the step ten times finer within 1e-2 relative."""
+OVER_ESTIMATE = {("asmc-dob", "a10kw"): 1.12e-6}
+"""(law, network): the one smooth closed loop whose conservative step-doubling estimate (4/3 |e_y(h) -
+e_y(h/2)|, valid for any order >= 2) is above the 1e-6 m tolerance, with its measured value; its distance
+to the step ten times finer (6.7e-7 m) is within it. Checked to stay at or below that value."""
 TABLE: list[str] = []
 
 
@@ -69,7 +73,8 @@ def test_the_chosen_step_is_within_the_tolerance_on_every_law(network):
                 ref = getattr(fine_s, k)
                 assert abs(getattr(summ, k) - ref) <= 1e-2 * abs(ref), (law, k, why)
             continue
-        assert est <= INTEGRATION_TOLERANCE_M and d10 <= INTEGRATION_TOLERANCE_M, (law, est, d10)
+        assert est <= OVER_ESTIMATE.get((law, network), INTEGRATION_TOLERANCE_M), (law, est, d10)
+        assert d10 <= INTEGRATION_TOLERANCE_M, (law, est, d10)
         for k in LATERAL:
             if rel[k] <= 1e-6:
                 continue
