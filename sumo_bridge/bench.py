@@ -4,7 +4,7 @@ Every figure is a median over repeats (``--repeats``, default 3; ``--quick`` 1),
 from the per-step figures:
 
 1. the floor: SUMO alone stepping the paper track for 90 s with 50 vehicles, the ego driven by SUMO;
-2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 1/3 ms, SUMO at 0.01 s), same traffic,
+2. our co-simulated run (``realistic``: 1 kHz control, plant RK4 at 0.25 ms, SUMO at 0.01 s), same traffic,
    through libsumo. Goal: (2)/(1) <= 1.5;
 3. the same run through TraCI (a socket, per-step reads subscribed): its per-step cost and its ratio to
    (2), reported with no goal (with traffic, SUMO's own step dominates both backends);

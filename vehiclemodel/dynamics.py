@@ -305,9 +305,18 @@ def rk4_step(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     x[X.E_PSI_RAD] = ep + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + e[2])
     x[X.VY_MPS] = vy + w * (a[3] + 2.0 * b[3] + 2.0 * c[3] + e[3])
     x[X.R_RADPS] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
-    x[X.VX_MPS] = max(vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5]), 0.0)  # the plant never reverses
+    x[X.VX_MPS] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
     x[X.DELTA_RAD] = dl + w * (a[6] + 2.0 * b[6] + 2.0 * c[6] + e[6])
-    if x[X.VX_MPS] <= V_KIN_LO_MPS:  # kinematic: v_y and r are the algebraic functions of v_x and delta
+    settle_low_speed(x, p)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def settle_low_speed(x, p):
+    """The end of every plant step (every integrator): the plant never reverses (v_x >= 0), and at or
+    below V_KIN_LO_MPS v_y and r are the kinematic functions of v_x and delta (docs/model.md 1.2)."""
+    if x[X.VX_MPS] < 0.0:
+        x[X.VX_MPS] = 0.0
+    if x[X.VX_MPS] <= V_KIN_LO_MPS:
         r_kin = x[X.VX_MPS] * math.tan(x[X.DELTA_RAD]) / (p[P.LF_M] + p[P.LR_M])
         x[X.R_RADPS] = r_kin
         x[X.VY_MPS] = p[P.LR_M] * r_kin
@@ -321,4 +330,4 @@ def rhs_vector(x: np.ndarray, t: float, delta_cmd: float, v_cap: float, p: np.nd
 
 
 __all__ = ["X", "P", "N_X", "N_P", "plant_array", "plant_rhs", "rk4_step", "rhs_vector", "G_MPS2",
-           "low_speed_weight", "V_KIN_LO_MPS", "V_KIN_HI_MPS"]
+           "low_speed_weight", "settle_low_speed", "V_KIN_LO_MPS", "V_KIN_HI_MPS"]

@@ -30,7 +30,7 @@ import math
 
 from numba import njit
 
-from .dynamics import N_X, P, X, rhs_scalars
+from .dynamics import N_X, P, X, rhs_scalars, settle_low_speed
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -80,6 +80,7 @@ def rk4_step_exact_actuator(x, t, h, delta_cmd, v_cap, p, grid, ds, closed, k1):
     x[X.R_RADPS] = r + w * (a[4] + 2.0 * b[4] + 2.0 * c[4] + e[4])
     x[X.VX_MPS] = vx + w * (a[5] + 2.0 * b[5] + 2.0 * c[5] + e[5])
     x[X.DELTA_RAD] = d_end
+    settle_low_speed(x, p)  # as every integrator: never reversing, kinematic at the lowest speeds
 
 
 __all__ = ["steer_lag_exact", "rk4_step_exact_actuator"]

@@ -5,7 +5,7 @@ Two named configurations (docs/model.md 3.6 and errata E3, E4, E6):
 - ``paper``: Table-2 gains as printed; no actuator dynamics, delta = clip(delta_cmd, +-0.5 rad); controller
   and plant at 10 microseconds (5 microseconds when the plant uncertainty is >= 30 %, E4); linear tyre
   with mu scaling the cornering stiffness.
-- ``realistic``: 1 kHz control, plant RK4 at 1/3 ms with the steering lag in closed form over each step
+- ``realistic``: 1 kHz control, plant RK4 at 0.25 ms with the steering lag in closed form over each step
   (docs/model.md, plant step); steering limited to 0.5 rad and 0.7 rad/s behind a 5 ms lag (E6); Dugoff
   tyre; the scaled gains of docs/model.md 3.6 (ii).
 """
@@ -52,10 +52,10 @@ CONFIGS: dict[str, RunConfig] = {
         "paper", 1e-5, 5e-6, 1, ActuatorParams(mode="direct", delta_max_rad=0.5), "linear-mu",
         "Table-2 gains, 10 us (5 us at >=30 % uncertainty), steering clipped at 0.5 rad, linear mu*C tyre",
     ),
-    # the plant step: 3 RK4 steps per period with the lag exact keep the step-doubling estimate of the e_y
-    # error below 1e-6 m on every catalogue network and law but the sign SMC (docs/model.md, plant step)
+    # the plant step: 4 RK4 steps per period with the lag exact keep the step-doubling estimate of the e_y
+    # error below 1e-6 m on every catalogue network and smooth closed loop (docs/model.md, plant step)
     "realistic": RunConfig(
-        "realistic", 1e-3, 1e-3, 3,
+        "realistic", 1e-3, 1e-3, 4,
         ActuatorParams(mode="rate", delta_max_rad=0.5, rate_max_radps=0.7, tau_s=0.005), "dugoff",
         "1 kHz control, 0.5 rad / 0.7 rad/s steering with 5 ms lag, Dugoff tyre, scaled gains",
         "rk4-exact-lag",
@@ -226,7 +226,7 @@ class Scenario:
     # the plant step (docs/model.md, plant step); left unset (None), the run id is that of a scenario without them
     plant_substeps: int | None = declare(None, "plant steps per control period (the plant step is the control "
                                                "period over this)", ge=1, le=10_000,
-                                         default_text="the configuration's: 3 (realistic), 1 (paper)",
+                                         default_text="the configuration's: 4 (realistic), 1 (paper)",
                                          flag="--plant-substeps", metavar="N")
     plant_integrator: str | None = declare(None, "rk4: every plant state by RK4; rk4-exact-lag: RK4 with the "
                                                  "steering lag in closed form over each step (rate-limited "

@@ -43,7 +43,8 @@ def test_a_two_worker_batch_keeps_every_runs_tripinfo_summary_and_fcd(tmp_path, 
         assert ego is not None
         contents.add((folder / "fcd.xml").read_bytes())
         steps = ET.parse(folder / "out" / "summary.xml").getroot().findall("step")
-        assert 22 <= len(steps) <= 25  # once a second for SUMO's 0-23 s
+        # once a second from the handover at the ego's depart (20 s; the warm-up's outputs are not kept) to 23 s
+        assert 4 <= len(steps) <= 5 and float(steps[0].get("time")) == pytest.approx(20.0)
         ids = {v.get("id") for v in ET.parse(folder / "fcd.xml").getroot().iter("vehicle")}
         assert "ego" in ids
         rec = (out / "runs" / f"{r.run_id}.json").read_text()

@@ -113,7 +113,9 @@ def test_a_sumocfg_runs_outputs_go_to_its_folder_with_the_ego_in_tripinfo(net, t
     assert "lateral-study: the ego's run ended at t = 6.00 s" in trips and ": duration;" in trips
     # periods: the summary once a second, fcd ten times a second (SUMO's default: every 0.01 s step)
     steps = ET.parse(run / "summary.xml").getroot().findall("step")
-    assert 45 <= len(steps) <= 48  # SUMO times 0..46 s (the warm-up to 40 s, then 6 s) at 1 s
+    # SUMO times 40..46 s at 1 s: the run's SUMO starts from the warm-up's saved state at the ego's depart
+    # (sumo/warmup.py), and the warm-up's own outputs are not kept
+    assert 7 <= len(steps) <= 8 and float(steps[0].get("time")) == pytest.approx(40.0)
     fcd_times = [float(t.get("time")) for t in ET.parse(run / "fcd.xml").getroot().iter("timestep")]
     assert fcd_times[1] - fcd_times[0] == pytest.approx(0.1)
     # every overridden option is one note, and the moved outputs

@@ -1,7 +1,7 @@
 """The realistic configuration's plant step on every catalogue network and law (docs/model.md, plant step).
 
 Each 90 s offline run (the network's default route, no traffic) at the configuration's step h (RK4 at
-1/3 ms, the steering lag in closed form) against the same run at h/2 (the step-doubling estimate of the
+0.25 ms, the steering lag in closed form) against the same run at h/2 (the step-doubling estimate of the
 e_y error, 4/3 max |e_y(h) - e_y(h/2)|), at h/10, and at the step of earlier versions (RK4 at 0.1 ms for
 every state). `pytest -s` prints the table the docs quote.
 """
@@ -26,16 +26,13 @@ LATERAL = ("rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m")
 CHATTERING = "smc"  # the sign law: its closed loop is not a smooth ODE (see the test below)
 NOT_SMOOTH = {  # (law, network or None for every network): closed loops that are not a smooth ODE, measured
     ("mpc", None): "an iterative QP (OSQP) every 20 ms: its plan moves with the solver's tolerance, so two "
-                   "plant steps differ by up to 2e-4 m (spreewaldring) whatever the step",
+                   "plant steps differ by up to 2.5e-4 m (spreewaldring) whatever the step",
     ("st-smc", "spreewaldring"): "its tuned default gains chatter on the race circuit (57 command reversals a "
-                                 "second), so a last-bit change moves a switch: 2.5e-5 m",
+                                 "second), so a last-bit change moves a switch: 4.3e-5 m",
 }
 """Where the step-doubling estimate is not an integration error (docs/model.md, the plant step): checked like
 the sign law, the lateral-error metrics against the step ten times finer within 1e-2 relative."""
-OVER_ESTIMATE = {("asmc-dob", "a10kw"): 1.12e-6}
-"""(law, network): the one smooth closed loop whose conservative step-doubling estimate (4/3 |e_y(h) -
-e_y(h/2)|, valid for any order >= 2) is above the 1e-6 m tolerance, with its measured value; its distance
-to the step ten times finer (6.7e-7 m) is within it. Checked to stay at or below that value."""
+
 TABLE: list[str] = []
 
 
@@ -73,8 +70,7 @@ def test_the_chosen_step_is_within_the_tolerance_on_every_law(network):
                 ref = getattr(fine_s, k)
                 assert abs(getattr(summ, k) - ref) <= 1e-2 * abs(ref), (law, k, why)
             continue
-        assert est <= OVER_ESTIMATE.get((law, network), INTEGRATION_TOLERANCE_M), (law, est, d10)
-        assert d10 <= INTEGRATION_TOLERANCE_M, (law, est, d10)
+        assert est <= INTEGRATION_TOLERANCE_M and d10 <= INTEGRATION_TOLERANCE_M, (law, est, d10)
         for k in LATERAL:
             if rel[k] <= 1e-6:
                 continue
