@@ -100,8 +100,8 @@ def offline_figures(repeats: int, duration_s: float) -> dict:
 
 
 def _spec_text(old: bool, maxiter: int, duration_s: float | None = None) -> str:
-    """The shipped fair spec with ``maxiter`` (and, ``old``, the old plant step in its ``[scenario]``;
-    ``duration_s``: shorter runs, for ``--quick``)."""
+    """The shipped fair spec as one search: one seed, one budget, no polish, with ``maxiter`` (and, ``old``,
+    the old plant step in its ``[scenario]``; ``duration_s``: shorter runs, for ``--quick``)."""
     import re
 
     from .package_data import studies_dir
@@ -113,6 +113,11 @@ def _spec_text(old: bool, maxiter: int, duration_s: float | None = None) -> str:
         n = n if m == 1 else 0
     if n != 1:
         raise UserError("bench: fair_comparison.toml has no single 'maxiter = N' (or [scenario] duration_s) line")
+    # one differential evolution of the law (the spec's first seed, its reference budget, no polish): the
+    # throughput of one search, which the replicated tuning repeats per seed and budget ((13) counts them)
+    text = re.sub(r"(?m)^seeds = \[(\d+)[^\]]*\]", r"seeds = [\1]", text)
+    text = re.sub(r"(?m)^budgets = \[[^\]]*\]\n", "", text)
+    text = re.sub(r"(?m)^polish_maxfev = \d+", "polish_maxfev = 0", text)
     if old:
         text = text.replace("[scenario]\n", "[scenario]\nplant_substeps = 10\nplant_integrator = \"rk4\"\n", 1)
     return text
