@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -205,27 +204,10 @@ def run_replicated_tune(spec, out: Path, measure: str | None = None, controllers
                         resume: bool = False, progress: bool = True, early_stop: bool = True) -> dict:
     """Tune every controller x budget x seed of the spec under one measure into ``out/<measure>/``
     (``early_stop``: :func:`tune_law_budget`)."""
-    import os
-
     from .pool import WorkerPool
-    from .tune import _load_journal
+    from .tune import open_tune
 
-    m = spec.measure(measure)
-    ctrls = tuple(controllers or spec.controllers)
-    for c in ctrls:
-        if c not in spec.controllers:
-            raise UserError(f"controller {c!r} is not in [tune] controllers of {spec.path}")
-    d = Path(out) / m.name
-    if (d / "runs.jsonl").exists() and not resume:
-        raise UserError(f"{d} already holds a tune (runs.jsonl); pass --resume to continue it, or choose another --out")
-    (d / "gains").mkdir(parents=True, exist_ok=True)
-    journal = _load_journal(d / "runs.jsonl")
-    workers = max(1, int(workers or os.cpu_count() or 1))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(unit="cand", desc=f"tune [{m.name}]", file=sys.stderr, mininterval=0.5, dynamic_ncols=True)
+    m, ctrls, d, journal, workers, bar = open_tune(spec, out, measure, controllers, workers, resume, progress)
     endpoints, evals = [], []
     session = _start_session(d, workers)
     try:

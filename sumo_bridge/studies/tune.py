@@ -450,14 +450,13 @@ def _load_journal(path: Path) -> dict:
     return out
 
 
-def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=None, workers: int | None = None,
-             resume: bool = False, progress: bool = True, early_stop: bool = True) -> dict:
-    """Tune every controller of the spec under one measure into ``out/<measure>/``; returns the results.
-    ``early_stop``: stop a candidate's training runs once it cannot beat its target (exact for the search's
-    decisions, :mod:`.early_stop`)."""
+def open_tune(spec: TuneSpec, out: Path, measure: str | None, controllers, workers: int | None, resume: bool,
+              progress: bool):
+    """What a tune command sets up before its pool starts (:func:`run_tune` and
+    ``replicates.run_replicated_tune``): the measure, the controllers (each checked against the spec), the
+    folder ``out/<measure>/`` (refused if it holds a journal and not ``resume``), the journal so far, the
+    worker count and the progress bar (None without ``progress``)."""
     import os
-
-    from .pool import WorkerPool
 
     m = spec.measure(measure)
     ctrls = tuple(controllers or spec.controllers)
@@ -475,6 +474,17 @@ def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=
         from tqdm import tqdm
 
         bar = tqdm(unit="cand", desc=f"tune [{m.name}]", file=sys.stderr, mininterval=0.5, dynamic_ncols=True)
+    return m, ctrls, d, journal, workers, bar
+
+
+def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=None, workers: int | None = None,
+             resume: bool = False, progress: bool = True, early_stop: bool = True) -> dict:
+    """Tune every controller of the spec under one measure into ``out/<measure>/``; returns the results.
+    ``early_stop``: stop a candidate's training runs once it cannot beat its target (exact for the search's
+    decisions, :mod:`.early_stop`)."""
+    from .pool import WorkerPool
+
+    m, ctrls, d, journal, workers, bar = open_tune(spec, out, measure, controllers, workers, resume, progress)
     results = {}
     try:
         with WorkerPool(workers) as pool:
