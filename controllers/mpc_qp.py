@@ -212,12 +212,66 @@ def predict(veh, v, kappa, d_mps, x0, u, dt_s):
     return xs
 
 
+@dataclass(frozen=True, eq=False)
+class RoadTable:
+    """The road as the planner samples it: curvature [1/m] and speed profile [m/s] on an arc-length grid
+    [m], linear between grid points; a closed circuit (``closed``, of ``length_m``) wraps, an open path
+    holds its ends. Called as ``road(s) -> (kappa, v_ref)`` like any road callable; :func:`horizon_road`
+    samples it in compiled code (on the 2-core machine the Python ``np.interp`` calls of a solve took
+    longer than OSQP's solve)."""
+
+    s_m: np.ndarray
+    kappa_1pm: np.ndarray
+    v_ref_mps: np.ndarray
+    closed: bool
+    length_m: float
+
+    @classmethod
+    def of(cls, s_m, kappa_1pm, v_ref_mps, closed: bool, length_m: float) -> "RoadTable":
+        """The table of a path's grid; a closed one gets its first point again at ``length_m``, so that
+        interpolation wraps over the seam."""
+        s, k, v = (np.asarray(a, float) for a in (s_m, kappa_1pm, v_ref_mps))
+        if closed:
+            s, k, v = np.r_[s, length_m], np.r_[k, k[0]], np.r_[v, v[0]]
+        return cls(np.ascontiguousarray(s), np.ascontiguousarray(k), np.ascontiguousarray(v), bool(closed),
+                   float(length_m))
+
+    def __call__(self, s) -> tuple[np.ndarray, np.ndarray]:
+        s = np.asarray(s, float)
+        if self.closed:
+            s = np.mod(s, self.length_m)
+        return np.interp(s, self.s_m, self.kappa_1pm), np.interp(s, self.s_m, self.v_ref_mps)
+
+
+@njit(cache=True, error_model="numpy")
+def _horizon_road_table(s0_m, v0_mps, n, dt, s_axis, kap_axis, vref_axis, closed, length):
+    """:func:`horizon_road` on a :class:`RoadTable`'s arrays, compiled (the same arithmetic)."""
+    s0 = np.array([s0_m])
+    if closed:
+        s0 = np.mod(s0, length)
+    vr0 = np.interp(s0, s_axis, vref_axis)[0]
+    v = np.full(n, max(v0_mps, V_MIN_MPS))
+    kap = np.zeros(n)
+    for _ in range(2):
+        s_mid = s0_m + dt * np.cumsum(v) - 0.5 * dt * v
+        if closed:
+            s_mid = np.mod(s_mid, length)
+        kap = np.interp(s_mid, s_axis, kap_axis)
+        vr = np.interp(s_mid, s_axis, vref_axis)
+        v = np.maximum(v0_mps + vr - vr0, V_MIN_MPS)
+    return v, kap
+
+
 def horizon_road(s0_m: float, v0_mps: float, w: Weights,
                  road: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
     """Speeds v_k and curvatures kappa_k of the N prediction steps (at each step's middle), from the road's
     curvature and speed profile ``road(s) -> (kappa, v_ref)``: the predicted arc length advances with the
-    predicted speed, v_k = v_0 + v_ref(s_k) - v_ref(s_0) (at least 1 m/s)."""
+    predicted speed, v_k = v_0 + v_ref(s_k) - v_ref(s_0) (at least 1 m/s). A :class:`RoadTable` is
+    sampled in compiled code, any other callable in Python."""
     n, dt = w.n, w.dt_s
+    if isinstance(road, RoadTable):
+        return _horizon_road_table(float(s0_m), float(v0_mps), n, float(dt), road.s_m, road.kappa_1pm,
+                                   road.v_ref_mps, road.closed, road.length_m)
     _k0, vr0 = road(np.array([s0_m]))
     v = np.full(n, max(v0_mps, V_MIN_MPS))
     for _ in range(2):  # the speeds move the sample points, which move the speeds: two passes suffice
@@ -335,8 +389,10 @@ class LTVProblem:
         angle ``delta0`` [rad] (clipped into the limits): the rate and angle limits."""
         n = self.w.n
         d0 = min(max(delta0, -self.delta_max), self.delta_max)
-        lo = np.concatenate([np.full(n, -self.rate_max), np.full(n, -self.delta_max - d0)])
-        hi = np.concatenate([np.full(n, self.rate_max), np.full(n, self.delta_max - d0)])
+        lo = np.empty(2 * n)
+        hi = np.empty(2 * n)
+        lo[:n], hi[:n] = -self.rate_max, self.rate_max
+        lo[n:], hi[n:] = -self.delta_max - d0, self.delta_max - d0
         return lo, hi
 
     def build(self, x0: np.ndarray, s0_m: float, v0_mps: float, d_mps: float = 0.0):
@@ -345,6 +401,18 @@ class LTVProblem:
         w = self.w
         return condensed(self._veh, v, kap, float(d_mps), np.asarray(x0, float), w.q_ey, w.q_epsi, w.r_delta,
                          w.r_rate, w.q_yl, w.ls_m, w.dt_s)
+
+    def _update_and_solve(self, h, f, lo, hi, u0) -> tuple[int, np.ndarray | None]:
+        """OSQP's update, warm start (``u0`` or None) and solve on the extension object that its Python
+        wrapper drives (``osqp.OSQP._solver``: the same C calls, without the wrapper's per-call bookkeeping
+        for derivatives and its result namespace, which took as long as the solve); (status, x)."""
+        ext = self._solver._solver
+        ext.update_data_vec(q=f, l=lo, u=hi)  # finite bounds: the wrapper's clip at OSQP_INFTY is a no-op
+        ext.update_data_mat(P_x=_triu_csc_data(h), P_i=None, A_x=None, A_i=None)
+        if u0 is not None:
+            ext.warm_start(u0, None)
+        ext.solve()
+        return ext.info.status_val, ext.solution.x
 
     def solve(self, x0: np.ndarray, s0_m: float, v0_mps: float, t0_s: float, d_mps: float = 0.0):
         """Solve at state ``x0`` (5,), arc length ``s0_m`` [m], speed ``v0_mps`` [m/s], time ``t0_s`` [s]
@@ -355,36 +423,47 @@ class LTVProblem:
         n, dt = self.w.n, self.w.dt_s
         h, f = self.build(x0, s0_m, v0_mps, d_mps)
         lo, hi = self.bounds(float(x0[DELTA]))
-        if not (np.all(np.isfinite(h)) and np.all(np.isfinite(f)) and np.all(np.isfinite(lo))):
+        if not math.isfinite(float(h.sum()) + float(f.sum()) + float(lo.sum())):  # NaN or inf anywhere
             return False, None, None  # a non-finite state or road: nothing to solve (the kernel will say why)
         try:
             if self._solver is None:
                 self._setup(h, f, lo, hi)
+                res = self._solver.solve(raise_error=False)
+                status, u = res.info.status_val, res.x
             else:
-                self._solver.update(Px=_triu_csc_data(h), q=f, l=lo, u=hi)
+                u0 = None
                 if self._last_u is not None:  # warm start: the last plan, shifted by the time elapsed
                     tk = (t0_s - self._last_t0) / dt + np.arange(n)
-                    u0 = np.interp(tk, np.arange(n), self._last_u, right=self._last_u[-1])
-                    self._solver.warm_start(x=np.clip(u0, -self.rate_max, self.rate_max))
-            res = self._solver.solve(raise_error=False)
+                    u0 = np.clip(np.interp(tk, np.arange(n), self._last_u, right=self._last_u[-1]),
+                                 -self.rate_max, self.rate_max)
+                status, u = self._update_and_solve(h, f, lo, hi, u0)
         except (ValueError, osqp.OSQPException):  # OSQP refused the data: a failure, set up afresh next time
             self._solver = None
             return False, None, None
-        u = res.x
-        ok = res.info.status_val == 1 and u is not None and bool(np.all(np.isfinite(u)))
+        ok = status == 1 and u is not None and math.isfinite(float(u.sum()))
         if not ok:
             return False, None, None
         u = np.clip(u, -self.rate_max, self.rate_max)
         d0 = min(max(float(x0[DELTA]), -self.delta_max), self.delta_max)
-        delta = np.clip(d0 + dt * np.concatenate([[0.0], np.cumsum(u)]), -self.delta_max, self.delta_max)
+        delta = np.empty(n + 1)
+        delta[0] = 0.0
+        np.cumsum(u, out=delta[1:])
+        delta = np.clip(d0 + dt * delta, -self.delta_max, self.delta_max)
         self._last_u, self._last_t0 = u, t0_s
         return True, u, delta
+
+
+_TRIL: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _triu_csc_data(h: np.ndarray) -> np.ndarray:
     """The upper triangle of a dense symmetric matrix in CSC order (column by column, rows 0..j): the
     data of :func:`_triu_csc`, whose pattern is the whole triangle (an entry that happens to be 0 stays)."""
-    return h.T[np.tril_indices(h.shape[0])]
+    n = h.shape[0]
+    idx = _TRIL.get(n)
+    if idx is None:  # np.tril_indices costs more than OSQP's update: once per horizon length
+        idx = _TRIL[n] = np.tril_indices(n)
+    return h.T[idx]
 
 
 def _triu_csc(h: np.ndarray):

@@ -13,9 +13,10 @@
     trials: the same candidates) with the old plant step, the per-step loop and ``--no-early-stop``.
     Goal: at least 4x;
 13. the fair comparison from scratch (``lateral-study fair``), estimated: its tuning's candidates (the
-    spec's ``(maxiter + 1) x popsize x gains`` per law and measure, the most differential evolution
-    evaluates) at (12)'s rate, plus the test, Monte Carlo and ablation runs at (11)'s afsmc-dob run time on
-    2 workers. Goal: <= 90 min. Also printed: 100,000 runs of 90 s at (12)'s worker time per run.
+    spec's ``(maxiter + 1) x popsize x gains`` per law, seed and budget, the most differential evolution
+    evaluates, plus the polish) at (12)'s rate scaled by each law's own run cost (:func:`law_costs`: the
+    MPC's run costs several times afsmc-dob's), plus the test, Monte Carlo and ablation runs at each law's
+    cost on 2 workers. Goal: <= 90 min. Also printed: 100,000 runs of 90 s at (12)'s worker time per run.
 """
 
 from __future__ import annotations
@@ -163,7 +164,8 @@ def fair_run_counts() -> dict:
     Nelder-Mead polish's ``polish_maxfev``; end points: a DE and a polished one per law, seed and budget.
     Batch runs: every end point on every test without and with noise, the Monte Carlo draws per law and
     Monte Carlo ablation for each seed at the reference budget, each ablation variant per seed on the tests
-    (and its own scenarios)."""
+    (and its own scenarios). ``per_law``: the same per controller that runs them (an ablation variant
+    counts for the law it runs)."""
     from .package_data import studies_dir
     from .sim.scenario import read_toml
 
@@ -173,14 +175,37 @@ def fair_run_counts() -> dict:
     seeds = len(t.get("seeds", [t.get("seed", 0)]))
     budgets = sum(len(m.get("budgets", [m["budget"]])) for m in t["measure"])
     polish = int(t.get("polish_maxfev", 0))
-    cands = sum(seeds * budgets * ((t["maxiter"] + 1) * t["popsize"] * len(t["bounds"][c]) + polish) for c in laws)
-    endpoints = len(laws) * seeds * budgets * (2 if polish else 1)
     tests = len(doc["evaluate"]["test"]) * 2
+    n_mc = doc["monte_carlo"]["n"]
     abl = doc.get("ablation", [])
-    abl_scen = sum(len(a.get("scenario", [])) for a in abl) if isinstance(abl, list) else 0
-    mc = doc["monte_carlo"]["n"] * seeds * (len(laws) + sum(1 for a in abl if a.get("monte_carlo")))
-    runs = endpoints * tests + mc + seeds * (len(abl) * tests + abl_scen)
-    return {"tune_candidates": cands, "train_runs_per_candidate": len(t["train"]), "batch_runs": runs}
+    abl = abl if isinstance(abl, list) else []
+    per_law = {}
+    for c in laws:
+        cands = seeds * budgets * ((t["maxiter"] + 1) * t["popsize"] * len(t["bounds"][c]) + polish)
+        endpoints = seeds * budgets * (2 if polish else 1)
+        per_law[c] = {"tune_candidates": cands, "batch_runs": endpoints * tests + n_mc * seeds}
+    for a in abl:
+        law = a.get("controller", "")
+        row = per_law.setdefault(law, {"tune_candidates": 0, "batch_runs": 0})
+        row["batch_runs"] += seeds * (tests + len(a.get("scenario", [])) + (n_mc if a.get("monte_carlo") else 0))
+    return {"tune_candidates": sum(r["tune_candidates"] for r in per_law.values()),
+            "train_runs_per_candidate": len(t["train"]),
+            "batch_runs": sum(r["batch_runs"] for r in per_law.values()), "per_law": per_law}
+
+
+def law_costs(duration_s: float, laws) -> dict:
+    """Each law's core-seconds for one whole offline call of the fair spec's first training scenario
+    (``duration_s``, realistic, warm; the median of three): what (13) prices each law's runs at, relative
+    to afsmc-dob, whose tuning (12) measures."""
+    from .sim.scenario import Scenario
+
+    out = {}
+    for law in laws:
+        sc = Scenario(network="paper_track", controller=law, traffic=0, duration_s=duration_s, uncertainty=0.15,
+                      mu_profile="paper-cos", start_state="steady")
+        offline_call_s(sc, False)
+        out[law] = statistics.median(offline_call_s(sc, False)[0] for _ in range(3))
+    return out
 
 
 def _check(name: str, value: float) -> dict:
@@ -223,16 +248,22 @@ def study_figures(b, work: Path, env_of) -> None:
     if not b.quick:
         b.goals.append(_check("tuning_speedup", new["per_min"] / old["per_min"]))
     counts = fair_run_counts()
-    tune_min = counts["tune_candidates"] / new["per_min"]
-    batch_min = counts["batch_runs"] * f11["afsmc-dob"]["new_cpu_s"] / 2 / 60.0
-    res["13_fair"] = {**counts, "tune_min": tune_min, "batch_min": batch_min, "total_min": tune_min + batch_min,
-                      "runs_100k_min": 1e5 * new["cpu_per_run_s"] / 2 / 60.0}
-    say(f"(13) fair comparison from scratch, estimated: {counts['tune_candidates']} tuning candidates at "
-        f"{new['per_min']:.0f}/min = {tune_min:.1f} min + {counts['batch_runs']} test/Monte Carlo/ablation runs = "
-        f"{batch_min:.1f} min: {tune_min + batch_min:.1f} min; 100,000 runs of {b.dur:g} s at {new['cpu_per_run_s']:.3f} "
-        f"core-s on 2 workers: {res['13_fair']['runs_100k_min']:.0f} min")
+    costs = law_costs(b.dur, counts["per_law"])
+    ref = costs["afsmc-dob"]
+    # each law's candidates at (12)'s afsmc-dob rate scaled by its own run's cost; its batch runs at its
+    # own cost on 2 workers (early stopping, which (12) includes, is assumed to save as much for every law)
+    tune_min = sum(r["tune_candidates"] / new["per_min"] * costs[law] / ref for law, r in counts["per_law"].items())
+    batch_min = sum(r["batch_runs"] * costs[law] for law, r in counts["per_law"].items()) / 2 / 60.0
+    res["13_fair"] = {**counts, "law_cost_s": costs, "tune_min": tune_min, "batch_min": batch_min,
+                      "total_min": tune_min + batch_min, "runs_100k_min": 1e5 * new["cpu_per_run_s"] / 2 / 60.0}
+    dear = max(costs, key=costs.get)
+    say(f"(13) fair comparison from scratch, estimated: {counts['tune_candidates']} tuning candidates = {tune_min:.1f} min "
+        f"+ {counts['batch_runs']} test/Monte Carlo/ablation runs = {batch_min:.1f} min: {tune_min + batch_min:.1f} min "
+        f"(each law's runs at its own cost: a {b.dur:g} s run {ref:.3f} core-s for afsmc-dob, {costs[dear]:.3f} for "
+        f"{dear}); 100,000 runs of {b.dur:g} s at {new['cpu_per_run_s']:.3f} core-s on 2 workers: "
+        f"{res['13_fair']['runs_100k_min']:.0f} min")
     if not b.quick:
         b.goals.append(_check("fair_from_scratch_min", tune_min + batch_min))
 
 
-__all__ = ["study_figures", "offline_figures", "tune_figure", "fair_run_counts", "GOALS"]
+__all__ = ["study_figures", "offline_figures", "tune_figure", "fair_run_counts", "law_costs", "GOALS"]

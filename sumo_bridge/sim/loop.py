@@ -35,6 +35,7 @@ from .bounds import BOUNDED_METRICS, CHECK_EVERY_STEPS, CostBound
 from .context import DRIFT_FAULT_M, NO_TRAFFIC, NullBackend, TrafficBackend, TrafficContext, one_line  # noqa: F401
 from .kernel import FAILURE_REASONS, St, Status
 from .model_side import ModelSide
+from .planning import RunPlanner
 from .results import Col, RunSummary
 from .setup import RunSetup
 from .stage import StagePoint
@@ -129,12 +130,17 @@ class _Outcome:
     rules: RuleTally | None = None  # the red-light and right-of-way violations SUMO's link states show
 
 
-def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool, stage_period: int = 0) -> bool:
+def compiled_path(setup: RunSetup, backend: TrafficBackend, trace: bool, stage_period: int = 0,
+                  planner: RunPlanner | None = None) -> bool:
     """Whether a run takes the compiled stretches (:mod:`.episode`): offline (the plain :class:`NullBackend`),
-    no control-rate trace, no stage (the step API), a law without a Python-side planner between kernel
-    calls, and not switched off by ``LATERAL_STUDY_LOOP=per-step``."""
+    no control-rate trace, no stage (the step API), not switched off by ``LATERAL_STUDY_LOOP=per-step``,
+    and a law without a Python-side planner, or one whose ``planner`` (the run's :class:`RunPlanner`)
+    plans on SUMO-step boundaries (its period a whole number of SUMO steps: the stretches then end where
+    it plans)."""
+    if getattr(setup.spec, "planner", None) is not None and (planner is None or not planner.on_step_boundaries):
+        return False
     return (type(backend) is NullBackend and not trace and not stage_period
-            and getattr(setup.spec, "planner", None) is None and os.environ.get(LOOP_ENV, "") != "per-step")
+            and os.environ.get(LOOP_ENV, "") != "per-step")
 
 
 def run_episode(setup: RunSetup, backend: TrafficBackend | None = None,
@@ -183,7 +189,7 @@ def episode(setup: RunSetup, backend: TrafficBackend | None = None,
     backend = backend or NullBackend()
     wall0 = time.perf_counter()
     ep = ModelSide(setup)
-    compiled = compiled_path(setup, backend, ep.trace is not None, stage_period)
+    compiled = compiled_path(setup, backend, ep.trace is not None, stage_period, ep.planner)
     ep.prime(compiled)
     ep.record_state(0, 0.0)
     ep.record_traffic(0, NO_TRAFFIC)
@@ -278,12 +284,21 @@ def _per_step(ep: ModelSide, backend: TrafficBackend, health: _Coupling, out: _O
 
 
 def _stretches(ep: ModelSide, out: _Outcome, progress, should_stop, bound) -> None:
-    """The offline loop: CHECK_EVERY_STEPS SUMO steps per compiled call, the same steps, rows and checks
-    as :func:`_per_step` with the NullBackend (whose context is NO_TRAFFIC on every step)."""
+    """The offline loop: CHECK_EVERY_STEPS SUMO steps per compiled call (a planning law's: up to its next
+    plan, which is made first), the same steps, rows and checks as :func:`_per_step` with the NullBackend
+    (whose context is NO_TRAFFIC on every step)."""
+    pl = ep.planner
     i0 = 1
     while i0 <= ep.n_steps:
-        i1 = min(i0 + CHECK_EVERY_STEPS - 1, ep.n_steps)
-        status, i, t = ep.run_steps(i0, i1, ep.noise_rows(i1 - i0 + 1))
+        i1 = min(i0 + CHECK_EVERY_STEPS - 1 - (i0 - 1) % CHECK_EVERY_STEPS, ep.n_steps)
+        if pl is not None:
+            i1 = min(i1, i0 - 1 + pl.periods_until_plan() // ep.n_ctrl)
+        noise = ep.noise_rows(i1 - i0 + 1)
+        if pl is not None:  # as ModelSide's chunked segment does at the step's first period
+            pl.plan_if_due(ep, (i0 - 1) * ep.setup.scenario.sumo_step_s, math.inf, noise, 0)
+        status, i, t = ep.run_steps(i0, i1, noise)
+        if pl is not None:
+            pl.advanced((i1 - i0 + 1) * ep.n_ctrl)
         ep.record_no_traffic(i0, i)
         out.status, out.i_last = status, i
         if status != Status.OK:

@@ -18,26 +18,18 @@ import math
 import numpy as np
 
 from controllers.base import N_OBS, Nom, Obs, PlannerActuator
+from controllers.mpc_qp import RoadTable
 from vehiclemodel.path import PathCol
 
 from .kernel import St, fill_obs, fill_preview
 
 
-def road_preview(path):
+def road_preview(path) -> RoadTable:
     """``road(s) -> (kappa, v_ref)``: the path's curvature [1/m] and speed profile [m/s] at the arc lengths
-    ``s`` [m] (linear between grid points; a closed circuit wraps, an open path holds its ends)."""
-    g, s_axis, closed, length = path.grid, path.s_m, path.closed, path.length_m
-    kap, vref = g[PathCol.KAPPA_1PM], g[PathCol.VREF_MPS]
-    if closed:  # one more point, the first again, so that interpolation wraps over the seam
-        s_axis, kap, vref = np.r_[s_axis, length], np.r_[kap, kap[0]], np.r_[vref, vref[0]]
-
-    def road(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = np.asarray(s, float)
-        if closed:
-            s = np.mod(s, length)
-        return np.interp(s, s_axis, kap), np.interp(s, s_axis, vref)
-
-    return road
+    ``s`` [m] (linear between grid points; a closed circuit wraps, an open path holds its ends), as the
+    table the MPC samples in compiled code."""
+    g = path.grid
+    return RoadTable.of(path.s_m, g[PathCol.KAPPA_1PM], g[PathCol.VREF_MPS], path.closed, path.length_m)
 
 
 def actuator_of(scenario) -> PlannerActuator:
@@ -80,6 +72,9 @@ class RunPlanner:
         self.planner = spec.planner(setup.gains_arr, setup.nom, actuator_of(setup.scenario),
                                     road_preview(setup.path))
         self.every = max(1, int(round(self.planner.period_s / dt_s)))  # control periods between plans
+        # plans fall on SUMO steps' first periods: offline, the loop may run the steps between in one
+        # compiled stretch (sim/loop.compiled_path)
+        self.on_step_boundaries = self.every % int(round(setup.scenario.sumo_step_s / dt_s)) == 0
         self.done = 0  # control periods run so far
 
     def periods_until_plan(self) -> int:

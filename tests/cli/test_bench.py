@@ -35,7 +35,7 @@ def test_bench_quick_prints_every_figure_and_the_goals(tmp_path):
     goals = {g["goal"]: g for g in res["goals"]}
     assert set(goals) == {"coupling_ratio", "kernel_speedup", "startup_ratio", "no_traffic_step_us", "pacejka_speed"}
     assert res["14_pacejka_over_dugoff"] == res["14_pacejka_steps_per_s"] / res["14_dugoff_steps_per_s"]
-    assert res["15_mpc_solves"] == 250 and res["15_mpc_failures"] == 0  # 5 s at one solve per 20 ms
+    assert res["15_mpc_solves"] == 100 and res["15_mpc_failures"] == 0  # 5 s at one solve per 50 ms
     assert 0 < res["15_mpc_solve_median_s"] <= res["15_mpc_solve_p99_s"]
     for g in goals.values():  # the verdict is the comparison it prints
         assert g["met"] == (g["value"] <= g["bound"] if g["op"] == "<=" else g["value"] >= g["bound"])

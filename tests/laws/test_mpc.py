@@ -257,7 +257,7 @@ def test_a_solve_that_cannot_be_made_is_a_failure_not_an_exception(monkeypatch):
     def refuse(*a, **k):
         raise ValueError("refused")
 
-    monkeypatch.setattr(planner.problem._solver, "update", refuse)
+    monkeypatch.setattr(planner.problem, "_update_and_solve", refuse)  # OSQP refusing its update
     assert not planner.plan(obs, mem)
     assert planner.plan(obs, mem)  # set up afresh
     assert planner.stats.summary()["mpc_failures"] == 2

@@ -12,10 +12,11 @@ from sumo_bridge.runner import prepare
 from sumo_bridge.sim import loop
 from sumo_bridge.sim.bounds import BOUNDED_METRICS, CHECK_EVERY_STEPS
 from sumo_bridge.sim.loop import NullBackend, compiled_path, run_episode
+from sumo_bridge.sim.model_side import ModelSide
 from sumo_bridge.sim.scenario import Scenario
 from vehiclemodel.path import PathCol, circle_path
 
-NOT_TIMED = ("wall_s", "wall_loop_s")
+NOT_TIMED = ("wall_s", "wall_loop_s", "mpc_solve_median_s", "mpc_solve_p99_s")
 
 
 def _path():
@@ -24,10 +25,11 @@ def _path():
 
 def _both(sc, monkeypatch, path=None):
     setup = prepare(sc, path=path or _path())
-    assert compiled_path(setup, NullBackend(), False)
+    planner = ModelSide(setup).planner
+    assert compiled_path(setup, NullBackend(), False, 0, planner)
     rows_c, summ_c = run_episode(setup, NullBackend())
     monkeypatch.setenv(loop.LOOP_ENV, "per-step")
-    assert not compiled_path(setup, NullBackend(), False)
+    assert not compiled_path(setup, NullBackend(), False, 0, planner)
     rows_p, summ_p = run_episode(setup, NullBackend())
     monkeypatch.delenv(loop.LOOP_ENV)
     return (rows_c, summ_c), (rows_p, summ_p)
@@ -44,10 +46,11 @@ def _same(a, b):
         assert da[k] == db[k] or (da[k] != da[k] and db[k] != db[k]), k
 
 
-@pytest.mark.parametrize("law", [name for name, spec in CONTROLLERS.items() if spec.planner is None])
+@pytest.mark.parametrize("law", list(CONTROLLERS))
 def test_compiled_stretches_give_the_per_step_rows_for_every_law(law, monkeypatch):
     """2.55 s (255 SUMO steps: two full stretches and a part) from an offset, with sensor noise and a
-    measurement delay, realistic configuration."""
+    measurement delay, realistic configuration. The MPC's planner plans every 50 ms (five SUMO steps):
+    its stretches end where it plans, and its plans see what the per-step loop's see."""
     sc = Scenario(controller=law, traffic=0, duration_s=2.55, e_y0_m=0.3, noise_e_y_m=0.01, noise_r_radps=0.002,
                   delay_periods=3)
     a, b = _both(sc, monkeypatch)
@@ -70,17 +73,34 @@ def test_the_paper_configuration_in_stretches(monkeypatch):
     _same(a, b)
 
 
-def test_a_law_with_a_python_side_planner_keeps_the_per_step_path():
-    """The MPC (every law with a planner: the stretches are for laws the kernel runs alone), a planner
-    attached to a plain law, and a trace window take the per-step loop."""
+def test_a_planner_off_the_sumo_steps_keeps_the_per_step_path():
+    """A planner whose period is not a whole number of SUMO steps (the MPC at 15 ms), a planner attached
+    to a plain law that the loop has no RunPlanner for, and a trace window take the per-step loop; the
+    MPC at its default 50 ms takes the stretches."""
     mpc = prepare(Scenario(controller="mpc", traffic=0, duration_s=0.1), path=_path())
-    assert mpc.spec.planner is not None and not compiled_path(mpc, NullBackend(), False)
+    ep = ModelSide(mpc)
+    assert mpc.spec.planner is not None and compiled_path(mpc, NullBackend(), False, 0, ep.planner)
+    assert not compiled_path(mpc, NullBackend(), False)  # no planner handed over: cannot tell
+    odd = prepare(Scenario(controller="mpc", traffic=0, duration_s=0.1, gains={"dt_mpc_s": 0.015}), path=_path())
+    assert not compiled_path(odd, NullBackend(), False, 0, ModelSide(odd).planner)
     sc = Scenario(controller="stanley", traffic=0, duration_s=0.1)
     setup = prepare(sc, path=_path())
     planned = dataclasses.replace(setup, spec=dataclasses.replace(setup.spec))
     object.__setattr__(planned.spec, "planner", lambda *a: None)
     assert not compiled_path(planned, NullBackend(), False)
     assert not compiled_path(setup, NullBackend(), True)  # a trace window
+
+
+def test_an_mpc_off_the_sumo_steps_gives_the_same_rows_per_step(monkeypatch):
+    """The MPC at 15 ms, whose plans fall inside SUMO steps: per-step either way (the environment switch
+    changes nothing)."""
+    sc = Scenario(controller="mpc", traffic=0, duration_s=0.6, e_y0_m=0.2, gains={"dt_mpc_s": 0.015})
+    setup = prepare(sc, path=_path())
+    a = run_episode(setup, NullBackend())
+    monkeypatch.setenv(loop.LOOP_ENV, "per-step")
+    b = run_episode(setup, NullBackend())
+    _same(a, b)
+    assert a[1].mpc_solves == 40
 
 
 class _Above:

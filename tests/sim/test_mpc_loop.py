@@ -11,6 +11,7 @@ from numba import njit
 
 import controllers.mpc_qp as mpc_qp
 from controllers.base import N_OBS, ControllerSpec
+from controllers.mpc import MPCGains
 from sumo_bridge.runner import prepare
 from sumo_bridge.sim import loop as loop_mod
 from sumo_bridge.sim.loop import NullBackend, run_episode
@@ -26,14 +27,14 @@ def _circle(v_mps=20.0, radius_m=200.0, length_m=1500.0):
 
 def test_mpc_converges_on_a_curve_and_reports_its_solves():
     """R = 200 m at 20 m/s from 0.3 m off, realistic actuator, linear tyre: the look-ahead error settles
-    to below a millimetre; one solve every 20 ms (500 in 10 s), none failed."""
+    to below a millimetre; one solve every 50 ms (200 in 10 s), none failed."""
     sc = Scenario(controller="mpc", duration_s=10.0, traffic=0, tyre="linear", e_y0_m=0.3)
     rows, s = run_episode(prepare(sc, path=_circle()), NullBackend())
     assert s.completed, s
     late = rows[:, Col.T_S] > 6.0
     assert np.abs(rows[late, Col.Y_L_M]).max() < 1e-3
     assert np.abs(rows[:, Col.DELTA_RAD]).max() <= 0.5
-    assert s.mpc_solves == 500 and s.mpc_failures == 0
+    assert s.mpc_solves == 200 and s.mpc_failures == 0
     assert 0 < s.mpc_solve_median_s <= s.mpc_solve_p99_s < 1.0
 
 
@@ -54,7 +55,7 @@ def test_mpc_runs_in_both_configurations_with_every_tyre(config):
         sc = Scenario(controller="mpc", config=config, duration_s=dur, traffic=0, tyre=tyre, e_y0_m=0.1)
         s = run_episode(prepare(sc, path=_circle()), NullBackend())[1]
         assert s.completed and s.mpc_failures == 0, (config, tyre, s)
-        assert s.mpc_solves == math.ceil(dur / 0.02 - 1e-9), (config, tyre)  # from the first period on
+        assert s.mpc_solves == math.ceil(dur / MPCGains().dt_mpc_s - 1e-9), (config, tyre)  # from the first period on
 
 
 def test_mpc_runs_are_deterministic_with_noise_and_delay():
@@ -82,13 +83,13 @@ def test_failed_solves_fall_back_to_the_last_plan_and_never_stop_the_run(monkeyp
     monkeypatch.setattr(mpc_qp.LTVProblem, "solve", flaky)
     s = run_episode(prepare(sc, path=_circle()), NullBackend())[1]
     assert s.completed, s
-    assert s.mpc_solves == 300 and s.mpc_failures == 100
+    assert s.mpc_solves == 120 and s.mpc_failures == 40  # one solve per 50 ms
     assert s.max_abs_y_l_m == pytest.approx(ref.max_abs_y_l_m, rel=0.05)
     assert s.rms_y_l_m < 2.0 * ref.rms_y_l_m
 
     monkeypatch.setattr(mpc_qp.LTVProblem, "solve", lambda self, *a, **k: (False, None, None))
     s = run_episode(prepare(dataclasses.replace(sc, duration_s=0.5), path=_circle()), NullBackend())[1]
-    assert s.completed and s.mpc_failures == s.mpc_solves == 25  # no plan ever: the angle is held
+    assert s.completed and s.mpc_failures == s.mpc_solves == 10  # no plan ever: the angle is held
 
 
 # ------------------------------------------------------------------------------- the planner's input
