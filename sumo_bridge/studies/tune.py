@@ -473,8 +473,17 @@ def open_tune(spec: TuneSpec, out: Path, measure: str | None, controllers, worke
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(unit="cand", desc=f"tune [{m.name}]", file=sys.stderr, mininterval=0.5, dynamic_ncols=True)
+        bar = tqdm(unit="cand", desc=f"tune [{m.name}]", file=sys.stderr, mininterval=0.5, dynamic_ncols=True,
+                   total=most_candidates(spec, m, ctrls))
     return m, ctrls, d, journal, workers, bar
+
+
+def most_candidates(spec: TuneSpec, m, ctrls) -> int:
+    """The most candidates a tune of ``ctrls`` under the measure ``m`` evaluates (the progress bar's total):
+    per law, seed and budget, differential evolution's (maxiter + 1) x popsize x gains (its initial
+    population and maxiter generations; it may converge sooner) plus the polish's ``polish_maxfev``."""
+    per = sum((spec.maxiter + 1) * spec.popsize * len(spec.bounds[c]) + spec.polish_maxfev for c in ctrls)
+    return len(spec.replicates) * len(m.front) * per
 
 
 def run_tune(spec: TuneSpec, out: Path, measure: str | None = None, controllers=None, workers: int | None = None,

@@ -16,7 +16,7 @@ import pytest
 
 from sumo_bridge.runner import RunTask, execute_task
 from sumo_bridge.sim.scenario import scenario_from_mapping
-from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, run_tune, train_scenarios
+from sumo_bridge.studies.tune import KEEP, candidate_cost, load_tune_spec, most_candidates, run_tune, train_scenarios
 
 pytestmark = pytest.mark.slow  # the whole module: its tests run real studies (pytest -m "not slow" skips it)
 
@@ -82,12 +82,29 @@ def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
     budget = spec.measures[0].budget
     assert 0.8 * budget <= best["effort"] <= 1.01 * budget  # more gain would help: the budget binds
     assert (tmp_path / "out" / "fb" / "gains" / "smc-sat.toml").is_file()
+    with open(tmp_path / "out" / "fb" / "evaluations.csv") as fh:  # the progress bar's total bounds the search
+        assert 0 < sum(1 for _ in fh) - 1 <= most_candidates(spec, spec.measures[0], ("smc-sat",))
     sc_file = tmp_path / "out" / "fb" / "gains" / "smc-sat.toml"
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--scenario", str(sc_file), "--traffic", "0",
                         "--duration", "2", "--out", str(tmp_path / "run"), "--quiet", "--no-plot"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr  # run --scenario accepts the tuned gains file
     assert "smc-sat" in r.stdout
+
+
+def test_the_most_candidates_of_the_shipped_fair_spec_are_the_benchs_count():
+    """The tune bar's total (studies/tune.most_candidates) and bench (13)'s count (bench_studies.
+    fair_run_counts), computed apart, agree on the shipped spec: 5 seeds x 3 budgets x, per law,
+    (maxiter + 1) x popsize x gains + the polish."""
+    from sumo_bridge.bench_studies import fair_run_counts
+    from sumo_bridge.package_data import studies_dir
+
+    spec = load_tune_spec(studies_dir() / "fair_comparison.toml")
+    m = spec.measure(None)
+    assert most_candidates(spec, m, spec.controllers) == fair_run_counts()["tune_candidates"]
+    n_gains = len(spec.bounds["afsmc-dob"])
+    assert most_candidates(spec, m, ("afsmc-dob",)) == 5 * 3 * ((spec.maxiter + 1) * spec.popsize * n_gains
+                                                                + spec.polish_maxfev)
 
 
 def _tune_cli(spec, out, *extra):
