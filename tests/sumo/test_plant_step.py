@@ -25,8 +25,6 @@ pytestmark = pytest.mark.slow  # 4 runs of 90 s per network and law
 LATERAL = ("rms_e_y_m", "max_abs_e_y_m", "rms_y_l_m", "max_abs_y_l_m")
 CHATTERING = "smc"  # the sign law: its closed loop is not a smooth ODE (see the test below)
 NOT_SMOOTH = {  # (law, network or None for every network): closed loops that are not a smooth ODE, measured
-    ("mpc", None): "an iterative QP (OSQP) every 50 ms: its plan moves with the solver's tolerance, so two "
-                   "plant steps differ by up to 2.5e-4 m (spreewaldring) whatever the step",
     ("st-smc", "spreewaldring"): "its tuned default gains chatter on the race circuit (57 command reversals a "
                                  "second), so a last-bit change moves a switch: 4.3e-5 m",
 }
