@@ -431,8 +431,10 @@ class _Tuner:
         if self.targets is not None:
             self.targets.check(res.population_energies)
         best = min(range(len(self.evals)), key=lambda i: (self.evals[i]["cost"], i))
-        default_eval = self.evaluate([x0])[0]
-        self.evals.pop()  # the default's re-evaluation above came from the cache: not a search step
+        bar, self.bar = self.bar, None  # the default's re-evaluation comes from the cache: not a search step,
+        default_eval = self.evaluate([x0])[0]  # nor a candidate of the progress bar's
+        self.bar = bar
+        self.evals.pop()
         return {"best": self.evals[best], "best_index": best, "n_evals": len(self.evals),
                 "de_message": str(res.message), "default_cost": default_eval, "default_gains": self.gains_of(x0)}
 

@@ -67,7 +67,7 @@ def _grid_cost(spec, k, phi):
     return candidate_cost(spec, m, summ, math.nan)["cost"]
 
 
-def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
+def test_two_gain_tune_reaches_the_grid_optimum(tmp_path, capsys):
     """smc-sat (k, phi) on 12 s of the paper track (the first turn) under a binding effort budget: the
     tuner ends within 10 % of the best of a 12 x 12 log grid, at the budget (the grid's best uses 87 % of
     it; effort grows with k/phi, the error falls with it). The budget, 0.006 rad/s, is below the effort of
@@ -76,14 +76,17 @@ def test_two_gain_tune_reaches_the_grid_optimum(tmp_path):
     grid = [(k, phi, _grid_cost(spec, k, phi)) for k in np.geomspace(0.3, 100.0, 12)
             for phi in np.geomspace(0.005, 1.0, 12)]
     best_grid = min(c for _k, _p, c in grid)
-    res = run_tune(spec, tmp_path / "out", workers=2, progress=False)
+    res = run_tune(spec, tmp_path / "out", workers=2, progress=True)
+    bar = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
     best = res["results"]["smc-sat"]["best"]
     assert best["cost"] <= 1.1 * best_grid, (best, best_grid)
     budget = spec.measures[0].budget
     assert 0.8 * budget <= best["effort"] <= 1.01 * budget  # more gain would help: the budget binds
     assert (tmp_path / "out" / "fb" / "gains" / "smc-sat.toml").is_file()
     with open(tmp_path / "out" / "fb" / "evaluations.csv") as fh:  # the progress bar's total bounds the search
-        assert 0 < sum(1 for _ in fh) - 1 <= most_candidates(spec, spec.measures[0], ("smc-sat",))
+        n = sum(1 for _ in fh) - 1
+    total = most_candidates(spec, spec.measures[0], ("smc-sat",))
+    assert 0 < n <= total and f" {n}/{total} " in bar, bar  # and the bar counts the evaluations, no more
     sc_file = tmp_path / "out" / "fb" / "gains" / "smc-sat.toml"
     r = subprocess.run([sys.executable, "-m", "sumo_bridge.cli", "run", "--scenario", str(sc_file), "--traffic", "0",
                         "--duration", "2", "--out", str(tmp_path / "run"), "--quiet", "--no-plot"],
