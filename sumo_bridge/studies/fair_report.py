@@ -157,12 +157,22 @@ def write_verdicts(path: Path, tests) -> Path:
     return path
 
 
+def _named(t) -> str:
+    """:func:`pair_word` with the pair named: "afsmc-dob better than stanley" (the headline lists the pairs
+    without their table's first column)."""
+    head, sep, rest = pair_word(t).partition(";")
+    if head.endswith(" better"):
+        winner = head[: -len(" better")]
+        head = f"{winner} better than {t.b if winner == t.a else t.a}"
+    return head + sep + rest
+
+
 def headline_sentences(spec, pairs, mcp, pts, laws, ref_budget: float) -> list[str]:
     """The verdicts in a few sentences: the README's comparison section repeats them."""
     out = []
     for name, (_p, ax) in pts.items():
         mine = [t for t in pairs if t.axis == name]
-        sep = [pair_word(t) for t in mine if t.cmp is not None and pair_word(t).split(";")[0] != "not separable"]
+        sep = [_named(t) for t in mine if t.cmp is not None and pair_word(t).split(";")[0] != "not separable"]
         nc = sum(1 for t in mine if t.cmp is None)
         out.append(f"- At matched test effort, `{ax.effort}` with the sensor noise {ax.noise} ({len(mine)} pairs): "
                    + (f"{len(sep)} separable ({'; '.join(sep)})" if sep else "no pair is separable")
