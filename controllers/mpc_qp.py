@@ -406,7 +406,13 @@ class LTVProblem:
         """OSQP's update, warm start (``u0`` or None) and solve on the extension object that its Python
         wrapper drives (``osqp.OSQP._solver``: the same C calls, without the wrapper's per-call bookkeeping
         for derivatives and its result namespace, which took as long as the solve); (status, x)."""
-        ext = self._solver._solver
+        ext = getattr(self._solver, "_solver", None)
+        if ext is None or not hasattr(ext, "update_data_vec"):  # another osqp than 1.x: its public API
+            self._solver.update(Px=_triu_csc_data(h), q=f, l=lo, u=hi)
+            if u0 is not None:
+                self._solver.warm_start(x=u0)
+            res = self._solver.solve(raise_error=False)
+            return res.info.status_val, res.x
         ext.update_data_vec(q=f, l=lo, u=hi)  # finite bounds: the wrapper's clip at OSQP_INFTY is a no-op
         ext.update_data_mat(P_x=_triu_csc_data(h), P_i=None, A_x=None, A_i=None)
         if u0 is not None:

@@ -261,3 +261,36 @@ def test_a_solve_that_cannot_be_made_is_a_failure_not_an_exception(monkeypatch):
     assert not planner.plan(obs, mem)
     assert planner.plan(obs, mem)  # set up afresh
     assert planner.stats.summary()["mpc_failures"] == 2
+
+
+def test_the_public_osqp_api_gives_the_same_plans():
+    """The planner drives OSQP's extension object (``osqp.OSQP._solver``) to skip the wrapper's
+    bookkeeping; without it (another osqp) it falls back to the public update / warm_start / solve: the same
+    C calls, so the same plans, bit for bit."""
+    g = gains_to_array(MPCGains())
+    obs = LateralObservation(t_s=0.0, dt_s=1e-3, e_y_m=0.3, e_psi_rad=0.01, kappa_1pm=0.005,
+                             vx_mps=20.0).to_array()
+
+    class _Public:
+        """The wrapper's public methods only, around the real solver: no extension object in sight."""
+
+        def __init__(self, real):
+            self.update, self.warm_start, self.solve = real.update, real.warm_start, real.solve
+
+    def plans(public: bool):
+        planner = MPCPlanner(g, NOM, PlannerActuator(0.5, 0.7, 0.005), _road(0.005, 20.0))
+        mem = mpc_init(g, NOM, obs)
+        out = []
+        for k in range(4):
+            o = obs.copy()
+            o[Obs.T_S], o[Obs.E_Y_M] = 0.05 * k, 0.3 - 0.05 * k
+            if public and k == 1:  # after the set-up (the first solve)
+                planner.problem._solver = _Public(planner.problem._solver)
+            assert planner.plan(o, mem)
+            out.append(mem.copy())
+        return out
+
+    fast, slow = plans(False), plans(True)
+    for k, (a, b) in enumerate(zip(fast, slow)):
+        assert np.array_equal(a, b), k
+    assert not np.array_equal(fast[1], fast[2])  # the plans move: the comparison is not of one plan
