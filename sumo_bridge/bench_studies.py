@@ -168,7 +168,6 @@ def fair_run_counts() -> dict:
     counts for the law it runs)."""
     from .package_data import studies_dir
     from .sim.scenario import read_toml
-    from .studies.tune import load_tune_spec, most_candidates
 
     doc, _ = read_toml(studies_dir() / "fair_comparison.toml", "fair spec")
     t = doc["tune"]
@@ -180,10 +179,9 @@ def fair_run_counts() -> dict:
     n_mc = doc["monte_carlo"]["n"]
     abl = doc.get("ablation", [])
     abl = abl if isinstance(abl, list) else []
-    spec = load_tune_spec(studies_dir() / "fair_comparison.toml")
     per_law = {}
-    for c in laws:  # the tune's own count (its progress bar's total), summed over the measures
-        cands = sum(most_candidates(spec, m, (c,)) for m in spec.measures)
+    for c in laws:
+        cands = seeds * budgets * ((t["maxiter"] + 1) * t["popsize"] * len(t["bounds"][c]) + polish)
         endpoints = seeds * budgets * (2 if polish else 1)
         per_law[c] = {"tune_candidates": cands, "batch_runs": endpoints * tests + n_mc * seeds}
     for a in abl:
